@@ -1,0 +1,86 @@
+//! `make-dataset`: renders a skinned glTF character into a complete capture.
+//!
+//! cargo run --release --bin make-dataset -- --character CesiumMan.gltf --out captures/walk
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
+use vinecs_datasets::generator::{generate, GeneratorOptions, MotionSource, UP};
+use vinecs_datasets::{default_capture, Capture, Character};
+
+#[derive(Parser, Debug)]
+#[command(about = "Render a skinned glTF character into a VINECS capture (images, masks, parsing, template, gt)")]
+struct Args {
+    /// Skinned glTF character (.gltf with embedded buffers, or .glb); the embedded CesiumMan when omitted.
+    #[arg(long)]
+    character: Option<PathBuf>,
+    /// Output capture folder (must be empty or absent).
+    #[arg(long)]
+    out: PathBuf,
+    /// Number of cameras, on two rings around the subject.
+    #[arg(long, default_value_t = 8)]
+    views: usize,
+    /// Image width and height in pixels.
+    #[arg(long, default_value_t = 256)]
+    res: u32,
+    #[arg(long, default_value_t = 120)]
+    train_frames: usize,
+    #[arg(long, default_value_t = 40)]
+    test_frames: usize,
+    /// The character's own animation clip, or smooth random poses (novel, wider poses for test).
+    #[arg(long, value_enum, default_value_t = MotionSource::Clip)]
+    motion: MotionSource,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    #[arg(long, default_value_t = 24.0)]
+    fps: f32,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into())).with_writer(std::io::stderr).init();
+    let args = Args::parse();
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: &Args) -> anyhow::Result<()> {
+    if !(args.fps > 0.0 && args.fps.is_finite()) {
+        anyhow::bail!("--fps must be a positive number, got {}", args.fps);
+    }
+    let character = match &args.character {
+        Some(path) => Character::from_path(path, UP)?,
+        None => default_capture::cesium_man()?,
+    };
+    let options = GeneratorOptions {
+        views: args.views,
+        resolution: args.res,
+        train_frames: args.train_frames,
+        test_frames: args.test_frames,
+        motion: args.motion,
+        seed: args.seed,
+        fps: args.fps,
+        ..GeneratorOptions::default()
+    };
+    tracing::info!("{}: {} vertices, {} triangles, {} joints", character.name, character.mesh.vertex_count(), character.mesh.faces.len(), character.skeleton.len());
+    generate(&character, &options, &args.out, true)?;
+    if args.character.is_none() {
+        std::fs::write(args.out.join("ATTRIBUTION.txt"), format!("{}\n", default_capture::CESIUM_MAN_ATTRIBUTION))?;
+    }
+    // Read back what was written: the generator must satisfy the reader's contract.
+    let capture = Capture::open(&args.out)?;
+    println!(
+        "wrote {}: {} cameras, {} train and {} test frames, template and {} gt meshes",
+        args.out.display(),
+        capture.cameras.len(),
+        capture.subject.train.len(),
+        capture.subject.test.len(),
+        capture.subject.test.len()
+    );
+    Ok(())
+}

@@ -1,0 +1,64 @@
+//! The embedded default subject (CesiumMan, CC-BY 4.0 by Cesium) and the default capture
+//! rendered from it on first use into a cache folder.
+
+use std::path::PathBuf;
+
+use crate::error::{write_json, CaptureError};
+use crate::generator::{generate, GeneratorOptions, UP};
+use crate::gltf_character::{Character, CharacterError};
+
+/// CesiumMan.gltf, embedded so that the binaries run with no files at hand.
+pub const CESIUM_MAN_GLTF: &[u8] = include_bytes!("../assets/CesiumMan.gltf");
+pub const CESIUM_MAN_ATTRIBUTION: &str = "\"CesiumMan\" by Cesium, from the Khronos Group glTF Sample Models, licensed under CC-BY 4.0";
+
+/// Bump when the generator's output for the default options changes, so caches refresh.
+const DEFAULT_CAPTURE_VERSION: u32 = 1;
+const COMPLETE_MARKER: &str = "generator.json";
+
+pub fn cesium_man() -> Result<Character, CharacterError> {
+    let mut character = Character::from_slice(CESIUM_MAN_GLTF, "CesiumMan.gltf (embedded)", UP)?;
+    character.name = "cesiumman".into();
+    Ok(character)
+}
+
+/// `$VINECS_CACHE`, else `$XDG_CACHE_HOME/vinecs`, else `~/.cache/vinecs`.
+pub fn cache_root() -> PathBuf {
+    if let Some(dir) = std::env::var_os("VINECS_CACHE") {
+        return PathBuf::from(dir);
+    }
+    if let Some(dir) = std::env::var_os("XDG_CACHE_HOME") {
+        return PathBuf::from(dir).join("vinecs");
+    }
+    let home = std::env::var_os("HOME").map(PathBuf::from).unwrap_or_else(std::env::temp_dir);
+    home.join(".cache").join("vinecs")
+}
+
+pub fn default_capture_dir() -> PathBuf {
+    cache_root().join(format!("cesiumman-v{DEFAULT_CAPTURE_VERSION}"))
+}
+
+/// The default capture's folder, rendering it first if it is not there yet. Rendering goes
+/// to a temporary sibling folder that is renamed when complete, so an interrupted run never
+/// leaves a half-written capture behind.
+pub fn ensure_default_capture(show_progress: bool) -> Result<PathBuf, CaptureError> {
+    let dir = default_capture_dir();
+    if dir.join(COMPLETE_MARKER).exists() {
+        return Ok(dir);
+    }
+    let partial = dir.with_extension("partial");
+    if partial.exists() {
+        std::fs::remove_dir_all(&partial).map_err(|e| CaptureError::io(&partial, e))?;
+    }
+    tracing::info!("rendering the default capture (CesiumMan) into {}", dir.display());
+    let character = cesium_man().map_err(|e| CaptureError::content(&dir, e.to_string()))?;
+    let options = GeneratorOptions::default();
+    generate(&character, &options, &partial, show_progress)?;
+    std::fs::write(partial.join("ATTRIBUTION.txt"), format!("{CESIUM_MAN_ATTRIBUTION}\n")).map_err(|e| CaptureError::io(&partial, e))?;
+    write_json(&partial.join(COMPLETE_MARKER), &options)?;
+    if dir.exists() {
+        // A folder without the marker is an earlier incomplete render of our own cache.
+        std::fs::remove_dir_all(&dir).map_err(|e| CaptureError::io(&dir, e))?;
+    }
+    std::fs::rename(&partial, &dir).map_err(|e| CaptureError::io(&dir, e))?;
+    Ok(dir)
+}

@@ -1,0 +1,105 @@
+//! Silhouette distance transforms cached as two-channel EXR files (`outside`, `inside`)
+//! under `<capture>/cache/distance/<camera>/<frame>.exr`, reused while newer than the mask
+//! (or image, when keying) they were computed from.
+
+use std::path::{Path, PathBuf};
+use std::time::SystemTime;
+
+use exr::prelude::*;
+// exr's prelude brings its own `Result`; ours carries `CaptureError`.
+use std::result::Result;
+use vinecs::distance_transform::SilhouetteDistances;
+
+use crate::capture::Capture;
+use crate::error::CaptureError;
+use crate::masks::KeyOptions;
+
+fn modified(path: &Path) -> Option<SystemTime> {
+    std::fs::metadata(path).and_then(|m| m.modified()).ok()
+}
+
+pub fn write_distances(path: &Path, d: &SilhouetteDistances) -> Result<(), CaptureError> {
+    if let Some(parent) = path.parent() {
+        std::fs::create_dir_all(parent).map_err(|e| CaptureError::io(parent, e))?;
+    }
+    let w = d.width;
+    let pixels = SpecificChannels::build()
+        .with_channel("outside")
+        .with_channel("inside")
+        .with_pixel_fn(|p: Vec2<usize>| (d.outside[p.y() * w + p.x()], d.inside[p.y() * w + p.x()]));
+    let tmp = path.with_extension("exr.tmp");
+    Image::from_channels((d.width, d.height), pixels)
+        .write()
+        .to_file(&tmp)
+        .map_err(|e| CaptureError::content(&tmp, format!("cannot write EXR: {e}")))?;
+    std::fs::rename(&tmp, path).map_err(|e| CaptureError::io(path, e))
+}
+
+pub fn read_distances(path: &Path) -> Result<SilhouetteDistances, CaptureError> {
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .specific_channels()
+        .required("outside")
+        .required("inside")
+        .collect_pixels(
+            |size, _| (size.width(), vec![0f32; size.area()], vec![0f32; size.area()]),
+            |(w, outside, inside), p, (o, i): (f32, f32)| {
+                outside[p.y() * *w + p.x()] = o;
+                inside[p.y() * *w + p.x()] = i;
+            },
+        )
+        .first_valid_layer()
+        .all_attributes()
+        .from_file(path)
+        .map_err(|e| CaptureError::content(path, format!("cannot read distance EXR: {e}")))?;
+    let size = image.layer_data.size;
+    let (_, outside, inside) = image.layer_data.channel_data.pixels;
+    Ok(SilhouetteDistances { width: size.width(), height: size.height(), outside, inside })
+}
+
+impl Capture {
+    pub fn distance_cache_path(&self, camera: usize, frame: u32) -> PathBuf {
+        self.root.join("cache").join("distance").join(&self.cameras[camera].name).join(format!("{frame:06}.exr"))
+    }
+
+    /// Distance transforms of a camera's silhouette at a frame, from the cache when it is
+    /// newer than its source, otherwise computed and (if the folder is writable) cached.
+    pub fn distances(&self, camera: usize, frame: u32, key: &KeyOptions) -> Result<SilhouetteDistances, CaptureError> {
+        let cache = self.distance_cache_path(camera, frame);
+        let source = self.mask_source_path(camera, frame);
+        if let (Some(cached), Some(src)) = (modified(&cache), modified(&source)) {
+            if cached >= src {
+                let d = read_distances(&cache)?;
+                let cam = &self.cameras[camera];
+                if (d.width, d.height) == (cam.width as usize, cam.height as usize) {
+                    return Ok(d);
+                }
+                tracing::warn!("{}: cached size differs from camera {}; recomputing", cache.display(), cam.name);
+            }
+        }
+        let d = self.mask(camera, frame, key)?.distances();
+        if let Err(e) = write_distances(&cache, &d) {
+            tracing::warn!("distance transform not cached: {e}");
+        }
+        Ok(d)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exr_round_trip_is_exact() {
+        let dir = tempfile::tempdir().unwrap();
+        let mask: Vec<bool> = (0..35).map(|i| i % 7 > 2 && i / 7 > 1).collect();
+        let d = SilhouetteDistances::new(&mask, 7, 5);
+        let path = dir.path().join("a/b.exr");
+        write_distances(&path, &d).unwrap();
+        let back = read_distances(&path).unwrap();
+        assert_eq!((back.width, back.height), (7, 5));
+        assert_eq!(back.outside, d.outside);
+        assert_eq!(back.inside, d.inside);
+    }
+}

@@ -1,0 +1,204 @@
+//! The synthetic capture generator: renders a skinned character in motion from a ring of
+//! cameras and writes a complete capture (docs/DATASET.md), ground truth included.
+
+pub mod motion;
+pub mod render;
+pub mod rig;
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use glam::Vec3;
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use vinecs::lbs::linear_blend_skinning;
+use vinecs::mesh_io::write_mesh;
+use vinecs::{Camera, Pose, TriMesh};
+
+use crate::error::{write_json, CaptureError};
+use crate::format::*;
+use crate::gltf_character::Character;
+use render::{render_view, Appearance, Lighting, PARSING_LABELS};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MotionSource {
+    /// The character's first animation clip, looped; test frames fall between its keys.
+    Clip,
+    /// Smooth random joint rotations; test poses use another seed and wider ranges.
+    Random,
+}
+
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
+pub struct GeneratorOptions {
+    pub views: usize,
+    pub resolution: u32,
+    pub train_frames: usize,
+    pub test_frames: usize,
+    pub motion: MotionSource,
+    pub seed: u64,
+    pub fps: f32,
+    pub background: [u8; 3],
+}
+
+impl Default for GeneratorOptions {
+    fn default() -> Self {
+        GeneratorOptions { views: 8, resolution: 256, train_frames: 120, test_frames: 40, motion: MotionSource::Clip, seed: 1, fps: 24.0, background: [255, 0, 255] }
+    }
+}
+
+/// The capture's up axis: the generator always writes Z-up worlds.
+pub const UP: Vec3 = Vec3::Z;
+
+/// The surface of `character` in `pose` (LBS from its rest pose with its own weights).
+pub fn pose_character(character: &Character, pose: &Pose) -> Vec<Vec3> {
+    let rest = Pose::rest(character.skeleton.len());
+    let transforms = character.skeleton.skinning_transforms(&rest, pose);
+    linear_blend_skinning(&character.mesh.positions, &character.weights, &transforms)
+}
+
+fn camera_entry(c: &Camera) -> CameraEntry {
+    let r = c.rotation.transpose().to_cols_array_2d().map(|row| row.map(|x| x as f64));
+    CameraEntry {
+        name: c.name.clone(),
+        width: c.width,
+        height: c.height,
+        k: [[c.fx as f64, c.skew as f64, c.cx as f64], [0.0, c.fy as f64, c.cy as f64], [0.0, 0.0, 1.0]],
+        r,
+        t: c.translation.to_array().map(|x| x as f64),
+        distortion: c.has_distortion().then(|| c.distortion.map(|x| x as f64)),
+    }
+}
+
+fn f64s<const N: usize>(v: [f32; N]) -> [f64; N] {
+    v.map(|x| x as f64)
+}
+
+fn save_png<P: image::PixelWithColorType>(image: &image::ImageBuffer<P, Vec<P::Subpixel>>, path: &Path) -> Result<(), CaptureError>
+where
+    [P::Subpixel]: image::EncodableLayout,
+{
+    image.save(path).map_err(|e| CaptureError::content(path, format!("cannot write PNG: {e}")))
+}
+
+/// Writes a complete capture of `character` into `out`, which must be empty or absent.
+pub fn generate(character: &Character, options: &GeneratorOptions, out: &Path, show_progress: bool) -> Result<(), CaptureError> {
+    if out.exists() && std::fs::read_dir(out).map_err(|e| CaptureError::io(out, e))?.next().is_some() {
+        return Err(CaptureError::content(out, "output folder is not empty; choose a new folder so no capture is overwritten"));
+    }
+    if options.views == 0 || options.resolution == 0 || options.train_frames == 0 {
+        return Err(CaptureError::content(out, "need at least one view, one pixel and one training frame"));
+    }
+    let skeleton = &character.skeleton;
+    let (train, test) = match options.motion {
+        MotionSource::Clip => {
+            if character.clips.is_empty() {
+                return Err(CaptureError::content(out, format!("character '{}' has no animation clip; use --motion random", character.name)));
+            }
+            let train = character.sample_clip(0, options.fps, options.train_frames, 0.0);
+            let test = character.sample_clip(0, options.fps, options.test_frames, 0.5 / options.fps);
+            (train, test)
+        }
+        MotionSource::Random => {
+            let train = motion::random_motion(skeleton, UP, options.train_frames, options.fps, options.seed, 1.0);
+            let test = motion::random_motion(skeleton, UP, options.test_frames, options.fps, options.seed.wrapping_add(1_000_003), motion::TEST_RANGE_SCALE);
+            (train, test)
+        }
+    };
+    let poses: Vec<Pose> = train.into_iter().chain(test).collect();
+    let frame_count = poses.len();
+    let train_frames: Vec<u32> = (0..options.train_frames as u32).collect();
+    let test_frames: Vec<u32> = (options.train_frames as u32..frame_count as u32).collect();
+
+    let posed: Vec<Vec<Vec3>> = poses.par_iter().map(|p| pose_character(character, p)).collect();
+    let all: Vec<Vec3> = posed.iter().flatten().copied().collect();
+    let (lo, hi) = vinecs::mesh::bounds_of(&all);
+    let centre = (lo + hi) / 2.0;
+    let radius = all.iter().map(|p| (*p - centre).length()).fold(0.0, f32::max).max(1e-3);
+    let cameras = rig::two_rings(options.views, options.resolution, centre, radius, UP);
+    let distance = (cameras[0].centre() - centre).length();
+    let depth_range = ((distance - 2.0 * radius).max(0.01), distance + 2.0 * radius);
+    let side = UP.any_orthonormal_vector();
+    let lighting = Lighting { to_light: (UP + 0.6 * side + 0.3 * UP.cross(side)).normalize(), ambient: 0.35, background: options.background };
+    let appearance = Appearance::new(character);
+
+    for folder in ["images", "masks", "parsing"] {
+        for cam in &cameras {
+            let dir = out.join(folder).join(&cam.name);
+            std::fs::create_dir_all(&dir).map_err(|e| CaptureError::io(&dir, e))?;
+        }
+    }
+    let progress = if show_progress { ProgressBar::new(frame_count as u64) } else { ProgressBar::hidden() };
+    progress.set_style(ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames, {per_sec}, ETA {eta}").unwrap().progress_chars("=> "));
+    progress.set_message("rendering");
+    (0..frame_count).into_par_iter().try_for_each(|f| {
+        let mesh = character.mesh.with_positions(posed[f].clone());
+        let normals = mesh.vertex_normals_of(&mesh.positions);
+        for cam in &cameras {
+            let view = render_view(&appearance, &posed[f], &normals, cam, &lighting, depth_range);
+            let name = frame_file_name(f as u32);
+            save_png(&view.rgb, &out.join("images").join(&cam.name).join(&name))?;
+            save_png(&view.mask, &out.join("masks").join(&cam.name).join(&name))?;
+            save_png(&view.parsing, &out.join("parsing").join(&cam.name).join(&name))?;
+        }
+        progress.inc(1);
+        Ok::<_, CaptureError>(())
+    })?;
+    progress.finish_and_clear();
+
+    // Template: the canonical frame's surface with albedo colours.
+    let canonical_frame = 0u32;
+    let mut template = character.mesh.with_positions(posed[canonical_frame as usize].clone());
+    template.colors = Some(appearance.vertex_albedo());
+    let template_path = out.join("template").join("mesh.obj");
+    std::fs::create_dir_all(template_path.parent().unwrap()).map_err(|e| CaptureError::io(&template_path, e))?;
+    write_mesh(&template_path, &template).map_err(|e| CaptureError::content(&template_path, e.to_string()))?;
+    let gt_dir = out.join("gt");
+    std::fs::create_dir_all(&gt_dir).map_err(|e| CaptureError::io(&gt_dir, e))?;
+    test_frames.par_iter().try_for_each(|&f| {
+        let path = gt_dir.join(format!("{f:06}.ply"));
+        let gt = TriMesh::new(posed[f as usize].clone(), character.mesh.faces.clone());
+        write_mesh(&path, &gt).map_err(|e| CaptureError::content(&path, e.to_string()))
+    })?;
+
+    let mut splits = BTreeMap::new();
+    splits.insert("train".to_string(), train_frames);
+    splits.insert("test".to_string(), test_frames);
+    write_json(
+        &out.join("subject.json"),
+        &SubjectFile {
+            format: FORMAT_NAME.into(),
+            version: FORMAT_VERSION,
+            name: character.name.clone(),
+            units: "meters".into(),
+            up: f64s(UP.to_array()),
+            fps: options.fps as f64,
+            canonical_frame,
+            splits,
+            background: Some(options.background),
+            parsing_labels: Some(PARSING_LABELS.iter().map(|s| s.to_string()).collect()),
+        },
+    )?;
+    write_json(&out.join("cameras.json"), &CamerasFile { cameras: cameras.iter().map(camera_entry).collect() })?;
+    write_json(
+        &out.join("skeleton.json"),
+        &SkeletonFile {
+            joints: skeleton
+                .joints
+                .iter()
+                .map(|j| JointEntry { name: j.name.clone(), parent: j.parent.map_or(-1, |p| p as i64), offset: f64s(j.offset.to_array()), rotation: Some(f64s(j.rest_rotation.to_array())) })
+                .collect(),
+        },
+    )?;
+    write_json(
+        &out.join("motion.json"),
+        &MotionFile {
+            frames: poses
+                .iter()
+                .enumerate()
+                .map(|(f, p)| FrameEntry { frame: f as u32, root_translation: f64s(p.root_translation.to_array()), rotations: p.rotations.iter().map(|r| f64s(r.to_array())).collect() })
+                .collect(),
+        },
+    )?;
+    Ok(())
+}

@@ -1,0 +1,17 @@
+//! The VINECS capture format (docs/DATASET.md), glTF characters, and the synthetic capture
+//! generator that renders a character into a capture.
+
+pub mod animation;
+pub mod capture;
+pub mod distance_cache;
+pub mod error;
+pub mod format;
+pub mod gltf_character;
+pub mod masks;
+
+pub use capture::{Capture, Subject};
+pub use error::CaptureError;
+pub use gltf_character::Character;
+pub use masks::{KeyOptions, Mask};
+pub mod default_capture;
+pub mod generator;

@@ -1,0 +1,9 @@
+//! Networks and differentiable operators of VINECS on burn.
+//!
+//! The backend is chosen at run time through [`ComputeDevice`]; which backends exist is
+//! decided at build time by this crate's `ndarray` and `wgpu` features.
+
+pub mod device;
+
+pub use burn;
+pub use device::{ComputeDevice, DeviceError};

@@ -1,0 +1,122 @@
+//! Uniform and cotangent Laplacians as sparse matrices (faer), positive semi-definite
+//! convention: `(L x)_i = sum_j w_ij (x_i - x_j)`.
+
+use faer::sparse::{SparseColMat, Triplet};
+use glam::Vec3;
+
+use crate::mesh::TriMesh;
+use crate::topology;
+
+pub type SparseMatrix = SparseColMat<usize, f64>;
+
+fn assemble(n: usize, edge_weights: impl Iterator<Item = (usize, usize, f64)>) -> SparseMatrix {
+    let mut triplets = Vec::new();
+    let mut diagonal = vec![0.0; n];
+    for (a, b, w) in edge_weights {
+        triplets.push(Triplet::new(a, b, -w));
+        triplets.push(Triplet::new(b, a, -w));
+        diagonal[a] += w;
+        diagonal[b] += w;
+    }
+    triplets.extend(diagonal.iter().enumerate().map(|(i, &d)| Triplet::new(i, i, d)));
+    // Duplicate (row, col) entries are summed by faer.
+    SparseColMat::try_new_from_triplets(n, n, &triplets).expect("Laplacian indices are in range")
+}
+
+/// Graph Laplacian with unit edge weights.
+pub fn uniform_laplacian(mesh: &TriMesh) -> SparseMatrix {
+    let edges = topology::edges(mesh);
+    assemble(mesh.vertex_count(), edges.into_iter().map(|(a, b)| (a as usize, b as usize, 1.0)))
+}
+
+/// Cotangent Laplacian: `w_ij = (cot alpha_ij + cot beta_ij) / 2` over the angles opposite
+/// edge ij. Each triangle adds half the cotangent of each of its angles to the opposite edge.
+pub fn cotangent_laplacian(mesh: &TriMesh) -> SparseMatrix {
+    let weights = mesh.faces.iter().flat_map(|f| {
+        let p = f.map(|i| mesh.positions[i as usize].as_dvec3());
+        (0..3).map(move |k| {
+            let (i, j, o) = (k, (k + 1) % 3, (k + 2) % 3);
+            let (u, v) = (p[i] - p[o], p[j] - p[o]);
+            let cot = u.dot(v) / u.cross(v).length().max(1e-300);
+            (f[i] as usize, f[j] as usize, 0.5 * cot)
+        })
+    });
+    assemble(mesh.vertex_count(), weights)
+}
+
+/// Barycentric lumped mass: a third of the area of every triangle around a vertex.
+pub fn lumped_mass(mesh: &TriMesh) -> Vec<f64> {
+    let mut mass = vec![0.0; mesh.vertex_count()];
+    for (f, area) in mesh.faces.iter().zip(mesh.face_areas()) {
+        for &i in f {
+            mass[i as usize] += area as f64 / 3.0;
+        }
+    }
+    mass
+}
+
+/// `L x` for per-vertex 3-vectors.
+pub fn apply(laplacian: &SparseMatrix, x: &[Vec3]) -> Vec<Vec3> {
+    let mut out = vec![Vec3::ZERO; x.len()];
+    let (cols, rows, values) = (laplacian.col_ptr(), laplacian.row_idx(), laplacian.val());
+    for col in 0..laplacian.ncols() {
+        for k in cols[col]..cols[col + 1] {
+            out[rows[k]] += x[col] * values[k] as f32;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::tests::octahedron;
+
+    /// A 5 x 5 vertex grid in the plane z = 0, slightly irregular.
+    fn grid() -> TriMesh {
+        let mut positions = Vec::new();
+        for y in 0..5 {
+            for x in 0..5 {
+                let jitter = ((x * 7 + y * 3) % 5) as f32 * 0.03;
+                positions.push(Vec3::new(x as f32 + jitter, y as f32 - jitter, 0.0));
+            }
+        }
+        let mut faces = Vec::new();
+        for y in 0..4u32 {
+            for x in 0..4u32 {
+                let i = y * 5 + x;
+                faces.push([i, i + 1, i + 6]);
+                faces.push([i, i + 6, i + 5]);
+            }
+        }
+        TriMesh::new(positions, faces)
+    }
+
+    #[test]
+    fn cotangent_laplacian_annihilates_linear_functions_inside() {
+        let mesh = grid();
+        let l = cotangent_laplacian(&mesh);
+        let f: Vec<Vec3> = mesh.positions.iter().map(|p| Vec3::splat(2.0 * p.x - 0.5 * p.y + 1.0)).collect();
+        let lf = apply(&l, &f);
+        for y in 1..4 {
+            for x in 1..4 {
+                assert!(lf[y * 5 + x].length() < 1e-4, "interior vertex {x},{y}: {}", lf[y * 5 + x]);
+            }
+        }
+    }
+
+    #[test]
+    fn rows_sum_to_zero_and_uniform_diagonal_is_degree() {
+        let mesh = octahedron();
+        for l in [uniform_laplacian(&mesh), cotangent_laplacian(&mesh)] {
+            let ones = vec![Vec3::ONE; mesh.vertex_count()];
+            assert!(apply(&l, &ones).iter().all(|v| v.length() < 1e-6));
+        }
+        let l = uniform_laplacian(&mesh);
+        let mut e0 = vec![Vec3::ZERO; 6];
+        e0[0] = Vec3::ONE;
+        assert!((apply(&l, &e0)[0].x - 4.0).abs() < 1e-6);
+        let mass: f64 = lumped_mass(&mesh).iter().sum();
+        assert!((mass - mesh.surface_area() as f64).abs() < 1e-5);
+    }
+}

@@ -1,0 +1,18 @@
+//! Geometry core of VINECS: cameras, skeletons and kinematics, triangle meshes, the CPU
+//! rasteriser, Embree ray casting and distance transforms. Everything here is plain data
+//! and plain functions over slices; the burn operators build on it.
+
+pub mod camera;
+pub mod distance_transform;
+pub mod lbs;
+pub mod mesh;
+pub mod mesh_io;
+pub mod laplacian;
+pub mod raycast;
+pub mod rasterizer;
+pub mod skeleton;
+pub mod topology;
+
+pub use camera::Camera;
+pub use mesh::TriMesh;
+pub use skeleton::{Pose, Skeleton};

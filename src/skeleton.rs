@@ -1,0 +1,219 @@
+//! Joint hierarchy, pose vector and forward kinematics, in the capture format's convention:
+//! a joint's local transform is `T(offset [+ root translation]) * R(rest) * R(pose)` and its
+//! world transform is its parent's world transform times the local one (parents first).
+
+use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A};
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Joint {
+    pub name: String,
+    /// Index of the parent joint; `None` for the root. Parents come before children.
+    pub parent: Option<usize>,
+    /// Rest translation relative to the parent (world frame for the root).
+    pub offset: Vec3,
+    /// Rest orientation relative to the parent.
+    pub rest_rotation: Quat,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Skeleton {
+    pub joints: Vec<Joint>,
+}
+
+/// One skeletal pose: the root translation t and one local axis-angle rotation per joint
+/// (entry 0 is the root rotation alpha, the others are rho).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Pose {
+    pub root_translation: Vec3,
+    pub rotations: Vec<Vec3>,
+}
+
+/// Rotation by an axis-angle vector (angle = its length).
+pub fn axis_angle_to_quat(v: Vec3) -> Quat {
+    let angle = v.length();
+    if angle < 1e-12 { Quat::IDENTITY } else { Quat::from_axis_angle(v / angle, angle) }
+}
+
+/// Axis-angle vector of a rotation, with angle in [0, pi].
+pub fn quat_to_axis_angle(q: Quat) -> Vec3 {
+    let q = if q.w < 0.0 { -q } else { q };
+    let (axis, angle) = q.to_axis_angle();
+    if angle.abs() < 1e-12 { Vec3::ZERO } else { axis * angle }
+}
+
+impl Pose {
+    pub fn rest(joint_count: usize) -> Pose {
+        Pose { root_translation: Vec3::ZERO, rotations: vec![Vec3::ZERO; joint_count] }
+    }
+
+    /// theta = [alpha (3), t (3), rho (3 (J - 1))].
+    pub fn to_theta(&self) -> Vec<f32> {
+        let mut theta = Vec::with_capacity(3 * self.rotations.len() + 3);
+        theta.extend_from_slice(&self.rotations[0].to_array());
+        theta.extend_from_slice(&self.root_translation.to_array());
+        for r in &self.rotations[1..] {
+            theta.extend_from_slice(&r.to_array());
+        }
+        theta
+    }
+
+    /// Inverse of [`Pose::to_theta`]; `None` unless `theta.len() == 3 J + 3` for some J >= 1.
+    pub fn from_theta(theta: &[f32]) -> Option<Pose> {
+        if theta.len() < 6 || theta.len() % 3 != 0 {
+            return None;
+        }
+        let v = |i: usize| Vec3::new(theta[i], theta[i + 1], theta[i + 2]);
+        let mut rotations = vec![v(0)];
+        rotations.extend((6..theta.len()).step_by(3).map(v));
+        Some(Pose { root_translation: v(3), rotations })
+    }
+}
+
+impl Skeleton {
+    pub fn len(&self) -> usize {
+        self.joints.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.joints.is_empty()
+    }
+
+    pub fn children(&self, joint: usize) -> impl Iterator<Item = usize> + '_ {
+        self.joints.iter().enumerate().filter(move |(_, j)| j.parent == Some(joint)).map(|(i, _)| i)
+    }
+
+    pub fn find(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j.name == name)
+    }
+
+    /// World transform of every joint in `pose`. Panics if the pose's joint count differs;
+    /// the capture reader guarantees it for user data.
+    pub fn forward_kinematics(&self, pose: &Pose) -> Vec<Affine3A> {
+        assert_eq!(pose.rotations.len(), self.joints.len(), "pose and skeleton joint counts differ");
+        let mut world: Vec<Affine3A> = Vec::with_capacity(self.joints.len());
+        for (i, joint) in self.joints.iter().enumerate() {
+            let translation = match joint.parent {
+                None => joint.offset + pose.root_translation,
+                Some(_) => joint.offset,
+            };
+            let rotation = joint.rest_rotation * axis_angle_to_quat(pose.rotations[i]);
+            let local = Affine3A::from_rotation_translation(rotation, translation);
+            world.push(match joint.parent {
+                None => local,
+                Some(p) => world[p] * local,
+            });
+        }
+        world
+    }
+
+    /// World joint positions in `pose`.
+    pub fn joint_positions(&self, pose: &Pose) -> Vec<Vec3> {
+        self.forward_kinematics(pose).iter().map(|t| Vec3::from(t.translation)).collect()
+    }
+
+    /// Skinning transforms `G_j(theta) G_j(theta_c)^-1` that carry the surface from the
+    /// canonical pose `canonical` to `pose` (input of linear blend skinning).
+    pub fn skinning_transforms(&self, canonical: &Pose, pose: &Pose) -> Vec<Affine3A> {
+        let from = self.forward_kinematics(canonical);
+        let to = self.forward_kinematics(pose);
+        to.iter().zip(&from).map(|(g, g_c)| *g * g_c.inverse()).collect()
+    }
+
+    /// The pose fed to SkinNet: no global translation and no yaw about `up`. The root's
+    /// rotation relative to its rest orientation loses its twist about `up` (swing-twist
+    /// decomposition); the result is `[alpha' (3), rho (3 (J - 1))]`, zero at rest.
+    pub fn normalized_pose(&self, pose: &Pose, up: Vec3) -> Vec<f32> {
+        let up = up.normalize();
+        let rest = self.joints[0].rest_rotation;
+        let world_delta = rest * axis_angle_to_quat(pose.rotations[0]) * rest.inverse();
+        let axis_part = Vec3::from(world_delta.xyz()).dot(up) * up;
+        let twist = Quat::from_xyzw(axis_part.x, axis_part.y, axis_part.z, world_delta.w);
+        let yaw = if twist.length_squared() < 1e-12 { Quat::IDENTITY } else { twist.normalize() };
+        let without_yaw = yaw.inverse() * world_delta;
+        let root = quat_to_axis_angle(rest.inverse() * without_yaw * rest);
+        let mut out = Vec::with_capacity(3 * pose.rotations.len());
+        out.extend_from_slice(&root.to_array());
+        for r in &pose.rotations[1..] {
+            out.extend_from_slice(&r.to_array());
+        }
+        out
+    }
+
+    /// Rotation matrices of the joints' world transforms (for tests and diagnostics).
+    pub fn world_rotations(&self, pose: &Pose) -> Vec<Mat3A> {
+        self.forward_kinematics(pose).iter().map(|t| t.matrix3).collect()
+    }
+}
+
+/// Applies an affine transform to a point.
+pub fn transform_point(t: &Affine3A, p: Vec3) -> Vec3 {
+    Vec3::from(t.transform_point3a(Vec3A::from(p)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn chain() -> Skeleton {
+        let joint = |name: &str, parent, offset| Joint { name: name.into(), parent, offset, rest_rotation: Quat::IDENTITY };
+        Skeleton {
+            joints: vec![
+                joint("root", None, Vec3::new(0.0, 0.0, 1.0)),
+                joint("a", Some(0), Vec3::new(0.0, 0.0, 0.5)),
+                joint("b", Some(1), Vec3::new(0.0, 0.0, 0.5)),
+            ],
+        }
+    }
+
+    #[test]
+    fn forward_kinematics_rotates_children() {
+        let skeleton = chain();
+        let mut pose = Pose::rest(3);
+        pose.rotations[1] = Vec3::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0);
+        pose.root_translation = Vec3::new(1.0, 0.0, 0.0);
+        let p = skeleton.joint_positions(&pose);
+        assert!((p[1] - Vec3::new(1.0, 0.0, 1.5)).length() < 1e-6);
+        // Rotating 90 degrees about x sends the child's +z offset to -y.
+        assert!((p[2] - Vec3::new(1.0, -0.5, 1.5)).length() < 1e-6, "{}", p[2]);
+    }
+
+    #[test]
+    fn theta_round_trip() {
+        let pose = Pose { root_translation: Vec3::new(1.0, 2.0, 3.0), rotations: vec![Vec3::X, Vec3::Y, Vec3::Z] };
+        let theta = pose.to_theta();
+        assert_eq!(theta.len(), 12);
+        assert_eq!(&theta[3..6], &[1.0, 2.0, 3.0]);
+        assert_eq!(Pose::from_theta(&theta).unwrap(), pose);
+        assert!(Pose::from_theta(&theta[..11]).is_none());
+    }
+
+    #[test]
+    fn normalized_pose_drops_yaw_and_translation_but_keeps_tilt() {
+        let skeleton = chain();
+        let mut pose = Pose::rest(3);
+        pose.rotations[2] = Vec3::new(0.3, 0.0, 0.0);
+        let reference = skeleton.normalized_pose(&pose, Vec3::Z);
+        let mut yawed = pose.clone();
+        yawed.rotations[0] = Vec3::new(0.0, 0.0, 1.1);
+        yawed.root_translation = Vec3::new(3.0, -2.0, 0.5);
+        let n = skeleton.normalized_pose(&yawed, Vec3::Z);
+        for (a, b) in n.iter().zip(&reference) {
+            assert!((a - b).abs() < 1e-5, "{n:?} vs {reference:?}");
+        }
+        let mut tilted = pose.clone();
+        // A yaw of 0.9 after a tilt of 0.4 about x keeps exactly the tilt.
+        tilted.rotations[0] = quat_to_axis_angle(Quat::from_rotation_z(0.9) * Quat::from_rotation_x(0.4));
+        let t = skeleton.normalized_pose(&tilted, Vec3::Z);
+        assert!((Vec3::new(t[0], t[1], t[2]) - Vec3::new(0.4, 0.0, 0.0)).length() < 1e-5, "{t:?}");
+    }
+
+    #[test]
+    fn skinning_transforms_are_identity_for_the_canonical_pose() {
+        let skeleton = chain();
+        let mut canonical = Pose::rest(3);
+        canonical.rotations[1] = Vec3::new(0.2, 0.1, -0.3);
+        for g in skeleton.skinning_transforms(&canonical, &canonical) {
+            assert!(g.abs_diff_eq(Affine3A::IDENTITY, 1e-6));
+        }
+    }
+}
