@@ -249,12 +249,12 @@ fn read_subject(file: &Path, motion: &BTreeMap<u32, Pose>) -> Result<Subject, Ca
         return Err(CaptureError::field(file, "canonical_frame", "a frame listed in motion.json", s.canonical_frame));
     }
     let mut seen: BTreeMap<u32, &str> = BTreeMap::new();
-    for (split, frames) in &s.splits {
-        if split != "train" && split != "test" {
-            return Err(CaptureError::field(file, format!("splits.{split}"), "only the splits \"train\" and \"test\"", format!("\"{split}\"")));
-        }
+    if let Some(split) = s.splits.keys().find(|k| *k != "train" && *k != "test") {
+        return Err(CaptureError::field(file, format!("splits.{split}"), "only the splits \"train\" and \"test\"", format!("\"{split}\"")));
+    }
+    for (split, frames) in ["train", "test"].iter().filter_map(|k| s.splits.get_key_value(*k)) {
         for (i, &frame) in frames.iter().enumerate() {
-            if let Some(other) = seen.insert(frame, split) {
+            if let Some(other) = seen.insert(frame, split.as_str()) {
                 let expected = if other == split { "each frame once".to_string() } else { format!("a frame in one split only (frame {frame} is also in \"{other}\")") };
                 return Err(CaptureError::field(file, format!("splits.{split}[{i}]"), expected, frame));
             }

@@ -51,8 +51,8 @@ pub struct Character {
     /// Default local transform and parent of every glTF node.
     node_defaults: Vec<(Vec3, Quat, Vec3)>,
     node_parents: Vec<Option<usize>>,
-    /// Maps glTF's frame to the capture frame (glTF +Y to `up`).
-    to_capture: Affine3A,
+    /// Maps glTF's world to the capture world (glTF +Y to `up`).
+    up_axis: Affine3A,
 }
 
 /// The rotation taking glTF's +Y up axis to `up`.
@@ -71,7 +71,7 @@ impl Character {
     pub fn from_slice(bytes: &[u8], file: &str, up: Vec3) -> Result<Character, CharacterError> {
         let (document, buffers, images) = gltf::import_slice(bytes).map_err(|e| CharacterError::Read { file: file.to_string(), message: e.to_string() })?;
         let err = |message: String| CharacterError::Content { file: file.to_string(), message };
-        let to_capture = Affine3A::from_quat(gltf_to_capture(up));
+        let up_axis = Affine3A::from_quat(gltf_to_capture(up));
 
         let node_count = document.nodes().count();
         let mut node_parents = vec![None; node_count];
@@ -92,6 +92,15 @@ impl Character {
         let skin = skinned.first().and_then(|n| n.skin()).ok_or_else(|| err("no skinned mesh (a node with both a mesh and a skin)".into()))?;
         if skinned.iter().any(|n| n.skin().map(|s| s.index()) != Some(skin.index())) {
             return Err(err("skinned meshes use different skins; one skeleton per character is supported".into()));
+        }
+
+        // Skinned vertices land at `sum_j w_j J_j IBM_j v` in glTF's world; at the bind pose
+        // `J_j IBM_j` is the skinned node's own world transform, which therefore places the
+        // rest surface (and, times the inverse bind matrices, the rest skeleton).
+        let mesh_world = node_world_default(skinned[0].index(), &node_defaults, &node_parents);
+        let to_capture = up_axis * mesh_world;
+        if skinned.iter().any(|n| !node_world_default(n.index(), &node_defaults, &node_parents).abs_diff_eq(mesh_world, 1e-5)) {
+            tracing::warn!("{file}: skinned nodes sit at different transforms; the first one's places the rest surface");
         }
 
         // Joints in parents-first order: pre-order over the node tree.
@@ -261,7 +270,7 @@ impl Character {
             joint_nodes,
             node_defaults,
             node_parents,
-            to_capture,
+            up_axis,
         })
     }
 
@@ -305,7 +314,7 @@ impl Character {
     /// offsets is returned with the pose so callers can warn.
     pub fn pose_at(&self, clip: usize, t: f32) -> (Pose, f32) {
         let globals = self.node_globals(Some(&self.clips[clip]), t);
-        let world: Vec<Affine3A> = self.joint_nodes.iter().map(|&n| self.to_capture * globals[n]).collect();
+        let world: Vec<Affine3A> = self.joint_nodes.iter().map(|&n| self.up_axis * globals[n]).collect();
         let mut pose = Pose::rest(self.skeleton.len());
         let mut deviation = 0.0f32;
         for (j, joint) in self.skeleton.joints.iter().enumerate() {
@@ -341,6 +350,18 @@ impl Character {
         }
         poses
     }
+}
+
+/// Default world transform of a glTF node (product of its ancestors' local transforms).
+fn node_world_default(node: usize, defaults: &[(Vec3, Quat, Vec3)], parents: &[Option<usize>]) -> Affine3A {
+    let mut world = Affine3A::IDENTITY;
+    let mut at = Some(node);
+    while let Some(n) = at {
+        let (t, r, s) = defaults[n];
+        world = Affine3A::from_scale_rotation_translation(s, r, t) * world;
+        at = parents[n];
+    }
+    world
 }
 
 fn to_rgba(data: &gltf::image::Data) -> image::RgbaImage {

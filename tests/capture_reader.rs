@@ -1,0 +1,120 @@
+//! The capture reader accepts exactly the format and rejects each kind of bad input with an
+//! error naming the file, the field and what was expected.
+
+use std::path::{Path, PathBuf};
+
+use serde_json::Value;
+use vinecs_datasets::default_capture::cesium_man;
+use vinecs_datasets::generator::{generate, GeneratorOptions};
+use vinecs_datasets::Capture;
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.path().is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), target).unwrap();
+        }
+    }
+}
+
+struct Fixture {
+    dir: tempfile::TempDir,
+    good: PathBuf,
+}
+
+impl Fixture {
+    fn new() -> Fixture {
+        let dir = tempfile::tempdir().unwrap();
+        let good = dir.path().join("good");
+        let options = GeneratorOptions { views: 2, resolution: 32, train_frames: 2, test_frames: 1, ..GeneratorOptions::default() };
+        generate(&cesium_man().unwrap(), &options, &good, false).unwrap();
+        Fixture { dir, good }
+    }
+
+    /// A copy of the good capture with one change, and the error opening it gives.
+    fn error_after(&self, name: &str, change: impl FnOnce(&Path)) -> String {
+        let bad = self.dir.path().join(name);
+        copy_dir(&self.good, &bad);
+        change(&bad);
+        match Capture::open(&bad) {
+            Ok(_) => panic!("{name}: the reader accepted a bad capture"),
+            Err(e) => e.to_string(),
+        }
+    }
+}
+
+fn edit_json(path: &Path, edit: impl FnOnce(&mut Value)) {
+    let mut value: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    edit(&mut value);
+    std::fs::write(path, serde_json::to_string_pretty(&value).unwrap()).unwrap();
+}
+
+fn assert_mentions(error: &str, words: &[&str]) {
+    for w in words {
+        assert!(error.contains(w), "error does not mention '{w}': {error}");
+    }
+}
+
+#[test]
+fn reader_accepts_the_generated_capture() {
+    let fixture = Fixture::new();
+    let capture = Capture::open(&fixture.good).unwrap();
+    assert_eq!(capture.skeleton.len(), 19);
+    assert_eq!(capture.used_frames(), vec![0, 1, 2]);
+}
+
+#[test]
+fn reader_rejects_bad_captures_precisely() {
+    let f = Fixture::new();
+
+    let e = f.error_after("missing", |d| std::fs::remove_file(d.join("cameras.json")).unwrap());
+    assert_mentions(&e, &["cameras.json", "missing"]);
+
+    let e = f.error_after("joints", |d| edit_json(&d.join("motion.json"), |v| drop(v["frames"][1]["rotations"].as_array_mut().unwrap().pop())));
+    assert_mentions(&e, &["motion.json", "frames[1].rotations", "expected 19", "found 18"]);
+
+    let e = f.error_after("nan", |d| {
+        let path = d.join("motion.json");
+        let text = std::fs::read_to_string(&path).unwrap().replacen("\"root_translation\": [\n        ", "\"root_translation\": [\n        NaN, ", 1);
+        std::fs::write(&path, text).unwrap();
+    });
+    assert_mentions(&e, &["motion.json", "frames[0].root_translation", "line"]);
+
+    let e = f.error_after("quaternion", |d| edit_json(&d.join("skeleton.json"), |v| v["joints"][3]["rotation"] = serde_json::json!([0.0, 0.0, 0.5, 0.5])));
+    assert_mentions(&e, &["skeleton.json", "joints[3].rotation", "unit quaternion", "norm 0.707"]);
+
+    let e = f.error_after("focal", |d| edit_json(&d.join("cameras.json"), |v| v["cameras"][1]["K"][0][0] = serde_json::json!(-5.0)));
+    assert_mentions(&e, &["cameras.json", "cameras[1].K[0][0]", "positive focal length", "-5"]);
+
+    let e = f.error_after("size", |d| image::RgbImage::new(16, 16).save(d.join("images/cam01/000002.png")).unwrap());
+    assert_mentions(&e, &["images/cam01/000002.png", "size", "32x32", "16x16"]);
+
+    let e = f.error_after("splits", |d| edit_json(&d.join("subject.json"), |v| v["splits"]["test"].as_array_mut().unwrap().push(serde_json::json!(1))));
+    assert_mentions(&e, &["subject.json", "splits.test[1]", "one split only", "also in \"train\""]);
+}
+
+#[test]
+fn reader_rejects_other_departures_from_the_format() {
+    let f = Fixture::new();
+    let e = f.error_after("unknown-field", |d| edit_json(&d.join("subject.json"), |v| v["fsp"] = serde_json::json!(24)));
+    assert_mentions(&e, &["subject.json", "unknown field `fsp`"]);
+    let e = f.error_after("version", |d| edit_json(&d.join("subject.json"), |v| v["version"] = serde_json::json!(2)));
+    assert_mentions(&e, &["subject.json", "`version`", "expected 1, found 2"]);
+    let e = f.error_after("rotation", |d| edit_json(&d.join("cameras.json"), |v| v["cameras"][0]["R"][0][0] = serde_json::json!(2.0)));
+    assert_mentions(&e, &["cameras.json", "cameras[0].R", "rotation matrix"]);
+    let e = f.error_after("parent", |d| edit_json(&d.join("skeleton.json"), |v| v["joints"][2]["parent"] = serde_json::json!(5)));
+    assert_mentions(&e, &["skeleton.json", "joints[2].parent", "earlier joint"]);
+    let e = f.error_after("no-mask-no-key", |d| {
+        std::fs::remove_dir_all(d.join("masks")).unwrap();
+        edit_json(&d.join("subject.json"), |v| drop(v.as_object_mut().unwrap().remove("background")));
+    });
+    assert_mentions(&e, &["subject.json", "background", "no masks/"]);
+    let e = f.error_after("stray-camera", |d| std::fs::create_dir_all(d.join("images/cam99")).unwrap());
+    assert_mentions(&e, &["images/cam99", "no camera of that name"]);
+    let e = f.error_after("grey-image", |d| image::GrayImage::new(32, 32).save(d.join("images/cam00/000000.png")).unwrap());
+    assert_mentions(&e, &["images/cam00/000000.png", "colour type", "8-bit RGB"]);
+}

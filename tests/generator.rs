@@ -1,0 +1,95 @@
+//! The capture generator on CesiumMan: what it writes is a valid capture whose ground truth
+//! agrees with its masks, for the clip and for random motion.
+
+use vinecs_datasets::default_capture::cesium_man;
+use vinecs_datasets::generator::{generate, GeneratorOptions, MotionSource};
+use vinecs_datasets::{Capture, KeyOptions};
+
+fn render(motion: MotionSource) -> (tempfile::TempDir, Capture) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("capture");
+    let options = GeneratorOptions { train_frames: 6, test_frames: 4, motion, ..GeneratorOptions::default() };
+    generate(&cesium_man().unwrap(), &options, &out, false).unwrap();
+    let capture = Capture::open(&out).unwrap();
+    (dir, capture)
+}
+
+/// Fraction of gt vertex projections (every test frame and view) that land on a foreground
+/// pixel, exactly and within one pixel. Vertices on the silhouette lie on the mask's edge, so
+/// about half of them fall on the background side of a binary mask: the tolerant count is
+/// the meaningful one.
+fn inside_fraction(capture: &Capture) -> (f64, f64) {
+    let (mut exact, mut near, mut total) = (0usize, 0usize, 0usize);
+    for &frame in &capture.subject.test {
+        let gt = capture.gt(frame).unwrap().expect("every test frame has a gt mesh");
+        for camera in 0..capture.cameras.len() {
+            let mask = capture.mask(camera, frame, &KeyOptions::default()).unwrap();
+            let at = |x: i64, y: i64| (0..mask.width as i64).contains(&x) && (0..mask.height as i64).contains(&y) && mask.data[y as usize * mask.width + x as usize];
+            let cam = &capture.cameras[camera];
+            for &p in &gt.positions {
+                total += 1;
+                let Some((pixel, _)) = cam.project(p) else { continue };
+                let (x, y) = (pixel.x.floor() as i64, pixel.y.floor() as i64);
+                exact += at(x, y) as usize;
+                near += (-1..=1).any(|dy| (-1..=1).any(|dx| at(x + dx, y + dy))) as usize;
+            }
+        }
+    }
+    (exact as f64 / total as f64, near as f64 / total as f64)
+}
+
+#[test]
+fn clip_capture_is_complete_and_gt_projects_into_masks() {
+    let (_dir, capture) = render(MotionSource::Clip);
+    assert_eq!(capture.cameras.len(), 8);
+    assert_eq!((capture.subject.train.len(), capture.subject.test.len()), (6, 4));
+    assert!(capture.has_masks && capture.has_parsing);
+    let template = capture.template().unwrap().expect("template/mesh.obj");
+    assert_eq!(template.vertex_count(), 3273);
+    assert!(template.colors.is_some());
+    let (exact, near) = inside_fraction(&capture);
+    println!("clip: gt vertex projections inside the masks: {:.3}% exactly, {:.3}% within one pixel", 100.0 * exact, 100.0 * near);
+    assert!(near >= 0.99 && exact >= 0.85, "{exact} {near}");
+}
+
+#[test]
+fn random_capture_gt_projects_into_masks_and_keyed_masks_agree() {
+    let (_dir, capture) = render(MotionSource::Random);
+    let (exact, near) = inside_fraction(&capture);
+    println!("random: gt vertex projections inside the masks: {:.3}% exactly, {:.3}% within one pixel", 100.0 * exact, 100.0 * near);
+    assert!(near >= 0.99 && exact >= 0.85, "{exact} {near}");
+    // Keying the RGB image against the background colour recovers the written mask.
+    let frame = capture.subject.train[0];
+    let written = capture.mask(0, frame, &KeyOptions::default()).unwrap();
+    let keyed = vinecs_datasets::masks::key_mask(&capture.image(0, frame).unwrap(), capture.subject.background.unwrap(), &KeyOptions::default());
+    assert!(written.iou(&keyed) > 0.98, "IoU {}", written.iou(&keyed));
+}
+
+#[test]
+fn test_poses_of_random_motion_differ_from_training_poses() {
+    let (_dir, capture) = render(MotionSource::Random);
+    let spread = |frames: &[u32]| {
+        frames.iter().map(|f| capture.pose(*f).unwrap().rotations.iter().skip(1).map(|r| r.length()).fold(0.0f32, f32::max)).fold(0.0f32, f32::max)
+    };
+    let (train, test) = (spread(&capture.subject.train), spread(&capture.subject.test));
+    assert!(capture.pose(capture.subject.test[0]) != capture.pose(capture.subject.train[0]));
+    assert!(train > 0.05 && test > 0.05, "{train} {test}");
+}
+
+#[test]
+fn distance_transforms_are_cached_and_reused() {
+    let (_dir, capture) = render(MotionSource::Clip);
+    let frame = capture.subject.train[0];
+    let first = capture.distances(2, frame, &KeyOptions::default()).unwrap();
+    let cache = capture.distance_cache_path(2, frame);
+    assert!(cache.exists());
+    let stamp = std::fs::metadata(&cache).unwrap().modified().unwrap();
+    let second = capture.distances(2, frame, &KeyOptions::default()).unwrap();
+    assert_eq!(std::fs::metadata(&cache).unwrap().modified().unwrap(), stamp, "cache rewritten");
+    assert_eq!(first.outside, second.outside);
+    let mask = capture.mask(2, frame, &KeyOptions::default()).unwrap();
+    for (k, &m) in mask.data.iter().enumerate() {
+        assert_eq!(m, first.outside[k] == 0.0);
+        assert_eq!(!m, first.inside[k] == 0.0);
+    }
+}
