@@ -29,10 +29,9 @@ pub fn uniform_laplacian(mesh: &TriMesh) -> SparseMatrix {
     assemble(mesh.vertex_count(), edges.into_iter().map(|(a, b)| (a as usize, b as usize, 1.0)))
 }
 
-/// Cotangent Laplacian: `w_ij = (cot alpha_ij + cot beta_ij) / 2` over the angles opposite
-/// edge ij. Each triangle adds half the cotangent of each of its angles to the opposite edge.
-pub fn cotangent_laplacian(mesh: &TriMesh) -> SparseMatrix {
-    let weights = mesh.faces.iter().flat_map(|f| {
+/// Half-cotangents of every triangle angle, credited to the opposite edge: `(i, j, cot / 2)`.
+fn half_cotangents(mesh: &TriMesh) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+    mesh.faces.iter().flat_map(|f| {
         let p = f.map(|i| mesh.positions[i as usize].as_dvec3());
         (0..3).map(move |k| {
             let (i, j, o) = (k, (k + 1) % 3, (k + 2) % 3);
@@ -40,8 +39,25 @@ pub fn cotangent_laplacian(mesh: &TriMesh) -> SparseMatrix {
             let cot = u.dot(v) / u.cross(v).length().max(1e-300);
             (f[i] as usize, f[j] as usize, 0.5 * cot)
         })
-    });
-    assemble(mesh.vertex_count(), weights)
+    })
+}
+
+/// Cotangent Laplacian: `w_ij = (cot alpha_ij + cot beta_ij) / 2` over the angles opposite
+/// edge ij. Each triangle adds half the cotangent of each of its angles to the opposite edge.
+pub fn cotangent_laplacian(mesh: &TriMesh) -> SparseMatrix {
+    assemble(mesh.vertex_count(), half_cotangents(mesh))
+}
+
+/// Largest cotangent kept by [`cotangent_laplacian_clamped`]: a near-degenerate triangle
+/// would otherwise dominate its rows and ruin the conditioning.
+const MAX_COTANGENT: f64 = 1e3;
+
+/// The cotangent Laplacian with every angle's cotangent clamped to `[0, MAX_COTANGENT]`:
+/// obtuse angles no longer produce negative edge weights, so the matrix is positive
+/// semi-definite and diagonally dominant on any mesh (Cholesky-safe), at the price of exactness
+/// on linear functions near obtuse triangles.
+pub fn cotangent_laplacian_clamped(mesh: &TriMesh) -> SparseMatrix {
+    assemble(mesh.vertex_count(), half_cotangents(mesh).map(|(i, j, w)| (i, j, w.clamp(0.0, 0.5 * MAX_COTANGENT))))
 }
 
 /// Barycentric lumped mass: a third of the area of every triangle around a vertex.
@@ -53,6 +69,63 @@ pub fn lumped_mass(mesh: &TriMesh) -> Vec<f64> {
         }
     }
     mass
+}
+
+/// A sparse Cholesky factorisation, factored once and reused for many right-hand sides.
+pub struct SpdSolver {
+    llt: faer::sparse::linalg::solvers::Llt<usize, f64>,
+    n: usize,
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error("sparse Cholesky factorisation failed ({0}); the matrix is not symmetric positive definite")]
+pub struct FactorError(String);
+
+impl SpdSolver {
+    pub fn new(matrix: &SparseMatrix) -> Result<SpdSolver, FactorError> {
+        let llt = matrix.sp_cholesky(faer::Side::Lower).map_err(|e| FactorError(format!("{e:?}")))?;
+        Ok(SpdSolver { llt, n: matrix.nrows() })
+    }
+
+    /// Solves for each column of `rhs` (`n x k`, column-major as `columns[k][i]`) in place.
+    pub fn solve_columns(&self, columns: &mut [Vec<f64>]) {
+        use faer::prelude::Solve;
+        if columns.is_empty() {
+            return;
+        }
+        let mut rhs = faer::Mat::<f64>::from_fn(self.n, columns.len(), |i, j| columns[j][i]);
+        self.llt.solve_in_place(rhs.as_mut());
+        for (j, column) in columns.iter_mut().enumerate() {
+            for (i, x) in column.iter_mut().enumerate() {
+                *x = rhs[(i, j)];
+            }
+        }
+    }
+}
+
+/// `A + diag(d)` for a sparse matrix.
+pub fn add_diagonal(matrix: &SparseMatrix, diagonal: &[f64]) -> SparseMatrix {
+    let mut triplets = Vec::with_capacity(matrix.compute_nnz() + diagonal.len());
+    let (cols, rows, values) = (matrix.col_ptr(), matrix.row_idx(), matrix.val());
+    for col in 0..matrix.ncols() {
+        for k in cols[col]..cols[col + 1] {
+            triplets.push(Triplet::new(rows[k], col, values[k]));
+        }
+    }
+    triplets.extend(diagonal.iter().enumerate().map(|(i, &d)| Triplet::new(i, i, d)));
+    SparseColMat::try_new_from_triplets(matrix.nrows(), matrix.ncols(), &triplets).expect("same shape")
+}
+
+/// `A x` for a scalar field.
+pub fn multiply(matrix: &SparseMatrix, x: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; matrix.nrows()];
+    let (cols, rows, values) = (matrix.col_ptr(), matrix.row_idx(), matrix.val());
+    for col in 0..matrix.ncols() {
+        for k in cols[col]..cols[col + 1] {
+            out[rows[k]] += values[k] * x[col];
+        }
+    }
+    out
 }
 
 /// `L x` for per-vertex 3-vectors.
@@ -108,7 +181,7 @@ mod tests {
     #[test]
     fn rows_sum_to_zero_and_uniform_diagonal_is_degree() {
         let mesh = octahedron();
-        for l in [uniform_laplacian(&mesh), cotangent_laplacian(&mesh)] {
+        for l in [uniform_laplacian(&mesh), cotangent_laplacian(&mesh), cotangent_laplacian_clamped(&mesh)] {
             let ones = vec![Vec3::ONE; mesh.vertex_count()];
             assert!(apply(&l, &ones).iter().all(|v| v.length() < 1e-6));
         }

@@ -2,8 +2,11 @@
 //! rasteriser, Embree ray casting and distance transforms. Everything here is plain data
 //! and plain functions over slices; the burn operators build on it.
 
+pub mod bone_heat;
 pub mod camera;
+pub mod decimate;
 pub mod distance_transform;
+pub mod geodesic;
 pub mod lbs;
 pub mod mesh;
 pub mod mesh_io;
@@ -12,6 +15,7 @@ pub mod raycast;
 pub mod rasterizer;
 pub mod skeleton;
 pub mod topology;
+pub mod visibility;
 
 pub use camera::Camera;
 pub use mesh::TriMesh;
