@@ -31,7 +31,7 @@ const HEAT: f64 = 1.0;
 const TIE_TOLERANCE: f32 = 1.0001;
 
 /// How each vertex got its weights.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct BoneHeatReport {
     /// Heated directly: the vertex sees its nearest bone.
     pub heated: usize,

@@ -73,12 +73,18 @@ impl HeatGeodesics {
                     let e = offset.entry(c).or_insert(f64::INFINITY);
                     *e = f64::min(*e, phi[s as usize]);
                 }
-                (0..n)
+                let mut d: Vec<f32> = (0..n)
                     .map(|v| match offset.get(&self.component[v]) {
                         Some(&o) => (phi[v] - o).max(0.0) as f32,
                         None => f32::INFINITY,
                     })
-                    .collect()
+                    .collect();
+                // Inside a large source set the heat is nearly flat and its normalised gradient
+                // meaningless; members are at distance zero by definition.
+                for &s in set {
+                    d[s as usize] = 0.0;
+                }
+                d
             })
             .collect()
     }

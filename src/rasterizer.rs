@@ -18,20 +18,20 @@ const BAND_ROWS: usize = 16;
 /// One rasterised view, `height * width` pixels in row-major order.
 pub type Raster = Vec<[f32; 4]>;
 
-/// Screen-space set-up of one triangle shared by all of its pixels.
+/// Screen-space set-up of one triangle shared by all of its pixels: its screen barycentrics
+/// and depth as planes `a x + b y + c` over pixel coordinates.
 #[derive(Clone, Copy)]
 struct Setup {
-    s: [[f32; 2]; 3],
+    /// Barycentric planes of the three corners, `[a, b, c]` each, in coordinates relative to
+    /// `origin` (the first corner) so that `c` stays small and shared edges stay watertight.
+    bary: [[f32; 3]; 3],
+    origin: [f32; 2],
+    /// `1 / a` of each barycentric plane (infinite where `a` is zero).
+    inv_slope: [f32; 3],
     depth: [f32; 3],
     inv_w: [f32; 3],
-    inv_area: f32,
     x_range: (usize, usize),
     y_range: (usize, usize),
-}
-
-#[inline]
-fn edge(a: [f32; 2], b: [f32; 2], p: [f32; 2]) -> f32 {
-    (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
 }
 
 fn setup(clip: &[[f32; 4]], face: [u32; 3], width: usize, height: usize) -> Option<Setup> {
@@ -40,10 +40,19 @@ fn setup(clip: &[[f32; 4]], face: [u32; 3], width: usize, height: usize) -> Opti
         return None;
     }
     let s = v.map(|c| [c[0] / c[3], c[1] / c[3]]);
-    let area = edge(s[0], s[1], s[2]);
+    // Twice the signed area; corner i's barycentric is the edge function of the opposite
+    // edge (a, b) divided by it: ((b - a) x (p - a)) / area.
+    let area = (s[1][0] - s[0][0]) * (s[2][1] - s[0][1]) - (s[1][1] - s[0][1]) * (s[2][0] - s[0][0]);
     if area == 0.0 || !area.is_finite() {
         return None;
     }
+    let inv = 1.0 / area;
+    let origin = s[0];
+    let local = s.map(|p| [p[0] - origin[0], p[1] - origin[1]]);
+    let plane = |a: [f32; 2], b: [f32; 2]| [-(b[1] - a[1]) * inv, (b[0] - a[0]) * inv, ((b[1] - a[1]) * a[0] - (b[0] - a[0]) * a[1]) * inv];
+    let bary = [plane(local[1], local[2]), plane(local[2], local[0]), plane(local[0], local[1])];
+    let z = v.map(|c| c[2] / c[3]);
+    let depth = std::array::from_fn(|k| bary[0][k] * z[0] + bary[1][k] * z[1] + bary[2][k] * z[2]);
     // Pixel i is covered when its centre i + 0.5 lies inside; clamp the box to the image.
     let range = |k: usize, size: usize| {
         let lo = s.iter().map(|p| p[k]).fold(f32::INFINITY, f32::min);
@@ -52,32 +61,39 @@ fn setup(clip: &[[f32; 4]], face: [u32; 3], width: usize, height: usize) -> Opti
         let last = (hi - 0.5).floor().min(size as f32 - 1.0);
         (first <= last).then_some((first as usize, last as usize + 1))
     };
-    Some(Setup {
-        s,
-        depth: v.map(|c| c[2] / c[3]),
-        inv_w: v.map(|c| 1.0 / c[3]),
-        inv_area: 1.0 / area,
-        x_range: range(0, width)?,
-        y_range: range(1, height)?,
-    })
+    let inv_slope = bary.map(|p| 1.0 / p[0]);
+    Some(Setup { bary, origin, inv_slope, depth, inv_w: v.map(|c| 1.0 / c[3]), x_range: range(0, width)?, y_range: range(1, height)? })
 }
 
-/// Coverage test and barycentrics of one pixel centre: `(screen barycentrics, depth)`.
+/// Pixel columns of row centre `py` that may be covered: where all three barycentric planes
+/// are non-negative, widened by a pixel so that the per-pixel test alone decides coverage
+/// (the span only skips pixels that are certainly outside). Also returns the row's plane
+/// offsets `b y + c` of the three barycentrics and of the depth.
 #[inline]
-fn sample(t: &Setup, px: f32, py: f32) -> Option<([f32; 3], f32)> {
-    let p = [px, py];
-    let b = [edge(t.s[1], t.s[2], p) * t.inv_area, edge(t.s[2], t.s[0], p) * t.inv_area, edge(t.s[0], t.s[1], p) * t.inv_area];
-    if b[0] < 0.0 || b[1] < 0.0 || b[2] < 0.0 {
-        return None;
+fn row_span(t: &Setup, py: f32) -> Option<(usize, usize, [f32; 3], f32)> {
+    let (mut lo, mut hi) = (t.x_range.0 as f32, t.x_range.1 as f32 - 1.0);
+    let dy = py - t.origin[1];
+    let offsets: [f32; 3] = std::array::from_fn(|i| t.bary[i][1] * dy + t.bary[i][2]);
+    for i in 0..3 {
+        // a (x + 0.5 - origin_x) + offset >= 0
+        let (a, r) = (t.bary[i][0], offsets[i]);
+        // Truncation plus a two-pixel margin bounds floor - 1 and ceil + 1 without libm calls.
+        if a > 0.0 {
+            lo = lo.max(((-r * t.inv_slope[i] + t.origin[0] - 0.5) as i32 - 2) as f32);
+        } else if a < 0.0 {
+            hi = hi.min(((-r * t.inv_slope[i] + t.origin[0] - 0.5) as i32 + 2) as f32);
+        } else if r < 0.0 {
+            return None;
+        }
     }
-    let depth = b[0] * t.depth[0] + b[1] * t.depth[1] + b[2] * t.depth[2];
-    (-1.0..=1.0).contains(&depth).then_some((b, depth))
+    let depth_offset = t.depth[1] * dy + t.depth[2];
+    (lo <= hi).then(|| (lo.max(t.x_range.0 as f32) as usize, (hi + 1.0).min(t.x_range.1 as f32) as usize, offsets, depth_offset))
 }
 
 /// Rasterises one view. `clip` holds one entry per vertex.
 pub fn rasterize(clip: &[[f32; 4]], faces: &[[u32; 3]], width: usize, height: usize) -> Raster {
     let mut out = vec![[0.0f32; 4]; width * height];
-    rasterize_into(clip, faces, width, height, &mut out);
+    rasterize_into(clip, faces, width, height, &mut out, false);
     out
 }
 
@@ -85,16 +101,29 @@ pub fn rasterize(clip: &[[f32; 4]], faces: &[[u32; 3]], width: usize, height: us
 /// returning `[C, H, W, 4]` flattened.
 pub fn rasterize_views(clip: &[[f32; 4]], vertices: usize, faces: &[[u32; 3]], width: usize, height: usize) -> Raster {
     assert!(vertices > 0 && clip.len() % vertices == 0, "clip must be [C, N, 4]");
+    // Freshly allocated zeros need no clearing: pages no triangle touches are never written.
     let mut out = vec![[0.0f32; 4]; clip.len() / vertices * width * height];
     out.par_chunks_mut(width * height)
         .zip(clip.par_chunks(vertices))
-        .for_each(|(view, clip)| rasterize_into(clip, faces, width, height, view));
+        .for_each(|(view, clip)| rasterize_into(clip, faces, width, height, view, false));
     out
 }
 
-fn rasterize_into(clip: &[[f32; 4]], faces: &[[u32; 3]], width: usize, height: usize, out: &mut [[f32; 4]]) {
+/// [`rasterize_views`] into an existing `[C, H, W, 4]` buffer (any previous content is
+/// overwritten), so that repeated calls reuse memory instead of faulting in new pages, which
+/// on a fresh 8 x 512 x 512 buffer costs several times the rasterisation itself.
+pub fn rasterize_views_into(clip: &[[f32; 4]], vertices: usize, faces: &[[u32; 3]], width: usize, height: usize, out: &mut [[f32; 4]]) {
+    assert!(vertices > 0 && clip.len() % vertices == 0, "clip must be [C, N, 4]");
+    assert_eq!(out.len(), clip.len() / vertices * width * height, "output must be [C, H, W, 4]");
+    out.par_chunks_mut(width * height)
+        .zip(clip.par_chunks(vertices))
+        .for_each(|(view, clip)| rasterize_into(clip, faces, width, height, view, true));
+}
+
+/// Rasterises one view into `out`, band by band; with `clear` each band is zeroed first while
+/// it is in cache, otherwise `out` must already be zero.
+fn rasterize_into(clip: &[[f32; 4]], faces: &[[u32; 3]], width: usize, height: usize, out: &mut [[f32; 4]], clear: bool) {
     assert_eq!(out.len(), width * height);
-    out.fill([0.0; 4]);
     let setups: Vec<Option<Setup>> = faces.par_iter().map(|&f| setup(clip, f, width, height)).collect();
     let bands = height.div_ceil(BAND_ROWS);
     let mut binned: Vec<Vec<u32>> = vec![Vec::new(); bands];
@@ -106,6 +135,9 @@ fn rasterize_into(clip: &[[f32; 4]], faces: &[[u32; 3]], width: usize, height: u
         }
     }
     out.par_chunks_mut(BAND_ROWS * width).zip(binned.par_iter()).enumerate().for_each(|(band, (pixels, triangles))| {
+        if clear {
+            pixels.fill([0.0; 4]);
+        }
         let row0 = band * BAND_ROWS;
         let rows = pixels.len() / width;
         let mut depth = vec![f32::INFINITY; pixels.len()];
@@ -113,12 +145,18 @@ fn rasterize_into(clip: &[[f32; 4]], faces: &[[u32; 3]], width: usize, height: u
             let t = setups[id as usize].as_ref().unwrap();
             let (y0, y1) = (t.y_range.0.max(row0), t.y_range.1.min(row0 + rows));
             for y in y0..y1 {
-                let py = y as f32 + 0.5;
-                for x in t.x_range.0..t.x_range.1 {
-                    let Some((b, z)) = sample(t, x as f32 + 0.5, py) else { continue };
-                    let k = (y - row0) * width + x;
+                let Some((x0, x1, offsets, depth_offset)) = row_span(t, y as f32 + 0.5) else { continue };
+                let row = (y - row0) * width;
+                for x in x0..x1 {
+                    let px = x as f32 + 0.5 - t.origin[0];
+                    let b = [t.bary[0][0] * px + offsets[0], t.bary[1][0] * px + offsets[1], t.bary[2][0] * px + offsets[2]];
+                    if b[0] < 0.0 || b[1] < 0.0 || b[2] < 0.0 {
+                        continue;
+                    }
+                    let z = t.depth[0] * px + depth_offset;
+                    let k = row + x;
                     // Strict test: among equal depths the earlier (lower) triangle id stays.
-                    if z < depth[k] {
+                    if z < depth[k] && (-1.0..=1.0).contains(&z) {
                         depth[k] = z;
                         let p = [b[0] * t.inv_w[0], b[1] * t.inv_w[1], b[2] * t.inv_w[2]];
                         let inv = 1.0 / (p[0] + p[1] + p[2]);

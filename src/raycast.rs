@@ -146,9 +146,18 @@ impl RayScene {
     /// Closest hit of each ray `(origin, direction)` in `(tnear, tfar)` (in units of the
     /// direction's length).
     pub fn closest_hits(&self, rays: &[(Vec3, Vec3)], tnear: f32, tfar: f32) -> Vec<Option<RayHit>> {
+        let mut out = vec![None; rays.len()];
+        self.closest_hits_into(rays, tnear, tfar, &mut out);
+        out
+    }
+
+    /// [`RayScene::closest_hits`] into an existing buffer of the same length.
+    pub fn closest_hits_into(&self, rays: &[(Vec3, Vec3)], tnear: f32, tfar: f32, out: &mut [Option<RayHit>]) {
         const BATCH: usize = 256;
+        assert_eq!(rays.len(), out.len());
         rays.par_chunks(BATCH)
-            .flat_map_iter(|chunk| {
+            .zip(out.par_chunks_mut(BATCH))
+            .for_each(|(chunk, out)| {
                 let mut hits: Vec<sys::RTCRayHit> = chunk
                     .iter()
                     .map(|&(o, d)| sys::RTCRayHit {
@@ -161,11 +170,10 @@ impl RayScene {
                 unsafe {
                     sys::rtcIntersect1M(self.scene, &mut context, hits.as_mut_ptr(), hits.len() as u32, std::mem::size_of::<sys::RTCRayHit>());
                 }
-                hits.into_iter()
-                    .map(|h| (h.hit.geomID != u32::MAX).then_some(RayHit { t: h.ray.tfar, triangle: h.hit.primID, u: h.hit.u, v: h.hit.v }))
-                    .collect::<Vec<_>>()
-            })
-            .collect()
+                for (o, h) in out.iter_mut().zip(&hits) {
+                    *o = (h.hit.geomID != u32::MAX).then_some(RayHit { t: h.ray.tfar, triangle: h.hit.primID, u: h.hit.u, v: h.hit.v });
+                }
+            });
     }
 }
 

@@ -1,0 +1,58 @@
+//! `prepare`: the canonical character of a capture (decimated template, bone-heat weights,
+//! parsing labels, geodesic distances), written for inspection and for training.
+//!
+//! cargo run --release --bin prepare -- --data CAPTURE --out DIR [--vertices 5000]
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
+use vinecs_datasets::{default_capture, Capture};
+use vinecs_train::figures::{paint_weights, turntable};
+use vinecs_train::prepare::{prepare, PrepareOptions};
+
+#[derive(Parser, Debug)]
+#[command(about = "Prepare the canonical character of a capture: template, initial skinning, labels, geodesics")]
+struct Args {
+    /// Capture folder; the embedded default capture when omitted.
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// Output folder for the prepared character.
+    #[arg(long)]
+    out: PathBuf,
+    /// Vertex count of the decimated template.
+    #[arg(long, default_value_t = PrepareOptions::default().vertices)]
+    vertices: usize,
+    /// Pinocchio's rule: no bones for leaf joints (their parents take the body part).
+    #[arg(long)]
+    no_leaf_bones: bool,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into())).with_writer(std::io::stderr).init();
+    match run(Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    let data = match &args.data {
+        Some(dir) => dir.clone(),
+        None => default_capture::ensure_default_capture(true)?,
+    };
+    let capture = Capture::open(&data)?;
+    let mut options = PrepareOptions { vertices: args.vertices, ..PrepareOptions::default() };
+    options.bone_heat.leaf_bones = !args.no_leaf_bones;
+    let character = prepare(&capture, &options)?;
+    let summary = character.write(&args.out, &capture, &options)?;
+    let figure = args.out.join("initial_weights.png");
+    let colors = paint_weights(&character.weights, capture.skeleton.len());
+    turntable(&character.template, &colors, capture.subject.up, 4, 384).save(&figure)?;
+    println!("{}", serde_json::to_string_pretty(&summary)?);
+    println!("wrote {} (figure: {})", args.out.display(), figure.display());
+    Ok(())
+}

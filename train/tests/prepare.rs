@@ -1,0 +1,98 @@
+//! Character preparation on a capture rendered from CesiumMan.
+
+use vinecs_datasets::default_capture::cesium_man;
+use vinecs_datasets::generator::{generate, GeneratorOptions};
+use vinecs_datasets::Capture;
+use vinecs_train::prepare::{prepare, read_template, PrepareOptions, UNLABELLED};
+
+fn capture(dir: &std::path::Path) -> Capture {
+    let options = GeneratorOptions { views: 6, resolution: 160, train_frames: 2, test_frames: 1, ..GeneratorOptions::default() };
+    generate(&cesium_man().unwrap(), &options, dir, false).unwrap();
+    Capture::open(dir).unwrap()
+}
+
+#[test]
+fn prepares_a_decimated_labelled_character() {
+    let dir = tempfile::tempdir().unwrap();
+    let capture = capture(&dir.path().join("capture"));
+    let options = PrepareOptions { vertices: 1500, ..PrepareOptions::default() };
+    let character = prepare(&capture, &options).unwrap();
+    let n = character.template.vertex_count();
+    let j = capture.skeleton.len();
+    assert!((1400..=1500).contains(&n), "{n}");
+    assert_eq!(character.bone_heat.heated + character.bone_heat.diffused + character.bone_heat.transferred, n);
+    for row in character.weights.chunks(j) {
+        assert!((row.iter().sum::<f32>() - 1.0).abs() < 1e-4);
+    }
+    // CesiumMan wears a full suit: every vertex is clothing, so no skin and no rigid set.
+    let clothing = character.label_names.iter().position(|l| l == "clothing").unwrap() as u8;
+    assert!(character.labels.iter().all(|&l| l == clothing));
+    assert_eq!(character.label_report.voted + character.label_report.propagated, n);
+    assert!(character.skin.iter().all(|s| !s) && character.rigid.iter().all(|r| !r));
+    // Geodesics: never shorter than the straight line to the joint's vertices (up to the
+    // heat method's smoothing), and zero on them.
+    let owners = vinecs::bone_heat::argmax_joints(&character.weights, j);
+    let p = &character.template.positions;
+    let (mut ratio_sum, mut ratio_count) = (0.0f64, 0usize);
+    for joint in 0..j {
+        let members: Vec<usize> = (0..n).filter(|&v| owners[v] == joint).collect();
+        if members.is_empty() {
+            continue;
+        }
+        for v in (0..n).step_by(7) {
+            let straight = members.iter().map(|&m| (p[m] - p[v]).length()).fold(f32::INFINITY, f32::min);
+            let d = character.geodesic[joint][v];
+            assert!(d >= 0.9 * straight - 0.01, "joint {joint}, vertex {v}: geodesic {d} < straight {straight}");
+            if straight > 0.05 {
+                ratio_sum += (d / straight) as f64;
+                ratio_count += 1;
+            }
+        }
+        assert!(members.iter().all(|&m| character.geodesic[joint][m] == 0.0));
+    }
+    let ratio = ratio_sum / ratio_count as f64;
+    assert!((1.0..2.0).contains(&ratio), "mean geodesic / straight-line ratio {ratio}");
+    assert!(character.geodesic.iter().flatten().all(|d| d.is_finite() && *d <= character.max_geodesic));
+    assert!(character.max_geodesic > 0.5 && character.max_geodesic < 3.0, "{}", character.max_geodesic);
+    // Colours from the images are close to the template's albedo (shading only darkens).
+    let template = capture.template().unwrap().unwrap();
+    let albedo_mean: glam::Vec3 = template.colors.as_ref().unwrap().iter().sum::<glam::Vec3>() / template.vertex_count() as f32;
+    let seen_mean: glam::Vec3 = character.template.colors.as_ref().unwrap().iter().sum::<glam::Vec3>() / n as f32;
+    assert!((albedo_mean - seen_mean).abs().max_element() < 0.3, "{albedo_mean} vs {seen_mean}");
+    assert!(seen_mean.min_element() > 0.1, "{seen_mean}");
+
+    let out = dir.path().join("prepared");
+    let summary = character.write(&out, &capture, &options).unwrap();
+    assert_eq!(summary.vertices, n);
+    assert_eq!(read_template(&out).unwrap().vertex_count(), n);
+    let bytes = std::fs::read(out.join("weights.npy")).unwrap();
+    let weights = npyz::NpyFile::new(bytes.as_slice()).unwrap();
+    assert_eq!(weights.shape(), &[n as u64, j as u64]);
+    let bytes = std::fs::read(out.join("geodesic.npy")).unwrap();
+    let geodesic = npyz::NpyFile::new(bytes.as_slice()).unwrap();
+    assert_eq!(geodesic.shape(), &[j as u64, n as u64]);
+}
+
+#[test]
+fn without_parsing_maps_no_vertex_is_labelled_and_no_vertex_is_rigid() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("capture");
+    capture(&root);
+    std::fs::remove_dir_all(root.join("parsing")).unwrap();
+    let capture = Capture::open(&root).unwrap();
+    let character = prepare(&capture, &PrepareOptions { vertices: 1000, ..PrepareOptions::default() }).unwrap();
+    assert!(character.labels.iter().all(|&l| l == UNLABELLED));
+    assert_eq!(character.label_report.unlabelled, character.template.vertex_count());
+    assert!(character.rigid.iter().all(|r| !r));
+}
+
+#[test]
+fn a_capture_without_template_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("capture");
+    capture(&root);
+    std::fs::remove_file(root.join("template/mesh.obj")).unwrap();
+    let Err(err) = prepare(&Capture::open(&root).unwrap(), &PrepareOptions::default()) else { panic!("prepared without a template") };
+    let err = err.to_string();
+    assert!(err.contains("template/mesh.obj") && err.contains("not supported yet"), "{err}");
+}
