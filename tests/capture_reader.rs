@@ -118,3 +118,22 @@ fn reader_rejects_other_departures_from_the_format() {
     let e = f.error_after("grey-image", |d| image::GrayImage::new(32, 32).save(d.join("images/cam00/000000.png")).unwrap());
     assert_mentions(&e, &["images/cam00/000000.png", "colour type", "8-bit RGB"]);
 }
+
+/// What the writer writes, the reader reads back unchanged.
+#[test]
+fn writer_and_reader_round_trip() {
+    let f = Fixture::new();
+    let original = Capture::open(&f.good).unwrap();
+    let copy = f.dir.path().join("copy");
+    copy_dir(&f.good, &copy);
+    for file in ["subject.json", "cameras.json", "skeleton.json", "motion.json"] {
+        std::fs::remove_file(copy.join(file)).unwrap();
+    }
+    vinecs_datasets::writer::write_metadata(&copy, &original.subject, &original.cameras, &original.skeleton, &original.motion).unwrap();
+    let back = Capture::open(&copy).unwrap();
+    assert_eq!(back.cameras, original.cameras);
+    assert_eq!(back.skeleton, original.skeleton);
+    assert_eq!(back.motion, original.motion);
+    assert_eq!((back.subject.train.clone(), back.subject.test.clone()), (original.subject.train.clone(), original.subject.test.clone()));
+    assert_eq!(back.subject.up, original.subject.up);
+}

@@ -8,6 +8,7 @@ pub mod error;
 pub mod format;
 pub mod gltf_character;
 pub mod masks;
+pub mod writer;
 
 pub use capture::{Capture, Subject};
 pub use error::CaptureError;

@@ -31,6 +31,9 @@ struct Args {
     /// The character's own animation clip, or smooth random poses (novel, wider poses for test).
     #[arg(long, value_enum, default_value_t = MotionSource::Clip)]
     motion: MotionSource,
+    /// Index of the animation clip that `--motion clip` samples.
+    #[arg(long, default_value_t = 0)]
+    clip: usize,
     #[arg(long, default_value_t = 1)]
     seed: u64,
     #[arg(long, default_value_t = 24.0)]
@@ -63,6 +66,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
         train_frames: args.train_frames,
         test_frames: args.test_frames,
         motion: args.motion,
+        clip: args.clip,
         seed: args.seed,
         fps: args.fps,
         ..GeneratorOptions::default()

@@ -13,10 +13,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use vinecs::lbs::linear_blend_skinning;
 use vinecs::mesh_io::write_mesh;
-use vinecs::{Camera, Pose, TriMesh};
+use vinecs::{Pose, TriMesh};
 
-use crate::error::{write_json, CaptureError};
-use crate::format::*;
+use crate::capture::Subject;
+use crate::error::CaptureError;
+use crate::format::frame_file_name;
+use crate::writer::write_metadata;
 use crate::gltf_character::Character;
 use render::{render_view, Appearance, Lighting, PARSING_LABELS};
 
@@ -36,6 +38,8 @@ pub struct GeneratorOptions {
     pub train_frames: usize,
     pub test_frames: usize,
     pub motion: MotionSource,
+    /// Which animation clip `MotionSource::Clip` samples.
+    pub clip: usize,
     pub seed: u64,
     pub fps: f32,
     pub background: [u8; 3],
@@ -43,7 +47,7 @@ pub struct GeneratorOptions {
 
 impl Default for GeneratorOptions {
     fn default() -> Self {
-        GeneratorOptions { views: 8, resolution: 256, train_frames: 120, test_frames: 40, motion: MotionSource::Clip, seed: 1, fps: 24.0, background: [255, 0, 255] }
+        GeneratorOptions { views: 8, resolution: 256, train_frames: 120, test_frames: 40, motion: MotionSource::Clip, clip: 0, seed: 1, fps: 24.0, background: [255, 0, 255] }
     }
 }
 
@@ -57,23 +61,6 @@ pub fn pose_character(character: &Character, pose: &Pose) -> Vec<Vec3> {
     linear_blend_skinning(&character.mesh.positions, &character.weights, &transforms)
 }
 
-fn camera_entry(c: &Camera) -> CameraEntry {
-    let r = c.rotation.transpose().to_cols_array_2d().map(|row| row.map(|x| x as f64));
-    CameraEntry {
-        name: c.name.clone(),
-        width: c.width,
-        height: c.height,
-        k: [[c.fx as f64, c.skew as f64, c.cx as f64], [0.0, c.fy as f64, c.cy as f64], [0.0, 0.0, 1.0]],
-        r,
-        t: c.translation.to_array().map(|x| x as f64),
-        distortion: c.has_distortion().then(|| c.distortion.map(|x| x as f64)),
-    }
-}
-
-fn f64s<const N: usize>(v: [f32; N]) -> [f64; N] {
-    v.map(|x| x as f64)
-}
-
 fn save_png<P: image::PixelWithColorType>(image: &image::ImageBuffer<P, Vec<P::Subpixel>>, path: &Path) -> Result<(), CaptureError>
 where
     [P::Subpixel]: image::EncodableLayout,
@@ -82,6 +69,7 @@ where
 }
 
 /// Writes a complete capture of `character` into `out`, which must be empty or absent.
+/// Frames `0..train` are the training split (frame 0 is canonical), the rest the test split.
 pub fn generate(character: &Character, options: &GeneratorOptions, out: &Path, show_progress: bool) -> Result<(), CaptureError> {
     if out.exists() && std::fs::read_dir(out).map_err(|e| CaptureError::io(out, e))?.next().is_some() {
         return Err(CaptureError::content(out, "output folder is not empty; choose a new folder so no capture is overwritten"));
@@ -92,11 +80,12 @@ pub fn generate(character: &Character, options: &GeneratorOptions, out: &Path, s
     let skeleton = &character.skeleton;
     let (train, test) = match options.motion {
         MotionSource::Clip => {
-            if character.clips.is_empty() {
-                return Err(CaptureError::content(out, format!("character '{}' has no animation clip; use --motion random", character.name)));
+            if options.clip >= character.clips.len() {
+                let names: Vec<String> = character.clips.iter().enumerate().map(|(i, c)| format!("{i}: '{}'", c.name)).collect();
+                return Err(CaptureError::content(out, format!("character '{}' has no clip {} (clips: [{}]); use --motion random for a character without clips", character.name, options.clip, names.join(", "))));
             }
-            let train = character.sample_clip(0, options.fps, options.train_frames, 0.0);
-            let test = character.sample_clip(0, options.fps, options.test_frames, 0.5 / options.fps);
+            let train = character.sample_clip(options.clip, options.fps, options.train_frames, 0.0);
+            let test = character.sample_clip(options.clip, options.fps, options.test_frames, 0.5 / options.fps);
             (train, test)
         }
         MotionSource::Random => {
@@ -161,44 +150,17 @@ pub fn generate(character: &Character, options: &GeneratorOptions, out: &Path, s
         write_mesh(&path, &gt).map_err(|e| CaptureError::content(&path, e.to_string()))
     })?;
 
-    let mut splits = BTreeMap::new();
-    splits.insert("train".to_string(), train_frames);
-    splits.insert("test".to_string(), test_frames);
-    write_json(
-        &out.join("subject.json"),
-        &SubjectFile {
-            format: FORMAT_NAME.into(),
-            version: FORMAT_VERSION,
-            name: character.name.clone(),
-            units: "meters".into(),
-            up: f64s(UP.to_array()),
-            fps: options.fps as f64,
-            canonical_frame,
-            splits,
-            background: Some(options.background),
-            parsing_labels: Some(PARSING_LABELS.iter().map(|s| s.to_string()).collect()),
-        },
-    )?;
-    write_json(&out.join("cameras.json"), &CamerasFile { cameras: cameras.iter().map(camera_entry).collect() })?;
-    write_json(
-        &out.join("skeleton.json"),
-        &SkeletonFile {
-            joints: skeleton
-                .joints
-                .iter()
-                .map(|j| JointEntry { name: j.name.clone(), parent: j.parent.map_or(-1, |p| p as i64), offset: f64s(j.offset.to_array()), rotation: Some(f64s(j.rest_rotation.to_array())) })
-                .collect(),
-        },
-    )?;
-    write_json(
-        &out.join("motion.json"),
-        &MotionFile {
-            frames: poses
-                .iter()
-                .enumerate()
-                .map(|(f, p)| FrameEntry { frame: f as u32, root_translation: f64s(p.root_translation.to_array()), rotations: p.rotations.iter().map(|r| f64s(r.to_array())).collect() })
-                .collect(),
-        },
-    )?;
+    let subject = Subject {
+        name: character.name.clone(),
+        up: UP,
+        fps: options.fps,
+        canonical_frame,
+        train: train_frames,
+        test: test_frames,
+        background: Some(options.background),
+        parsing_labels: Some(PARSING_LABELS.iter().map(|s| s.to_string()).collect()),
+    };
+    let motion: BTreeMap<u32, Pose> = poses.into_iter().enumerate().map(|(f, p)| (f as u32, p)).collect();
+    write_metadata(out, &subject, &cameras, skeleton, &motion)?;
     Ok(())
 }
