@@ -13,7 +13,7 @@ use vinecs::decimate::{decimate, weld};
 use vinecs::raycast::RayScene;
 use vinecs::skeleton::Joint;
 use vinecs::visibility::visibility_masks;
-use vinecs::{Pose, Skeleton, TriMesh};
+use vinecs::{Pose, Skeleton};
 use vinecs_datasets::default_capture::cesium_man;
 use vinecs_datasets::generator::{rig, UP};
 
@@ -22,26 +22,6 @@ const REPEATS: usize = 5;
 fn median(mut xs: Vec<f64>) -> f64 {
     xs.sort_by(f64::total_cmp);
     xs[xs.len() / 2]
-}
-
-fn subdivide(mesh: &TriMesh) -> TriMesh {
-    let mut positions = mesh.positions.clone();
-    let mut midpoint = std::collections::HashMap::new();
-    let mut mid = |a: u32, b: u32, positions: &mut Vec<Vec3>| {
-        *midpoint.entry((a.min(b), a.max(b))).or_insert_with(|| {
-            positions.push((positions[a as usize] + positions[b as usize]) / 2.0);
-            positions.len() as u32 - 1
-        })
-    };
-    let faces = mesh
-        .faces
-        .iter()
-        .flat_map(|&[a, b, c]| {
-            let (ab, bc, ca) = (mid(a, b, &mut positions), mid(b, c, &mut positions), mid(c, a, &mut positions));
-            [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
-        })
-        .collect();
-    TriMesh::new(positions, faces)
 }
 
 /// The skeleton with the `extra` longest bones split at their midpoints, as world positions.
@@ -74,7 +54,7 @@ fn split_bones(skeleton: &Skeleton, positions: &[Vec3], extra: usize) -> (Skelet
 
 fn main() {
     let character = cesium_man().unwrap();
-    let mesh = decimate(&subdivide(&subdivide(&weld(&character.mesh).mesh)), 20_000).mesh;
+    let mesh = decimate(&weld(&character.mesh).mesh.subdivided().subdivided(), 20_000).mesh;
     let positions = character.skeleton.joint_positions(&Pose::rest(character.skeleton.len()));
     let (skeleton, joints) = split_bones(&character.skeleton, &positions, 5);
     let scene = RayScene::new(&mesh).unwrap();

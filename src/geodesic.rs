@@ -182,7 +182,7 @@ pub(crate) mod tests {
     /// Icosphere of radius 1: an icosahedron subdivided `levels` times.
     pub fn icosphere(levels: usize) -> TriMesh {
         let t = (1.0 + 5f32.sqrt()) / 2.0;
-        let mut positions: Vec<Vec3> = [
+        let positions: Vec<Vec3> = [
             [-1.0, t, 0.0], [1.0, t, 0.0], [-1.0, -t, 0.0], [1.0, -t, 0.0],
             [0.0, -1.0, t], [0.0, 1.0, t], [0.0, -1.0, -t], [0.0, 1.0, -t],
             [t, 0.0, -1.0], [t, 0.0, 1.0], [-t, 0.0, -1.0], [-t, 0.0, 1.0],
@@ -190,27 +190,16 @@ pub(crate) mod tests {
         .iter()
         .map(|p| Vec3::from_array(*p).normalize())
         .collect();
-        let mut faces: Vec<[u32; 3]> = vec![
+        let faces: Vec<[u32; 3]> = vec![
             [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
             [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
         ];
+        let mut mesh = TriMesh::new(positions, faces);
         for _ in 0..levels {
-            let mut midpoint = std::collections::HashMap::new();
-            let mut mid = |a: u32, b: u32, positions: &mut Vec<Vec3>| -> u32 {
-                *midpoint.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                    positions.push(((positions[a as usize] + positions[b as usize]) / 2.0).normalize());
-                    positions.len() as u32 - 1
-                })
-            };
-            faces = faces
-                .iter()
-                .flat_map(|&[a, b, c]| {
-                    let (ab, bc, ca) = (mid(a, b, &mut positions), mid(b, c, &mut positions), mid(c, a, &mut positions));
-                    [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
-                })
-                .collect();
+            mesh = mesh.subdivided();
+            mesh.positions.iter_mut().for_each(|p| *p = p.normalize());
         }
-        TriMesh::new(positions, faces)
+        mesh
     }
 
     #[test]

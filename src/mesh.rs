@@ -106,6 +106,34 @@ impl TriMesh {
         (hi - lo).length()
     }
 
+    /// Splits every triangle into four at its edge midpoints (the surface is unchanged; the
+    /// first vertices stay the original ones; colours are averaged onto the midpoints).
+    pub fn subdivided(&self) -> TriMesh {
+        let mut positions = self.positions.clone();
+        let mut colors = self.colors.clone();
+        let mut midpoint = std::collections::HashMap::new();
+        let mut mid = |a: u32, b: u32, positions: &mut Vec<Vec3>, colors: &mut Option<Vec<Vec3>>| -> u32 {
+            *midpoint.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                positions.push((positions[a as usize] + positions[b as usize]) / 2.0);
+                if let Some(c) = colors {
+                    c.push((c[a as usize] + c[b as usize]) / 2.0);
+                }
+                positions.len() as u32 - 1
+            })
+        };
+        let faces = self
+            .faces
+            .iter()
+            .flat_map(|&[a, b, c]| {
+                let ab = mid(a, b, &mut positions, &mut colors);
+                let bc = mid(b, c, &mut positions, &mut colors);
+                let ca = mid(c, a, &mut positions, &mut colors);
+                [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
+            })
+            .collect();
+        TriMesh { positions, faces, colors, normals: None }
+    }
+
     /// The same topology with other vertex positions and no attributes.
     pub fn with_positions(&self, positions: Vec<Vec3>) -> TriMesh {
         assert_eq!(positions.len(), self.positions.len());

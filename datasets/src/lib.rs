@@ -3,6 +3,7 @@
 
 pub mod animation;
 pub mod capture;
+pub mod cli;
 pub mod distance_cache;
 pub mod error;
 pub mod format;
