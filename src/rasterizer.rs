@@ -77,11 +77,13 @@ fn row_span(t: &Setup, py: f32) -> Option<(usize, usize, [f32; 3], f32)> {
     for i in 0..3 {
         // a (x + 0.5 - origin_x) + offset >= 0
         let (a, r) = (t.bary[i][0], offsets[i]);
-        // Truncation plus a two-pixel margin bounds floor - 1 and ceil + 1 without libm calls.
+        // The first covered column is ceil(v - 0.5) and the last floor(v - 0.5); truncation
+        // (floor for the non-negative columns that matter, no libm call) and truncation + 1
+        // bound them with up to a pixel of slack for rounding.
         if a > 0.0 {
-            lo = lo.max(((-r * t.inv_slope[i] + t.origin[0] - 0.5) as i32 - 2) as f32);
+            lo = lo.max(((-r * t.inv_slope[i] + t.origin[0] - 0.5) as i32) as f32);
         } else if a < 0.0 {
-            hi = hi.min(((-r * t.inv_slope[i] + t.origin[0] - 0.5) as i32 + 2) as f32);
+            hi = hi.min(((-r * t.inv_slope[i] + t.origin[0] - 0.5) as i32 + 1) as f32);
         } else if r < 0.0 {
             return None;
         }
