@@ -63,6 +63,23 @@ impl ComputeDevice {
     }
 }
 
+impl ComputeDevice {
+    /// The backend a burn device runs on (an autodiff device answers for the one it wraps),
+    /// `None` for backends this project does not compile in.
+    pub fn of(device: &Device) -> Option<ComputeDevice> {
+        use burn::backend::DispatchDevice;
+        match device.as_dispatch() {
+            #[cfg(feature = "ndarray")]
+            DispatchDevice::NdArray(_) => Some(ComputeDevice::Ndarray),
+            #[cfg(feature = "wgpu")]
+            DispatchDevice::Cube(_) => Some(ComputeDevice::Wgpu),
+            DispatchDevice::Autodiff(_) => Self::compiled().into_iter().find(|d| d.burn_device().is_ok_and(|inner| inner.autodiff() == *device)),
+            #[allow(unreachable_patterns)]
+            _ => None,
+        }
+    }
+}
+
 impl fmt::Display for ComputeDevice {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())

@@ -4,6 +4,7 @@
 //! decided at build time by this crate's `ndarray` and `wgpu` features.
 
 pub mod device;
+pub mod ops;
 
 pub use burn;
 pub use device::{ComputeDevice, DeviceError};

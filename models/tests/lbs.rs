@@ -1,0 +1,97 @@
+//! The `lbs` operator: fused ndarray forward against the composite formula, autodiff
+//! gradients against central finite differences, and the composite on every compiled device.
+
+use burn::tensor::{Device, Distribution, Tensor, TensorData};
+use vinecs_models::ops::lbs::{lbs_forward_slices, LbsBackend};
+use vinecs_models::ops::{lbs, lbs_composite};
+use vinecs_models::ComputeDevice;
+
+const B: usize = 2;
+const N: usize = 7;
+const J: usize = 4;
+
+fn inputs(device: &Device) -> (Tensor<2>, Tensor<3>, Tensor<4>) {
+    let v = Tensor::<2>::random([N, 3], Distribution::Uniform(-1.0, 1.0), device);
+    let w = Tensor::<3>::random([B, N, J], Distribution::Uniform(0.0, 1.0), device);
+    let t = Tensor::<4>::random([B, J, 3, 4], Distribution::Uniform(-1.0, 1.0), device);
+    (v, w, t)
+}
+
+fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().try_into_vec::<f32>().unwrap()
+}
+
+fn ndarray() -> Device {
+    ComputeDevice::Ndarray.burn_device().unwrap()
+}
+
+#[test]
+fn fused_forward_matches_the_composite() {
+    let device = ndarray();
+    let (v, w, t) = inputs(&device);
+    let fused = to_vec(lbs(v.clone(), w.clone(), t.clone()));
+    let composite = to_vec(lbs_composite(v, w, t));
+    for (a, b) in fused.iter().zip(&composite) {
+        assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+    }
+}
+
+#[test]
+fn gradients_match_finite_differences() {
+    let device = ndarray().autodiff();
+    let (v, w, t) = inputs(&device);
+    let (v, w, t) = (v.require_grad(), w.require_grad(), t.require_grad());
+    let probe = Tensor::<3>::random([B, N, 3], Distribution::Uniform(-1.0, 1.0), &device);
+    let loss = (lbs(v.clone(), w.clone(), t.clone()) * probe.clone()).sum();
+    let grads = loss.backward();
+    let analytic = [to_vec(v.grad(&grads).unwrap()), to_vec(w.grad(&grads).unwrap()), to_vec(t.grad(&grads).unwrap())];
+    let (mut x, p) = ([to_vec(v), to_vec(w), to_vec(t)], to_vec(probe));
+    let objective = |x: &[Vec<f32>; 3]| -> f64 {
+        let out = lbs_forward_slices(&x[0], &x[1], &x[2], (B, N, J));
+        out.iter().zip(&p).map(|(a, b)| (*a as f64) * (*b as f64)).sum()
+    };
+    let eps = 1e-2f32;
+    for input in 0..3 {
+        for k in 0..x[input].len() {
+            let original = x[input][k];
+            x[input][k] = original + eps;
+            let plus = objective(&x);
+            x[input][k] = original - eps;
+            let minus = objective(&x);
+            x[input][k] = original;
+            let numeric = (plus - minus) / (2.0 * eps as f64);
+            let a = analytic[input][k] as f64;
+            // LBS is linear in each input separately, so central differences are exact up to rounding.
+            assert!((a - numeric).abs() <= 1e-3 * (1.0 + numeric.abs()), "input {input}, entry {k}: analytic {a}, numeric {numeric}");
+        }
+    }
+}
+
+#[test]
+fn composite_agrees_on_every_compiled_device() {
+    let reference = ndarray();
+    let (v, w, t) = inputs(&reference);
+    let expected = to_vec(lbs(v.clone(), w.clone(), t.clone()));
+    for device in ComputeDevice::compiled() {
+        let d = device.burn_device().unwrap();
+        let to = |x: Vec<f32>, shape: Vec<usize>| TensorData::new(x, shape);
+        let v2 = Tensor::<2>::from_data(to(to_vec(v.clone()), vec![N, 3]), &d);
+        let w2 = Tensor::<3>::from_data(to(to_vec(w.clone()), vec![B, N, J]), &d);
+        let t2 = Tensor::<4>::from_data(to(to_vec(t.clone()), vec![B, J, 3, 4]), &d);
+        let got = to_vec(lbs(v2, w2, t2));
+        for (a, b) in got.iter().zip(&expected) {
+            assert!((a - b).abs() < 1e-4, "{device}: {a} vs {b}");
+        }
+    }
+}
+
+#[test]
+fn the_extension_is_reached_through_dispatch_on_ndarray() {
+    // Calling the trait directly proves the fused path is what `lbs` uses on ndarray.
+    let device = ndarray();
+    let (v, w, t) = inputs(&device);
+    let direct = Tensor::<3>::from_dispatch(<burn::backend::Dispatch as LbsBackend>::lbs(v.clone().into_dispatch(), w.clone().into_dispatch(), t.clone().into_dispatch()));
+    assert_eq!(to_vec(direct), to_vec(lbs(v, w, t)));
+    assert_eq!(ComputeDevice::of(&device), Some(ComputeDevice::Ndarray));
+    assert_eq!(ComputeDevice::of(&device.autodiff()), Some(ComputeDevice::Ndarray));
+}
