@@ -30,11 +30,36 @@ fn dims(vertices: &[usize], weights: &[usize], transforms: &[usize]) -> (usize, 
     (weights[0], weights[1], weights[2])
 }
 
-/// A float tensor of backend `B` as `(values, shape)` (on ndarray the read is immediate).
-fn values<B: Backend>(tensor: FloatTensor<B>) -> (Vec<f32>, Vec<usize>) {
-    let data = burn::backend::read_sync(B::float_into_data(tensor)).expect("lbs: reading a tensor");
-    let shape = data.shape().to_vec();
-    (data.try_into_vec::<f32>().expect("lbs works on f32 tensors"), shape)
+/// The values of a float tensor of backend `B`. ndarray tensors in standard layout are
+/// borrowed in place (burn's `into_data` copies element by element, which costs more than
+/// the skinning itself); anything else is read back.
+enum Floats<'a> {
+    Borrowed(&'a [f32]),
+    Read(TensorData),
+}
+
+impl Floats<'_> {
+    fn of<B: Backend>(tensor: &FloatTensor<B>) -> Floats<'_> {
+        use burn::backend::ndarray::NdArrayTensor;
+        if let Some(NdArrayTensor::F32(storage)) = (tensor as &dyn std::any::Any).downcast_ref::<NdArrayTensor>() {
+            if let Some(values) = storage.view().to_slice() {
+                return Floats::Borrowed(values);
+            }
+        }
+        Floats::Read(burn::backend::read_sync(B::float_into_data(tensor.clone())).expect("lbs: reading a tensor"))
+    }
+
+    fn slice(&self) -> &[f32] {
+        match self {
+            Floats::Borrowed(values) => values,
+            Floats::Read(data) => data.as_slice::<f32>().expect("lbs works on f32 tensors"),
+        }
+    }
+}
+
+fn shape<B: Backend>(tensor: &FloatTensor<B>) -> Vec<usize> {
+    use burn::backend::TensorMetadata;
+    tensor.shape().to_vec()
 }
 
 fn tensor<B: Backend>(values: Vec<f32>, shape: Vec<usize>, device: &B::Device) -> FloatTensor<B> {
@@ -64,69 +89,70 @@ pub fn lbs_forward_slices(v: &[f32], w: &[f32], t: &[f32], (b, n, j): (usize, us
 }
 
 /// Fused backward on slices for the upstream gradient `g [B, N, 3]`:
-/// `dV_n = sum_b M_bn^T g_bn` (3x3 part), `dW_bnj = g_bn . (T_bj v_n)`,
-/// `dT_bj = sum_n W_bnj g_bn [v_n; 1]^T`.
+/// `dV_n = sum_b M_bn^T g_bn` (3x3 part of the blended matrix), `dW_bnj = g_bn . (T_bj v_n)`,
+/// `dT_bj = sum_n W_bnj g_bn [v_n; 1]^T`. Every pass reads its inputs sequentially.
 pub fn lbs_backward_slices(v: &[f32], w: &[f32], t: &[f32], g: &[f32], (b, n, j): (usize, usize, usize)) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
-    // dW and the per-vertex dV, parallel over vertices.
-    let per_vertex: Vec<([f32; 3], Vec<f32>)> = (0..n)
-        .into_par_iter()
-        .map(|ni| {
-            let p = [v[ni * 3], v[ni * 3 + 1], v[ni * 3 + 2], 1.0];
-            let mut dv = [0f32; 3];
-            let mut dw = vec![0f32; b * j];
-            for bi in 0..b {
-                let bn = bi * n + ni;
-                let gb = &g[bn * 3..][..3];
-                for ji in 0..j {
-                    let tj = &t[(bi * j + ji) * 12..][..12];
-                    let mut dot = 0f32;
-                    for i in 0..3 {
-                        let row = &tj[4 * i..][..4];
-                        dot += gb[i] * (row[0] * p[0] + row[1] * p[1] + row[2] * p[2] + row[3]);
-                    }
-                    dw[bi * j + ji] = dot;
-                    let wj = w[bn * j + ji];
-                    if wj != 0.0 {
-                        for k in 0..3 {
-                            dv[k] += wj * (gb[0] * tj[k] + gb[1] * tj[4 + k] + gb[2] * tj[8 + k]);
-                        }
-                    }
+    let point = |ni: usize| [v[ni * 3], v[ni * 3 + 1], v[ni * 3 + 2], 1.0f32];
+    // dW, one row of J per (b, n).
+    let mut dw = vec![0f32; b * n * j];
+    dw.par_chunks_mut(j).enumerate().for_each(|(bn, row)| {
+        let (bi, ni) = (bn / n, bn % n);
+        let (p, gb) = (point(ni), &g[bn * 3..][..3]);
+        for (ji, out) in row.iter_mut().enumerate() {
+            let tj = &t[(bi * j + ji) * 12..][..12];
+            let mut dot = 0f32;
+            for i in 0..3 {
+                dot += gb[i] * (tj[4 * i] * p[0] + tj[4 * i + 1] * p[1] + tj[4 * i + 2] * p[2] + tj[4 * i + 3]);
+            }
+            *out = dot;
+        }
+    });
+    // dV, one per vertex, summed over poses.
+    let mut dv = vec![0f32; n * 3];
+    dv.par_chunks_mut(3).enumerate().for_each(|(ni, out)| {
+        for bi in 0..b {
+            let bn = bi * n + ni;
+            let mut m = [0f32; 12];
+            for (ji, &wj) in w[bn * j..][..j].iter().enumerate() {
+                let tj = &t[(bi * j + ji) * 12..][..12];
+                for k in 0..12 {
+                    m[k] += wj * tj[k];
                 }
             }
-            (dv, dw)
-        })
-        .collect();
-    let mut dv = vec![0f32; n * 3];
-    let mut dw = vec![0f32; b * n * j];
-    for (ni, (v3, w_bj)) in per_vertex.iter().enumerate() {
-        dv[ni * 3..][..3].copy_from_slice(v3);
-        for bi in 0..b {
-            dw[(bi * n + ni) * j..][..j].copy_from_slice(&w_bj[bi * j..][..j]);
+            let gb = &g[bn * 3..][..3];
+            for k in 0..3 {
+                out[k] += gb[0] * m[k] + gb[1] * m[4 + k] + gb[2] * m[8 + k];
+            }
         }
-    }
-    // dT, parallel over (b, j).
-    let dt: Vec<f32> = (0..b * j)
+    });
+    // dT: partial sums over chunks of vertices, then reduced.
+    const CHUNK: usize = 1024;
+    let dt = (0..n.div_ceil(CHUNK))
         .into_par_iter()
-        .flat_map_iter(|bj| {
-            let (bi, ji) = (bj / j, bj % j);
-            let mut acc = [0f32; 12];
-            for ni in 0..n {
-                let bn = bi * n + ni;
-                let wj = w[bn * j + ji];
-                if wj == 0.0 {
-                    continue;
-                }
-                let p = [v[ni * 3], v[ni * 3 + 1], v[ni * 3 + 2], 1.0];
-                for i in 0..3 {
-                    let gi = wj * g[bn * 3 + i];
-                    for k in 0..4 {
-                        acc[4 * i + k] += gi * p[k];
+        .map(|c| {
+            let mut acc = vec![0f32; b * j * 12];
+            for ni in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                let p = point(ni);
+                for bi in 0..b {
+                    let bn = bi * n + ni;
+                    let gb = &g[bn * 3..][..3];
+                    for (ji, &wj) in w[bn * j..][..j].iter().enumerate() {
+                        let a = &mut acc[(bi * j + ji) * 12..][..12];
+                        for i in 0..3 {
+                            let gi = wj * gb[i];
+                            for k in 0..4 {
+                                a[4 * i + k] += gi * p[k];
+                            }
+                        }
                     }
                 }
             }
             acc
         })
-        .collect();
+        .reduce(|| vec![0f32; b * j * 12], |mut x, y| {
+            x.iter_mut().zip(&y).for_each(|(a, b)| *a += b);
+            x
+        });
     (dv, dw, dt)
 }
 
@@ -134,11 +160,9 @@ impl LbsBackend for NdArray {
     fn lbs(vertices: FloatTensor<Self>, weights: FloatTensor<Self>, transforms: FloatTensor<Self>) -> FloatTensor<Self> {
         use burn::backend::TensorMetadata;
         let device = vertices.device();
-        let (v, vs) = values::<Self>(vertices);
-        let (w, ws) = values::<Self>(weights);
-        let (t, ts) = values::<Self>(transforms);
-        let d = dims(&vs, &ws, &ts);
-        tensor::<Self>(lbs_forward_slices(&v, &w, &t, d), vec![d.0, d.1, 3], &device)
+        let d = dims(&shape::<Self>(&vertices), &shape::<Self>(&weights), &shape::<Self>(&transforms));
+        let (v, w, t) = (Floats::of::<Self>(&vertices), Floats::of::<Self>(&weights), Floats::of::<Self>(&transforms));
+        tensor::<Self>(lbs_forward_slices(v.slice(), w.slice(), t.slice(), d), vec![d.0, d.1, 3], &device)
     }
 }
 
@@ -154,12 +178,10 @@ impl<B: Backend> Backward<B, 3> for LbsBackward {
         let (v, w, t) = ops.state;
         use burn::backend::TensorMetadata;
         let device = grad.device();
-        let (vv, vs) = values::<B>(v);
-        let (wv, ws) = values::<B>(w);
-        let (tv, ts) = values::<B>(t);
-        let (gv, _) = values::<B>(grad);
+        let (vs, ws, ts) = (shape::<B>(&v), shape::<B>(&w), shape::<B>(&t));
         let d = dims(&vs, &ws, &ts);
-        let (dv, dw, dt) = lbs_backward_slices(&vv, &wv, &tv, &gv, d);
+        let (v, w, t, g) = (Floats::of::<B>(&v), Floats::of::<B>(&w), Floats::of::<B>(&t), Floats::of::<B>(&grad));
+        let (dv, dw, dt) = lbs_backward_slices(v.slice(), w.slice(), t.slice(), g.slice(), d);
         let make = |values: Vec<f32>, shape: Vec<usize>| tensor::<B>(values, shape, &device);
         if let Some(node) = node_v {
             grads.register::<B>(node.id, make(dv, vs));
