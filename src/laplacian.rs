@@ -116,18 +116,6 @@ pub fn add_diagonal(matrix: &SparseMatrix, diagonal: &[f64]) -> SparseMatrix {
     SparseColMat::try_new_from_triplets(matrix.nrows(), matrix.ncols(), &triplets).expect("same shape")
 }
 
-/// `A x` for a scalar field.
-pub fn multiply(matrix: &SparseMatrix, x: &[f64]) -> Vec<f64> {
-    let mut out = vec![0.0; matrix.nrows()];
-    let (cols, rows, values) = (matrix.col_ptr(), matrix.row_idx(), matrix.val());
-    for col in 0..matrix.ncols() {
-        for k in cols[col]..cols[col + 1] {
-            out[rows[k]] += values[k] * x[col];
-        }
-    }
-    out
-}
-
 /// `L x` for per-vertex 3-vectors.
 pub fn apply(laplacian: &SparseMatrix, x: &[Vec3]) -> Vec<Vec3> {
     let mut out = vec![Vec3::ZERO; x.len()];

@@ -2,7 +2,7 @@
 //! a joint's local transform is `T(offset [+ root translation]) * R(rest) * R(pose)` and its
 //! world transform is its parent's world transform times the local one (parents first).
 
-use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A};
+use glam::{Affine3A, Quat, Vec3};
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Joint {
@@ -138,16 +138,6 @@ impl Skeleton {
         }
         out
     }
-
-    /// Rotation matrices of the joints' world transforms (for tests and diagnostics).
-    pub fn world_rotations(&self, pose: &Pose) -> Vec<Mat3A> {
-        self.forward_kinematics(pose).iter().map(|t| t.matrix3).collect()
-    }
-}
-
-/// Applies an affine transform to a point.
-pub fn transform_point(t: &Affine3A, p: Vec3) -> Vec3 {
-    Vec3::from(t.transform_point3a(Vec3A::from(p)))
 }
 
 #[cfg(test)]
