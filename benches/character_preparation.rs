@@ -3,7 +3,7 @@
 //! occlusion reaches on these machines). The mesh is CesiumMan, welded, subdivided twice and
 //! decimated to 20k vertices; the skeleton is CesiumMan's with five bones split in two.
 //!
-//! cargo bench --bench character_preparation
+//! cargo bench --workspace --bench character_preparation
 
 use std::time::Instant;
 

@@ -3,7 +3,7 @@
 //! medians, twice: with fresh output buffers per call, and writing into reused buffers as a
 //! training loop does (a fresh 32 MB buffer costs more in page faults than rasterising it).
 //!
-//! cargo bench --bench rasterizer_vs_embree
+//! cargo bench --workspace --bench rasterizer_vs_embree
 
 use std::time::Instant;
 

@@ -1,14 +1,26 @@
-//! What every binary does around its work: logging to stderr (`RUST_LOG`, default `info`)
-//! and one clear error line with a failing exit status instead of a panic.
+//! What every binary does around its work: logging to stderr (`RUST_LOG`, default `info`),
+//! the work run on a thread of rayon's pool, and one clear error line with a failing exit
+//! status instead of a panic.
 
 use std::process::ExitCode;
 
-pub fn run_main(run: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
+/// Stack of rayon's threads, which run the whole program (the main thread's default size).
+const STACK_BYTES: usize = 8 << 20;
+
+/// Runs `run` as a program's body. The body runs on a thread of rayon's pool: a parallel
+/// loop started from inside the pool begins on the calling thread at once, while one
+/// started from outside waits until a sleeping worker wakes, which costs hundreds of
+/// microseconds on virtual machines (as long as a whole operator at training size; see
+/// `models/benches/lbs.rs`).
+pub fn run_main(run: impl FnOnce() -> anyhow::Result<()> + Send) -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
         .with_writer(std::io::stderr)
         .init();
-    match run() {
+    if let Err(e) = rayon::ThreadPoolBuilder::new().stack_size(STACK_BYTES).build_global() {
+        tracing::warn!("rayon's thread pool was already set up ({e}); running with its settings");
+    }
+    match rayon::scope(|_| run()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");

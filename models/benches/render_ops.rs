@@ -3,7 +3,7 @@
 //! without a GPU; reported, not a goal): milliseconds per call (median of repeats) and the
 //! peak of heap memory allocated during one call, counted by a wrapping global allocator.
 //!
-//! cargo bench --bench render_ops
+//! cargo bench --workspace --bench render_ops
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};

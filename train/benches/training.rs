@@ -2,7 +2,7 @@
 //! configuration, ndarray) into a temporary run directory; prints the wall time of every
 //! stage from `train_summary.json` and the total against the 10-minute goal.
 //!
-//! cargo bench --bench training
+//! cargo bench --workspace --bench training
 
 use vinecs_datasets::default_capture::ensure_default_capture;
 use vinecs_datasets::KeyOptions;
@@ -27,7 +27,8 @@ fn main() {
         progress: true,
         cache_bytes: 2 << 30,
     };
-    let summary = run_training(&options).unwrap();
+    // On a thread of rayon's pool, as the binary runs (`vinecs_datasets::cli::run_main`).
+    let summary = rayon::scope(|_| run_training(&options)).unwrap();
     for stage in &summary.stages {
         println!("{:>10}: {:4} iterations, {:6.1} s ({:.3} s per iteration)", stage.name, stage.iterations, stage.seconds, stage.seconds / stage.iterations.max(1) as f64);
     }

@@ -7,6 +7,7 @@ pub mod interpolate;
 #[cfg(feature = "wgpu")]
 mod interpolate_cube;
 pub mod lbs;
+mod lbs_cpu;
 #[cfg(feature = "wgpu")]
 mod lbs_cube;
 pub mod rasterize;
