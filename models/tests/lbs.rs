@@ -125,33 +125,43 @@ fn gradients_asked_for_alone_equal_those_computed_together() {
 
 #[test]
 fn gradients_equal_the_composite_across_chunks_poses_and_subsets() {
-    // Several chunks of 2048 vertices, a last block of fewer than four rows, two poses and
-    // CesiumMan's 19 joints; every subset of inputs asked for, as the backward skips the rest.
+    // Several chunks of vertices (2048 on the host, 256 in the wgpu kernel's partial sums), a
+    // last block of fewer than four rows, two poses and CesiumMan's 19 joints; every subset of
+    // inputs asked for, as the host backward skips the rest; on every compiled device.
     let (b, n, j) = (2, 2 * 2048 + 903, 19);
-    let device = ndarray().autodiff();
-    let v = Tensor::<2>::random([n, 3], Distribution::Uniform(-1.0, 1.0), &device);
-    let w = Tensor::<3>::random([b, n, j], Distribution::Uniform(0.0, 1.0), &device);
-    let t = Tensor::<4>::random([b, j, 3, 4], Distribution::Uniform(-1.0, 1.0), &device);
-    let probe = Tensor::<3>::random([b, n, 3], Distribution::Uniform(-1.0, 1.0), &device);
-    let gradients = |fused: bool, wanted: [bool; 3]| -> [Option<Vec<f32>>; 3] {
-        let (v, w, t) = (
-            if wanted[0] { v.clone().require_grad() } else { v.clone() },
-            if wanted[1] { w.clone().require_grad() } else { w.clone() },
-            if wanted[2] { t.clone().require_grad() } else { t.clone() },
-        );
-        let out = if fused { lbs(v.clone(), w.clone(), t.clone()) } else { lbs_composite(v.clone(), w.clone(), t.clone()) };
-        let grads = (out * probe.clone()).sum().backward();
-        [v.grad(&grads).map(to_vec), w.grad(&grads).map(to_vec), t.grad(&grads).map(to_vec)]
-    };
-    for wanted in [[true, true, true], [false, true, false], [false, false, true], [true, false, false], [true, true, false]] {
-        let (fused, composite) = (gradients(true, wanted), gradients(false, wanted));
-        for input in 0..3 {
-            assert_eq!(fused[input].is_some(), wanted[input], "{wanted:?}: gradient {input} present exactly when asked for");
-            let (Some(a), Some(c)) = (&fused[input], &composite[input]) else { continue };
-            assert_eq!(a.len(), c.len());
-            let scale = c.iter().fold(1f32, |m, x| m.max(x.abs()));
-            for (k, (x, y)) in a.iter().zip(c).enumerate() {
-                assert!((x - y).abs() <= 1e-5 * scale, "{wanted:?}: input {input}, entry {k}: fused {x}, composite {y}");
+    let reference = ndarray();
+    let values = [
+        to_vec(Tensor::<2>::random([n, 3], Distribution::Uniform(-1.0, 1.0), &reference)),
+        to_vec(Tensor::<3>::random([b, n, j], Distribution::Uniform(0.0, 1.0), &reference)),
+        to_vec(Tensor::<4>::random([b, j, 3, 4], Distribution::Uniform(-1.0, 1.0), &reference)),
+        to_vec(Tensor::<3>::random([b, n, 3], Distribution::Uniform(-1.0, 1.0), &reference)),
+    ];
+    for compute in ComputeDevice::compiled() {
+        let device = compute.burn_device().unwrap().autodiff();
+        let v = Tensor::<2>::from_data(TensorData::new(values[0].clone(), [n, 3]), &device);
+        let w = Tensor::<3>::from_data(TensorData::new(values[1].clone(), [b, n, j]), &device);
+        let t = Tensor::<4>::from_data(TensorData::new(values[2].clone(), [b, j, 3, 4]), &device);
+        let probe = Tensor::<3>::from_data(TensorData::new(values[3].clone(), [b, n, 3]), &device);
+        let gradients = |fused: bool, wanted: [bool; 3]| -> [Option<Vec<f32>>; 3] {
+            let (v, w, t) = (
+                if wanted[0] { v.clone().require_grad() } else { v.clone() },
+                if wanted[1] { w.clone().require_grad() } else { w.clone() },
+                if wanted[2] { t.clone().require_grad() } else { t.clone() },
+            );
+            let out = if fused { lbs(v.clone(), w.clone(), t.clone()) } else { lbs_composite(v.clone(), w.clone(), t.clone()) };
+            let grads = (out * probe.clone()).sum().backward();
+            [v.grad(&grads).map(to_vec), w.grad(&grads).map(to_vec), t.grad(&grads).map(to_vec)]
+        };
+        for wanted in [[true, true, true], [false, true, false], [false, false, true], [true, false, false], [true, true, false]] {
+            let (fused, composite) = (gradients(true, wanted), gradients(false, wanted));
+            for input in 0..3 {
+                assert_eq!(fused[input].is_some(), wanted[input], "{compute}, {wanted:?}: gradient {input} present exactly when asked for");
+                let (Some(a), Some(c)) = (&fused[input], &composite[input]) else { continue };
+                assert_eq!(a.len(), c.len(), "{compute}, {wanted:?}: gradient {input}");
+                let scale = c.iter().fold(1f32, |m, x| m.max(x.abs()));
+                for (k, (x, y)) in a.iter().zip(c).enumerate() {
+                    assert!((x - y).abs() <= 1e-5 * scale, "{compute}, {wanted:?}: input {input}, entry {k}: fused {x}, composite {y}");
+                }
             }
         }
     }

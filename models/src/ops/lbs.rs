@@ -2,9 +2,9 @@
 //! `vertices [N, 3]`, `weights [B, N, J]`, `transforms [B, J, 3, 4]` -> `[B, N, 3]`.
 //!
 //! The ndarray backend runs fused loops (forward and backward) over plain slices
-//! (`lbs_cpu.rs`), the cubecl backend (wgpu) a CubeCL kernel (`lbs_cube.rs`); autodiff gets a
-//! hand-written backward that never materialises the blended `[B, N, 3, 4]` matrices (host
-//! loops on every backend).
+//! (`lbs_cpu.rs`), the cubecl backend (wgpu) CubeCL kernels (`lbs_cube.rs`); autodiff gets a
+//! hand-written backward (`lbs_backward`, a method of the extension so that each backend
+//! runs its own) that never materialises the blended `[B, N, 3, 4]` matrices.
 //! [`lbs_composite`] composes the same maths from burn tensor ops, as the reference.
 
 // burn 0.22 deprecates ndarray in favour of flex; the product card targets ndarray.
@@ -25,6 +25,18 @@ pub use super::lbs_cpu::{lbs_backward_slices, lbs_forward_slices};
 pub trait LbsBackend: Backend {
     #[fusion(dtype = vertices, shape = super::lbs::output_shape(weights))]
     fn lbs(vertices: FloatTensor<Self>, weights: FloatTensor<Self>, transforms: FloatTensor<Self>) -> FloatTensor<Self>;
+
+    /// The gradients of `lbs` for the upstream gradient `grad [B, N, 3]`, shaped as the
+    /// inputs: vertices `[N, 3]`, weights `[B, N, J]`, transforms `[B, J, 3, 4]`. Those not
+    /// `wanted` may come back empty (the host loops skip them).
+    #[fusion(meta = super::lbs::gradient_specs)]
+    fn lbs_backward(vertices: FloatTensor<Self>, weights: FloatTensor<Self>, transforms: FloatTensor<Self>, grad: FloatTensor<Self>, wanted: [bool; 3]) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>);
+}
+
+/// Shapes of `lbs_backward`'s outputs under burn's Fusion: those of the inputs.
+#[cfg(feature = "wgpu")]
+pub(crate) fn gradient_specs(vertices: &burn::backend::fusion::custom::TensorSpec, weights: &burn::backend::fusion::custom::TensorSpec, transforms: &burn::backend::fusion::custom::TensorSpec, _grad: &burn::backend::fusion::custom::TensorSpec, _wanted: &[bool; 3]) -> (burn::backend::fusion::custom::TensorSpec, burn::backend::fusion::custom::TensorSpec, burn::backend::fusion::custom::TensorSpec) {
+    (vertices.clone(), weights.clone(), transforms.clone())
 }
 
 /// Shapes `(B, N, J)` of a call, checked.
@@ -49,34 +61,35 @@ impl LbsBackend for NdArray {
         let (v, w, t) = (Floats::of::<Self>(&vertices), Floats::of::<Self>(&weights), Floats::of::<Self>(&transforms));
         tensor::<Self>(lbs_forward_slices(v.slice(), w.slice(), t.slice(), d), vec![d.0, d.1, 3], &device)
     }
+
+    fn lbs_backward(vertices: FloatTensor<Self>, weights: FloatTensor<Self>, transforms: FloatTensor<Self>, grad: FloatTensor<Self>, wanted: [bool; 3]) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        use burn::backend::TensorMetadata;
+        let device = grad.device();
+        let (vs, ws, ts) = (shape::<Self>(&vertices), shape::<Self>(&weights), shape::<Self>(&transforms));
+        let d = dims(&vs, &ws, &ts);
+        let (v, w, t, g) = (Floats::of::<Self>(&vertices), Floats::of::<Self>(&weights), Floats::of::<Self>(&transforms), Floats::of::<Self>(&grad));
+        let (dv, dw, dt) = lbs_backward_slices(v.slice(), w.slice(), t.slice(), g.slice(), d, wanted);
+        let make = |values: Vec<f32>, shape: Vec<usize>, wanted: bool| tensor::<Self>(values, if wanted { shape } else { vec![0] }, &device);
+        (make(dv, vs, wanted[0]), make(dw, ws, wanted[1]), make(dt, ts, wanted[2]))
+    }
 }
 
 #[derive(Debug)]
 struct LbsBackward;
 
-impl<B: Backend> Backward<B, 3> for LbsBackward {
+impl<B: Backend + LbsBackend> Backward<B, 3> for LbsBackward {
     type State = (FloatTensor<B>, FloatTensor<B>, FloatTensor<B>);
 
     fn backward(self, ops: Ops<Self::State, 3>, grads: &mut Gradients, _checkpointer: &mut Checkpointer) {
         let [node_v, node_w, node_t] = ops.parents;
         let grad = grads.consume::<B>(&ops.node);
         let (v, w, t) = ops.state;
-        use burn::backend::TensorMetadata;
-        let device = grad.device();
-        let (vs, ws, ts) = (shape::<B>(&v), shape::<B>(&w), shape::<B>(&t));
-        let d = dims(&vs, &ws, &ts);
-        let (v, w, t, g) = (Floats::of::<B>(&v), Floats::of::<B>(&w), Floats::of::<B>(&t), Floats::of::<B>(&grad));
         let wanted = [node_v.is_some(), node_w.is_some(), node_t.is_some()];
-        let (dv, dw, dt) = lbs_backward_slices(v.slice(), w.slice(), t.slice(), g.slice(), d, wanted);
-        let make = |values: Vec<f32>, shape: Vec<usize>| tensor::<B>(values, shape, &device);
-        if let Some(node) = node_v {
-            grads.register::<B>(node.id, make(dv, vs));
-        }
-        if let Some(node) = node_w {
-            grads.register::<B>(node.id, make(dw, ws));
-        }
-        if let Some(node) = node_t {
-            grads.register::<B>(node.id, make(dt, ts));
+        let (dv, dw, dt) = B::lbs_backward(v, w, t, grad, wanted);
+        for (node, gradient) in [(node_v, dv), (node_w, dw), (node_t, dt)] {
+            if let Some(node) = node {
+                grads.register::<B>(node.id, gradient);
+            }
         }
     }
 }
@@ -91,6 +104,13 @@ impl<B: Backend + LbsBackend, C: CheckpointStrategy> LbsBackend for Autodiff<B, 
             }
             OpsKind::UnTracked(prep) => prep.finish(B::lbs(vertices.into_primitive(), weights.into_primitive(), transforms.into_primitive())),
         }
+    }
+
+    /// Gradients as constants of the graph (no gradients of gradients).
+    fn lbs_backward(vertices: FloatTensor<Self>, weights: FloatTensor<Self>, transforms: FloatTensor<Self>, grad: FloatTensor<Self>, wanted: [bool; 3]) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        use burn::backend::AutodiffBackend;
+        let (dv, dw, dt) = B::lbs_backward(Self::inner(vertices), Self::inner(weights), Self::inner(transforms), Self::inner(grad), wanted);
+        (Self::from_inner(dv), Self::from_inner(dw), Self::from_inner(dt))
     }
 }
 
