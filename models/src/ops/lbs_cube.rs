@@ -13,6 +13,12 @@ use burn_cubecl::tensor::CubeTensor;
 
 use super::lbs::LbsBackend;
 
+/// The row of a 3x4 transform starting at `at`, applied to `(x, y, z, 1)`.
+#[cube]
+fn transformed(transforms: &Tensor<f32>, at: usize, x: f32, y: f32, z: f32) -> f32 {
+    transforms[at] * x + transforms[at + 1] * y + transforms[at + 2] * z + transforms[at + 3]
+}
+
 #[cube(launch)]
 fn lbs_kernel(vertices: &Tensor<f32>, weights: &Tensor<f32>, transforms: &Tensor<f32>, output: &mut Tensor<f32>, vertex_count: u32, joint_count: u32) {
     let index = ABSOLUTE_POS;
@@ -32,9 +38,9 @@ fn lbs_kernel(vertices: &Tensor<f32>, weights: &Tensor<f32>, transforms: &Tensor
     for k in 0..j {
         let w = weights[index * j + k];
         let t = (pose * j + k) * 12;
-        o0 += w * (transforms[t] * x + transforms[t + 1] * y + transforms[t + 2] * z + transforms[t + 3]);
-        o1 += w * (transforms[t + 4] * x + transforms[t + 5] * y + transforms[t + 6] * z + transforms[t + 7]);
-        o2 += w * (transforms[t + 8] * x + transforms[t + 9] * y + transforms[t + 10] * z + transforms[t + 11]);
+        o0 += w * transformed(transforms, t, x, y, z);
+        o1 += w * transformed(transforms, t + 4, x, y, z);
+        o2 += w * transformed(transforms, t + 8, x, y, z);
     }
     output[index * 3] = o0;
     output[index * 3 + 1] = o1;
@@ -59,9 +65,7 @@ fn lbs_weights_grad_kernel(vertices: &Tensor<f32>, transforms: &Tensor<f32>, gra
     let g2 = grad[index * 3 + 2];
     for k in 0..j {
         let t = (pose * j + k) * 12;
-        output[index * j + k] = g0 * (transforms[t] * x + transforms[t + 1] * y + transforms[t + 2] * z + transforms[t + 3])
-            + g1 * (transforms[t + 4] * x + transforms[t + 5] * y + transforms[t + 6] * z + transforms[t + 7])
-            + g2 * (transforms[t + 8] * x + transforms[t + 9] * y + transforms[t + 10] * z + transforms[t + 11]);
+        output[index * j + k] = g0 * transformed(transforms, t, x, y, z) + g1 * transformed(transforms, t + 4, x, y, z) + g2 * transformed(transforms, t + 8, x, y, z);
     }
 }
 
