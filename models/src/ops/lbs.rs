@@ -18,6 +18,9 @@ use burn::backend::tensor::FloatTensor;
 use burn::backend::{backend_extension, Backend, NdArray};
 use burn::tensor::Tensor;
 
+#[cfg(feature = "wgpu")]
+use burn::backend::fusion::custom::TensorSpec;
+
 use super::host::{shape, tensor, Floats};
 pub use super::lbs_cpu::{lbs_backward_slices, lbs_forward_slices};
 
@@ -35,7 +38,7 @@ pub trait LbsBackend: Backend {
 
 /// Shapes of `lbs_backward`'s outputs under burn's Fusion: those of the inputs.
 #[cfg(feature = "wgpu")]
-pub(crate) fn gradient_specs(vertices: &burn::backend::fusion::custom::TensorSpec, weights: &burn::backend::fusion::custom::TensorSpec, transforms: &burn::backend::fusion::custom::TensorSpec, _grad: &burn::backend::fusion::custom::TensorSpec, _wanted: &[bool; 3]) -> (burn::backend::fusion::custom::TensorSpec, burn::backend::fusion::custom::TensorSpec, burn::backend::fusion::custom::TensorSpec) {
+pub(crate) fn gradient_specs(vertices: &TensorSpec, weights: &TensorSpec, transforms: &TensorSpec, _grad: &TensorSpec, _wanted: &[bool; 3]) -> (TensorSpec, TensorSpec, TensorSpec) {
     (vertices.clone(), weights.clone(), transforms.clone())
 }
 
