@@ -42,6 +42,7 @@ pub trait InterpolateBackend: Backend {
 impl InterpolateBackend for NdArray {}
 
 /// `[V, H, W, A]` for attributes `[N, A]` or `[V, N, A]` and a raster `[V, H, W, 4]`.
+#[cfg(feature = "wgpu")] // read by the Fusion wrapper only
 pub(crate) fn output_shape(attributes: &burn::tensor::Shape, raster: &burn::tensor::Shape) -> burn::tensor::Shape {
     let channels = attributes[attributes.num_dims() - 1];
     burn::tensor::Shape::new([raster[0], raster[1], raster[2], channels])

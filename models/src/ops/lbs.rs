@@ -51,6 +51,7 @@ pub(crate) fn dims(vertices: &[usize], weights: &[usize], transforms: &[usize]) 
 }
 
 /// `[B, N, 3]` for weights `[B, N, J]`.
+#[cfg(feature = "wgpu")] // read by the Fusion wrapper only
 pub(crate) fn output_shape(weights: &burn::tensor::Shape) -> burn::tensor::Shape {
     let [b, n, _] = weights.dims::<3>();
     burn::tensor::Shape::new([b, n, 3])
