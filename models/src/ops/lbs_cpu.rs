@@ -37,11 +37,12 @@ fn filled(len: usize, fill: impl FnOnce(&mut [MaybeUninit<f32>])) -> Vec<f32> {
 }
 
 /// Calls `apply(r, M_r)` with the blended matrix `M_r = sum_j W_rj T_j` (row-major 3x4) of
-/// every row `r` of `w_rows` (`rows x J`), in order.
+/// every row `r` of `w_rows` (`rows x J`), in order: by the AVX2 kernel where `simd` asks for
+/// it and the CPU has it (the tests ask for the portable path too).
 fn for_each_blended(w_rows: &[f32], tb: &[[f32; 12]], simd: bool, apply: impl FnMut(usize, &[f32; 12])) {
     #[cfg(target_arch = "x86_64")]
-    if simd {
-        // SAFETY: `simd` is only true where `avx2_fma()` found both features.
+    if simd && avx2_fma() {
+        // SAFETY: `avx2_fma()` found both features on this CPU.
         return unsafe { for_each_blended_avx2(w_rows, tb, apply) };
     }
     let _ = simd;
@@ -111,13 +112,12 @@ fn for_each_blended_avx2(w_rows: &[f32], tb: &[[f32; 12]], mut apply: impl FnMut
 /// Fused forward: `v'_bn = M_bn [v_n; 1]` with the blended matrices never stored.
 pub fn lbs_forward_slices(v: &[f32], w: &[f32], t: &[f32], (b, n, j): (usize, usize, usize)) -> Vec<f32> {
     let t = t.as_chunks::<12>().0;
-    let simd = avx2_fma();
     filled(b * n * 3, |out| {
         out.par_chunks_mut(n * 3).enumerate().for_each(|(bi, pose_out)| {
             pose_out.par_chunks_mut(ROWS * 3).enumerate().for_each(|(c, rows_out)| {
                 let (n0, rows) = (c * ROWS, rows_out.len() / 3);
                 let w_rows = &w[(bi * n + n0) * j..][..rows * j];
-                for_each_blended(w_rows, &t[bi * j..][..j], simd, |r, m| {
+                for_each_blended(w_rows, &t[bi * j..][..j], true, |r, m| {
                     let p = &v[(n0 + r) * 3..][..3];
                     for i in 0..3 {
                         rows_out[r * 3 + i].write(m[4 * i] * p[0] + m[4 * i + 1] * p[1] + m[4 * i + 2] * p[2] + m[4 * i + 3]);
@@ -136,7 +136,6 @@ pub fn lbs_forward_slices(v: &[f32], w: &[f32], t: &[f32], (b, n, j): (usize, us
 /// others come back empty (training never differentiates the template, so it skips `dV`).
 pub fn lbs_backward_slices(v: &[f32], w: &[f32], t: &[f32], g: &[f32], (b, n, j): (usize, usize, usize), wanted: [bool; 3]) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
     let [want_v, want_w, want_t] = wanted;
-    let simd = avx2_fma();
     let chunk = |bi: usize, n0: usize, dw_rows: &mut [MaybeUninit<f32>]| {
         let rows = ROWS.min(n - n0);
         let tb = &t[bi * j * 12..][..j * 12];
@@ -163,7 +162,7 @@ pub fn lbs_backward_slices(v: &[f32], w: &[f32], t: &[f32], g: &[f32], (b, n, j)
         let mut dv = Vec::new();
         if want_v {
             dv = filled(rows * 3, |dv| {
-                for_each_blended(w_rows, tb.as_chunks::<12>().0, simd, |r, m| {
+                for_each_blended(w_rows, tb.as_chunks::<12>().0, true, |r, m| {
                     let gr = &g_rows[r * 3..][..3];
                     for k in 0..3 {
                         dv[r * 3 + k].write(gr[0] * m[k] + gr[1] * m[4 + k] + gr[2] * m[8 + k]);
