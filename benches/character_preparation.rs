@@ -8,14 +8,14 @@
 use std::time::Instant;
 
 use glam::Vec3;
-use vinecs::bone_heat::{bone_heat_weights, BoneHeatOptions};
+use vinecs::bone_heat::{BoneHeatOptions, bone_heat_weights};
 use vinecs::decimate::{decimate, weld};
 use vinecs::raycast::RayScene;
 use vinecs::skeleton::Joint;
 use vinecs::visibility::visibility_masks;
 use vinecs::{Pose, Skeleton};
 use vinecs_datasets::default_capture::cesium_man;
-use vinecs_datasets::generator::{rig, UP};
+use vinecs_datasets::generator::{UP, rig};
 
 const REPEATS: usize = 5;
 
@@ -26,7 +26,9 @@ fn median(mut xs: Vec<f64>) -> f64 {
 
 /// The skeleton with the `extra` longest bones split at their midpoints, as world positions.
 fn split_bones(skeleton: &Skeleton, positions: &[Vec3], extra: usize) -> (Skeleton, Vec<Vec3>) {
-    let mut bones: Vec<(f32, usize)> = (1..skeleton.len()).map(|c| ((positions[c] - positions[skeleton.joints[c].parent.unwrap()]).length(), c)).collect();
+    let mut bones: Vec<(f32, usize)> = (1..skeleton.len())
+        .map(|c| ((positions[c] - positions[skeleton.joints[c].parent.unwrap()]).length(), c))
+        .collect();
     bones.sort_by(|a, b| b.0.total_cmp(&a.0));
     let split: Vec<usize> = bones.iter().take(extra).map(|b| b.1).collect();
     let mut joints: Vec<Joint> = Vec::new();
@@ -37,7 +39,12 @@ fn split_bones(skeleton: &Skeleton, positions: &[Vec3], extra: usize) -> (Skelet
         if split.contains(&j) {
             let p = parent.unwrap();
             let m = (positions[j] + world[p]) / 2.0;
-            joints.push(Joint { name: format!("{}_mid", joint.name), parent: Some(p), offset: m - world[p], rest_rotation: glam::Quat::IDENTITY });
+            joints.push(Joint {
+                name: format!("{}_mid", joint.name),
+                parent: Some(p),
+                offset: m - world[p],
+                rest_rotation: glam::Quat::IDENTITY,
+            });
             world.push(m);
             parent = Some(joints.len() - 1);
         }
@@ -58,12 +65,19 @@ fn main() {
     let positions = character.skeleton.joint_positions(&Pose::rest(character.skeleton.len()));
     let (skeleton, joints) = split_bones(&character.skeleton, &positions, 5);
     let scene = RayScene::new(&mesh).unwrap();
-    println!("{} vertices, {} triangles, {} joints, {} threads", mesh.vertex_count(), mesh.faces.len(), skeleton.len(), rayon::current_num_threads());
+    println!(
+        "{} vertices, {} triangles, {} joints, {} threads",
+        mesh.vertex_count(),
+        mesh.faces.len(),
+        skeleton.len(),
+        rayon::current_num_threads()
+    );
 
     let mut times = Vec::new();
     for _ in 0..REPEATS {
         let t = Instant::now();
-        let (weights, report) = bone_heat_weights(&mesh, &scene, &skeleton, &joints, &BoneHeatOptions::default()).unwrap();
+        let (weights, report) =
+            bone_heat_weights(&mesh, &scene, &skeleton, &joints, &BoneHeatOptions::default()).unwrap();
         times.push(t.elapsed().as_secs_f64());
         std::hint::black_box((weights, report));
     }
@@ -84,7 +98,13 @@ fn main() {
     // Front-facing, in-image vertices are ray-tested; the rest are culled before Embree.
     let cast: usize = cameras
         .iter()
-        .map(|c| mesh.positions.iter().zip(&normals).filter(|(p, n)| n.dot(c.centre() - **p) > 0.0 && c.project(**p).is_some()).count())
+        .map(|c| {
+            mesh.positions
+                .iter()
+                .zip(&normals)
+                .filter(|(p, n)| n.dot(c.centre() - **p) > 0.0 && c.project(**p).is_some())
+                .count()
+        })
         .sum();
     let t = median(times);
     println!(

@@ -8,10 +8,10 @@
 use std::time::Instant;
 
 use glam::{Vec2, Vec3};
-use vinecs::raycast::{RayHit, RayScene};
 use vinecs::rasterizer::{rasterize_views, rasterize_views_into};
+use vinecs::raycast::{RayHit, RayScene};
 use vinecs_datasets::default_capture::cesium_man;
-use vinecs_datasets::generator::{pose_character, rig, UP};
+use vinecs_datasets::generator::{UP, pose_character, rig};
 
 const VIEWS: usize = 8;
 const RESOLUTION: usize = 512;
@@ -46,12 +46,21 @@ fn main() {
     let cameras = rig::two_rings(VIEWS, RESOLUTION as u32, (lo + hi) / 2.0, (hi - lo).length() / 2.0, UP);
     let scene = RayScene::new(&mesh).unwrap();
     let pixels = (VIEWS * RESOLUTION * RESOLUTION) as f64;
-    let clip = || -> Vec<[f32; 4]> { cameras.iter().flat_map(|c| mesh.positions.iter().map(move |&p| c.clip(p, 0.1, 20.0))).collect() };
-    let pixel_rays = |rays: &mut Vec<(Vec3, Vec3)>, view: usize| {
-        rays.clear();
-        rays.extend((0..RESOLUTION * RESOLUTION).map(|k| cameras[view].pixel_ray(Vec2::new((k % RESOLUTION) as f32 + 0.5, (k / RESOLUTION) as f32 + 0.5))));
+    let clip = || -> Vec<[f32; 4]> {
+        cameras.iter().flat_map(|c| mesh.positions.iter().map(move |&p| c.clip(p, 0.1, 20.0))).collect()
     };
-    println!("{VIEWS} views at {RESOLUTION}x{RESOLUTION}, {} triangles, {} threads", mesh.faces.len(), rayon::current_num_threads());
+    let pixel_rays =
+        |rays: &mut Vec<(Vec3, Vec3)>, view: usize| {
+            rays.clear();
+            rays.extend((0..RESOLUTION * RESOLUTION).map(|k| {
+                cameras[view].pixel_ray(Vec2::new((k % RESOLUTION) as f32 + 0.5, (k / RESOLUTION) as f32 + 0.5))
+            }));
+        };
+    println!(
+        "{VIEWS} views at {RESOLUTION}x{RESOLUTION}, {} triangles, {} threads",
+        mesh.faces.len(),
+        rayon::current_num_threads()
+    );
 
     let fresh = race(
         || {
@@ -78,6 +87,13 @@ fn main() {
         },
     );
     for (name, (r, e)) in [("fresh buffers", fresh), ("reused buffers", reused)] {
-        println!("{name}: rasteriser median {:.2} ms ({:.0} Mpixel/s), Embree median {:.2} ms ({:.0} Mpixel/s), ratio {:.1}x", r * 1e3, pixels / r / 1e6, e * 1e3, pixels / e / 1e6, e / r);
+        println!(
+            "{name}: rasteriser median {:.2} ms ({:.0} Mpixel/s), Embree median {:.2} ms ({:.0} Mpixel/s), ratio {:.1}x",
+            r * 1e3,
+            pixels / r / 1e6,
+            e * 1e3,
+            pixels / e / 1e6,
+            e / r
+        );
     }
 }

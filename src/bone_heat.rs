@@ -19,7 +19,7 @@
 use glam::Vec3;
 use rayon::prelude::*;
 
-use crate::laplacian::{add_diagonal, cotangent_laplacian_clamped, lumped_mass, FactorError, SpdSolver};
+use crate::laplacian::{FactorError, SpdSolver, add_diagonal, cotangent_laplacian_clamped, lumped_mass};
 use crate::mesh::TriMesh;
 use crate::raycast::RayScene;
 use crate::skeleton::Skeleton;
@@ -81,7 +81,9 @@ pub fn bones(skeleton: &Skeleton, joints: &[Vec3], scene: &RayScene, options: &B
         .joints
         .iter()
         .enumerate()
-        .filter_map(|(child, j)| j.parent.map(|parent| Bone { joint: parent, start: joints[parent], end: joints[child] }))
+        .filter_map(|(child, j)| {
+            j.parent.map(|parent| Bone { joint: parent, start: joints[parent], end: joints[child] })
+        })
         .collect();
     if options.leaf_bones {
         for (leaf, joint) in skeleton.joints.iter().enumerate() {
@@ -109,7 +111,13 @@ fn closest_on_segment(p: Vec3, a: Vec3, b: Vec3) -> Vec3 {
 
 /// Dense `[N, J]` bone-heat weights for `mesh` (posed like `joints`) and a report of how each
 /// vertex got them.
-pub fn bone_heat_weights(mesh: &TriMesh, scene: &RayScene, skeleton: &Skeleton, joints: &[Vec3], options: &BoneHeatOptions) -> Result<(Vec<f32>, BoneHeatReport), BoneHeatError> {
+pub fn bone_heat_weights(
+    mesh: &TriMesh,
+    scene: &RayScene,
+    skeleton: &Skeleton,
+    joints: &[Vec3],
+    options: &BoneHeatOptions,
+) -> Result<(Vec<f32>, BoneHeatReport), BoneHeatError> {
     let bones = bones(skeleton, joints, scene, options);
     if bones.is_empty() {
         return Err(BoneHeatError::NoBones);
@@ -136,7 +144,12 @@ pub fn bone_heat_weights(mesh: &TriMesh, scene: &RayScene, skeleton: &Skeleton, 
             let blocked = scene.segments_blocked(&segments);
             let first = blocked.iter().position(|&b| !b)?;
             let d = order[first].0.max(1e-6);
-            let ties = order.iter().zip(&blocked).filter(|(o, bl)| !**bl && o.0 <= d * TIE_TOLERANCE).map(|(o, _)| o.1).collect();
+            let ties = order
+                .iter()
+                .zip(&blocked)
+                .filter(|(o, bl)| !**bl && o.0 <= d * TIE_TOLERANCE)
+                .map(|(o, _)| o.1)
+                .collect();
             Some((d, ties))
         })
         .collect();
@@ -211,7 +224,10 @@ fn transfer_from_nearest_solved(mesh: &TriMesh, solved: &[bool], weights: &mut [
     for &s in &sources {
         tree.add(&mesh.positions[s].to_array(), s as u64);
     }
-    let nearest: Vec<usize> = targets.par_iter().map(|&t| tree.nearest_one::<kiddo::SquaredEuclidean>(&mesh.positions[t].to_array()).item as usize).collect();
+    let nearest: Vec<usize> = targets
+        .par_iter()
+        .map(|&t| tree.nearest_one::<kiddo::SquaredEuclidean>(&mesh.positions[t].to_array()).item as usize)
+        .collect();
     for (&t, &s) in targets.iter().zip(&nearest) {
         let row: Vec<f32> = weights[s * joint_count..][..joint_count].to_vec();
         weights[t * joint_count..][..joint_count].copy_from_slice(&row);
@@ -220,5 +236,8 @@ fn transfer_from_nearest_solved(mesh: &TriMesh, solved: &[bool], weights: &mut [
 
 /// The joint with the largest weight in every row of `[N, J]` weights.
 pub fn argmax_joints(weights: &[f32], joint_count: usize) -> Vec<usize> {
-    weights.chunks(joint_count).map(|row| row.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |(j, _)| j)).collect()
+    weights
+        .chunks(joint_count)
+        .map(|row| row.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |(j, _)| j))
+        .collect()
 }

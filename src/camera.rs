@@ -128,11 +128,8 @@ impl Camera {
     pub fn clip(&self, x: Vec3, near: f32, far: f32) -> [f32; 4] {
         let c = self.world_to_camera(x);
         let w = c.z;
-        let pixel = if w > 0.0 {
-            self.normalised_to_pixel(self.distort(Vec2::new(c.x / w, c.y / w)))
-        } else {
-            Vec2::ZERO
-        };
+        let pixel =
+            if w > 0.0 { self.normalised_to_pixel(self.distort(Vec2::new(c.x / w, c.y / w))) } else { Vec2::ZERO };
         let z = (w * (far + near) - 2.0 * far * near) / (far - near);
         [pixel.x * w, pixel.y * w, z, w]
     }
@@ -143,7 +140,8 @@ mod tests {
     use super::*;
 
     fn camera() -> Camera {
-        let mut cam = Camera::look_at("c", 320, 240, 300.0, Vec3::new(2.0, -3.0, 1.5), Vec3::new(0.0, 0.0, 1.0), Vec3::Z);
+        let mut cam =
+            Camera::look_at("c", 320, 240, 300.0, Vec3::new(2.0, -3.0, 1.5), Vec3::new(0.0, 0.0, 1.0), Vec3::Z);
         cam.distortion = [-0.12, 0.03, 0.001, -0.002, 0.004];
         cam.skew = 0.5;
         cam

@@ -88,7 +88,11 @@ unsafe extern "C" fn point_query_callback(args: *mut sys::RTCPointQueryFunctionA
 
 impl SurfaceQuery {
     pub fn new(mesh: &TriMesh) -> Result<SurfaceQuery, RaycastError> {
-        Ok(SurfaceQuery { embree: EmbreeScene::new(mesh, "", Some(point_query_callback))?, positions: mesh.positions.clone(), faces: mesh.faces.clone() })
+        Ok(SurfaceQuery {
+            embree: EmbreeScene::new(mesh, "", Some(point_query_callback))?,
+            positions: mesh.positions.clone(),
+            faces: mesh.faces.clone(),
+        })
     }
 
     /// The closest surface point to `p`.
@@ -97,11 +101,22 @@ impl SurfaceQuery {
         let mut query = sys::RTCPointQuery { x: p.x, y: p.y, z: p.z, time: 0.0, radius: f32::INFINITY };
         // rtcInitPointQueryContext is an inline function of the C header: no instance, identity.
         let identity = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0];
-        let mut context = sys::RTCPointQueryContext { world2inst: [identity], inst2world: [identity], instID: [u32::MAX], instStackSize: 0 };
+        let mut context = sys::RTCPointQueryContext {
+            world2inst: [identity],
+            inst2world: [identity],
+            instID: [u32::MAX],
+            instStackSize: 0,
+        };
         // SAFETY: the scene is committed; the state outlives the call and is only touched by
         // this query's callbacks.
         unsafe {
-            sys::rtcPointQuery(self.embree.scene, &mut query, &mut context, None, &mut state as *mut QueryState as *mut c_void);
+            sys::rtcPointQuery(
+                self.embree.scene,
+                &mut query,
+                &mut context,
+                None,
+                &mut state as *mut QueryState as *mut c_void,
+            );
         }
         state.best.expect("a mesh with triangles always has a closest point")
     }
@@ -127,7 +142,18 @@ mod tests {
         };
         for _ in 0..500 {
             let p = Vec3::new(next(), next(), next());
-            let brute = mesh.faces.iter().map(|f| p.distance(closest_point_on_triangle(p, mesh.positions[f[0] as usize], mesh.positions[f[1] as usize], mesh.positions[f[2] as usize]))).fold(f32::INFINITY, f32::min);
+            let brute = mesh
+                .faces
+                .iter()
+                .map(|f| {
+                    p.distance(closest_point_on_triangle(
+                        p,
+                        mesh.positions[f[0] as usize],
+                        mesh.positions[f[1] as usize],
+                        mesh.positions[f[2] as usize],
+                    ))
+                })
+                .fold(f32::INFINITY, f32::min);
             let fast = query.closest(p).distance;
             assert!((brute - fast).abs() < 1e-6, "{p}: {brute} vs {fast}");
         }
@@ -138,7 +164,11 @@ mod tests {
         let (a, b, c) = (Vec3::ZERO, Vec3::X, Vec3::Y);
         assert_eq!(closest_point_on_triangle(Vec3::new(-1.0, -1.0, 0.0), a, b, c), a);
         assert_eq!(closest_point_on_triangle(Vec3::new(0.25, 0.25, 3.0), a, b, c), Vec3::new(0.25, 0.25, 0.0));
-        assert!((closest_point_on_triangle(Vec3::new(1.0, 1.0, 0.0), a, b, c) - Vec3::new(0.5, 0.5, 0.0)).length() < 1e-6);
-        assert!((closest_point_on_triangle(Vec3::new(0.5, -2.0, 1.0), a, b, c) - Vec3::new(0.5, 0.0, 0.0)).length() < 1e-6);
+        assert!(
+            (closest_point_on_triangle(Vec3::new(1.0, 1.0, 0.0), a, b, c) - Vec3::new(0.5, 0.5, 0.0)).length() < 1e-6
+        );
+        assert!(
+            (closest_point_on_triangle(Vec3::new(0.5, -2.0, 1.0), a, b, c) - Vec3::new(0.5, 0.0, 0.0)).length() < 1e-6
+        );
     }
 }

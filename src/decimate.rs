@@ -76,7 +76,9 @@ fn compact(mesh: &TriMesh, faces: &[[u32; 3]]) -> Derived {
 /// within a few percent). Returns the mesh unchanged (compacted) when it is already small.
 pub fn decimate(mesh: &TriMesh, target_vertices: usize) -> Derived {
     let indices: Vec<u32> = mesh.faces.iter().flatten().copied().collect();
-    let adapter = meshopt::VertexDataAdapter::new(meshopt::typed_to_bytes(&mesh.positions), std::mem::size_of::<Vec3>(), 0).expect("Vec3 positions");
+    let adapter =
+        meshopt::VertexDataAdapter::new(meshopt::typed_to_bytes(&mesh.positions), std::mem::size_of::<Vec3>(), 0)
+            .expect("Vec3 positions");
     let used = |faces: &[[u32; 3]]| compact(mesh, faces).mesh.vertex_count();
     let all: Vec<[u32; 3]> = mesh.faces.clone();
     if used(&all) <= target_vertices {
@@ -86,7 +88,8 @@ pub fn decimate(mesh: &TriMesh, target_vertices: usize) -> Derived {
     let mut target_indices = (2 * target_vertices * 3).min(indices.len());
     let mut best: Option<Vec<[u32; 3]>> = None;
     for _ in 0..8 {
-        let simplified = meshopt::simplify(&indices, &adapter, target_indices, 1.0, meshopt::SimplifyOptions::None, None);
+        let simplified =
+            meshopt::simplify(&indices, &adapter, target_indices, 1.0, meshopt::SimplifyOptions::None, None);
         let faces: Vec<[u32; 3]> = simplified.chunks(3).map(|t| [t[0], t[1], t[2]]).collect();
         let count = used(&faces);
         if count <= target_vertices {
@@ -96,11 +99,13 @@ pub fn decimate(mesh: &TriMesh, target_vertices: usize) -> Derived {
                 break;
             }
         }
-        let scaled = (target_indices as f64 * target_vertices as f64 / count.max(1) as f64 * if count > target_vertices { 0.98 } else { 1.0 }) as usize;
+        let scaled = (target_indices as f64 * target_vertices as f64 / count.max(1) as f64
+            * if count > target_vertices { 0.98 } else { 1.0 }) as usize;
         target_indices = (scaled / 3 * 3).clamp(3, indices.len());
     }
     let faces = best.unwrap_or_else(|| {
-        let simplified = meshopt::simplify(&indices, &adapter, target_indices / 2, 1.0, meshopt::SimplifyOptions::None, None);
+        let simplified =
+            meshopt::simplify(&indices, &adapter, target_indices / 2, 1.0, meshopt::SimplifyOptions::None, None);
         simplified.chunks(3).map(|t| [t[0], t[1], t[2]]).collect()
     });
     compact(mesh, &faces)

@@ -101,7 +101,12 @@ pub struct SilhouetteDistances {
 impl SilhouetteDistances {
     pub fn new(mask: &[bool], width: usize, height: usize) -> SilhouetteDistances {
         let background: Vec<bool> = mask.iter().map(|&m| !m).collect();
-        SilhouetteDistances { width, height, outside: distance_to(mask, width, height), inside: distance_to(&background, width, height) }
+        SilhouetteDistances {
+            width,
+            height,
+            outside: distance_to(mask, width, height),
+            inside: distance_to(&background, width, height),
+        }
     }
 }
 

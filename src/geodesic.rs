@@ -6,7 +6,7 @@
 
 use glam::DVec3;
 
-use crate::laplacian::{add_diagonal, cotangent_laplacian, lumped_mass, FactorError, SpdSolver, SparseMatrix};
+use crate::laplacian::{FactorError, SparseMatrix, SpdSolver, add_diagonal, cotangent_laplacian, lumped_mass};
 use crate::mesh::TriMesh;
 use crate::topology::connected_components;
 
@@ -28,19 +28,32 @@ impl HeatGeodesics {
         let laplacian: SparseMatrix = cotangent_laplacian(mesh);
         let mass = lumped_mass(mesh);
         let edges = crate::topology::edges(mesh);
-        let h = edges.iter().map(|&(a, b)| (mesh.positions[a as usize] - mesh.positions[b as usize]).length() as f64).sum::<f64>() / edges.len().max(1) as f64;
+        let h = edges
+            .iter()
+            .map(|&(a, b)| (mesh.positions[a as usize] - mesh.positions[b as usize]).length() as f64)
+            .sum::<f64>()
+            / edges.len().max(1) as f64;
         let t = h * h;
         let scaled = SparseMatrix::try_new_from_triplets(
             laplacian.nrows(),
             laplacian.ncols(),
-            &triplets(&laplacian).into_iter().map(|(i, j, v)| faer::sparse::Triplet::new(i, j, v * t)).collect::<Vec<_>>(),
+            &triplets(&laplacian)
+                .into_iter()
+                .map(|(i, j, v)| faer::sparse::Triplet::new(i, j, v * t))
+                .collect::<Vec<_>>(),
         )
         .expect("same shape");
         let heat = SpdSolver::new(&add_diagonal(&scaled, &mass))?;
         let mean_mass = mass.iter().sum::<f64>() / mass.len() as f64;
         let poisson = SpdSolver::new(&add_diagonal(&laplacian, &vec![POISSON_REGULARISATION * mean_mass; mass.len()]))?;
         let (component, _) = connected_components(mesh);
-        Ok(HeatGeodesics { positions: mesh.positions.iter().map(|p| p.as_dvec3()).collect(), faces: mesh.faces.clone(), heat, poisson, component })
+        Ok(HeatGeodesics {
+            positions: mesh.positions.iter().map(|p| p.as_dvec3()).collect(),
+            faces: mesh.faces.clone(),
+            heat,
+            poisson,
+            component,
+        })
     }
 
     /// Distance from every vertex to the nearest vertex of each source set (one result per
@@ -189,16 +202,43 @@ pub(crate) mod tests {
     pub fn icosphere(levels: usize) -> TriMesh {
         let t = (1.0 + 5f32.sqrt()) / 2.0;
         let positions: Vec<Vec3> = [
-            [-1.0, t, 0.0], [1.0, t, 0.0], [-1.0, -t, 0.0], [1.0, -t, 0.0],
-            [0.0, -1.0, t], [0.0, 1.0, t], [0.0, -1.0, -t], [0.0, 1.0, -t],
-            [t, 0.0, -1.0], [t, 0.0, 1.0], [-t, 0.0, -1.0], [-t, 0.0, 1.0],
+            [-1.0, t, 0.0],
+            [1.0, t, 0.0],
+            [-1.0, -t, 0.0],
+            [1.0, -t, 0.0],
+            [0.0, -1.0, t],
+            [0.0, 1.0, t],
+            [0.0, -1.0, -t],
+            [0.0, 1.0, -t],
+            [t, 0.0, -1.0],
+            [t, 0.0, 1.0],
+            [-t, 0.0, -1.0],
+            [-t, 0.0, 1.0],
         ]
         .iter()
         .map(|p| Vec3::from_array(*p).normalize())
         .collect();
         let faces: Vec<[u32; 3]> = vec![
-            [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
-            [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+            [0, 11, 5],
+            [0, 5, 1],
+            [0, 1, 7],
+            [0, 7, 10],
+            [0, 10, 11],
+            [1, 5, 9],
+            [5, 11, 4],
+            [11, 10, 2],
+            [10, 7, 6],
+            [7, 1, 8],
+            [3, 9, 4],
+            [3, 4, 2],
+            [3, 2, 6],
+            [3, 6, 8],
+            [3, 8, 9],
+            [4, 9, 5],
+            [2, 4, 11],
+            [6, 2, 10],
+            [8, 6, 7],
+            [9, 8, 1],
         ];
         let mut mesh = TriMesh::new(positions, faces);
         for _ in 0..levels {

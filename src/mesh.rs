@@ -47,7 +47,9 @@ impl TriMesh {
         if let Some(i) = self.positions.iter().position(|p| !p.is_finite()) {
             return Err(MeshError::NonFinite(i));
         }
-        for (what, len) in [("colors", self.colors.as_ref().map(Vec::len)), ("normals", self.normals.as_ref().map(Vec::len))] {
+        for (what, len) in
+            [("colors", self.colors.as_ref().map(Vec::len)), ("normals", self.normals.as_ref().map(Vec::len))]
+        {
             if let Some(got) = len.filter(|&n| n != count) {
                 return Err(MeshError::AttributeLength { what, got, expected: count });
             }
@@ -142,7 +144,9 @@ impl TriMesh {
 }
 
 pub fn bounds_of(points: &[Vec3]) -> (Vec3, Vec3) {
-    points.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), &p| (lo.min(p), hi.max(p)))
+    points
+        .iter()
+        .fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), &p| (lo.min(p), hi.max(p)))
 }
 
 #[cfg(test)]

@@ -91,7 +91,8 @@ pub fn read_obj(path: &Path) -> Result<TriMesh, MeshIoError> {
                 let mut face = [0u32; 3];
                 for (corner, token) in rest.iter().enumerate() {
                     let mut parts = token.split('/');
-                    let v = resolve_obj_index(parts.next().unwrap_or(""), positions.len()).ok_or_else(|| parse(format!("bad vertex index '{token}'")))?;
+                    let v = resolve_obj_index(parts.next().unwrap_or(""), positions.len())
+                        .ok_or_else(|| parse(format!("bad vertex index '{token}'")))?;
                     let vn = parts.nth(1).filter(|s| !s.is_empty());
                     match vn.map(|s| resolve_obj_index(s, normals_in.len())) {
                         Some(Some(n)) if n == v => {}
@@ -227,7 +228,11 @@ pub fn read_ply(path: &Path) -> Result<TriMesh, MeshIoError> {
         let mut line = String::new();
         line_number += 1;
         if reader.read_line(&mut line).map_err(io_err(path))? == 0 {
-            return Err(MeshIoError::Parse { path: path.to_path_buf(), line: line_number, message: "file ends inside the header".into() });
+            return Err(MeshIoError::Parse {
+                path: path.to_path_buf(),
+                line: line_number,
+                message: "file ends inside the header".into(),
+            });
         }
         Ok(line.trim_end().to_string())
     };
@@ -261,12 +266,14 @@ pub fn read_ply(path: &Path) -> Result<TriMesh, MeshIoError> {
                 let (Some(count), Some(item)) = (PlyType::parse(count), PlyType::parse(item)) else {
                     return Err(parse(line_no, format!("unknown list types in '{line}'")));
                 };
-                let element = elements.last_mut().ok_or_else(|| parse(line_no, "property before any element".into()))?;
+                let element =
+                    elements.last_mut().ok_or_else(|| parse(line_no, "property before any element".into()))?;
                 element.properties.push(PlyProperty::List { name: name.to_string(), count, item });
             }
             ["property", ty, name] => {
                 let ty = PlyType::parse(ty).ok_or_else(|| parse(line_no, format!("unknown property type '{ty}'")))?;
-                let element = elements.last_mut().ok_or_else(|| parse(line_no, "property before any element".into()))?;
+                let element =
+                    elements.last_mut().ok_or_else(|| parse(line_no, "property before any element".into()))?;
                 element.properties.push(PlyProperty::Scalar { name: name.to_string(), ty });
             }
             _ => return Err(parse(line_no, format!("unexpected header line '{line}'"))),
@@ -285,10 +292,15 @@ pub fn read_ply(path: &Path) -> Result<TriMesh, MeshIoError> {
             let mut values: Vec<(&str, Vec<f64>)> = Vec::with_capacity(element.properties.len());
             for property in &element.properties {
                 match property {
-                    PlyProperty::Scalar { name, ty } => values.push((name, vec![source.next(*ty).map_err(|m| parse(source.line, m))?])),
+                    PlyProperty::Scalar { name, ty } => {
+                        values.push((name, vec![source.next(*ty).map_err(|m| parse(source.line, m))?]))
+                    }
                     PlyProperty::List { name, count, item } => {
                         let n = source.next(*count).map_err(|m| parse(source.line, m))? as usize;
-                        let items = (0..n).map(|_| source.next(*item)).collect::<Result<Vec<_>, _>>().map_err(|m| parse(source.line, m))?;
+                        let items = (0..n)
+                            .map(|_| source.next(*item))
+                            .collect::<Result<Vec<_>, _>>()
+                            .map_err(|m| parse(source.line, m))?;
                         values.push((name, items));
                     }
                 }
@@ -305,17 +317,29 @@ pub fn read_ply(path: &Path) -> Result<TriMesh, MeshIoError> {
                         normals.push(Vec3::new(nx as f32, ny as f32, nz as f32));
                     }
                     if let (Some(r), Some(g), Some(b)) = (get("red"), get("green"), get("blue")) {
-                        let is_byte = element.properties.iter().any(|p| matches!(p, PlyProperty::Scalar { name, ty: PlyType::U8 } if name == "red"));
+                        let is_byte = element
+                            .properties
+                            .iter()
+                            .any(|p| matches!(p, PlyProperty::Scalar { name, ty: PlyType::U8 } if name == "red"));
                         let scale = if is_byte { 1.0 / 255.0 } else { 1.0 };
                         colors.push(Vec3::new((r * scale) as f32, (g * scale) as f32, (b * scale) as f32));
                     }
                 }
                 "face" => {
-                    let Some((_, indices)) = values.iter().find(|(n, _)| *n == "vertex_indices" || *n == "vertex_index") else {
+                    let Some((_, indices)) =
+                        values.iter().find(|(n, _)| *n == "vertex_indices" || *n == "vertex_index")
+                    else {
                         return Err(parse(line_no, "face element lacks vertex_indices".into()));
                     };
                     if indices.len() != 3 {
-                        return Err(parse(source.line, format!("face {} has {} corners; only triangles are accepted", mesh.faces.len(), indices.len())));
+                        return Err(parse(
+                            source.line,
+                            format!(
+                                "face {} has {} corners; only triangles are accepted",
+                                mesh.faces.len(),
+                                indices.len()
+                            ),
+                        ));
                     }
                     mesh.faces.push([indices[0] as u32, indices[1] as u32, indices[2] as u32]);
                 }

@@ -49,7 +49,9 @@ fn setup(clip: &[[f32; 4]], face: [u32; 3], width: usize, height: usize) -> Opti
     let inv = 1.0 / area;
     let origin = s[0];
     let local = s.map(|p| [p[0] - origin[0], p[1] - origin[1]]);
-    let plane = |a: [f32; 2], b: [f32; 2]| [-(b[1] - a[1]) * inv, (b[0] - a[0]) * inv, ((b[1] - a[1]) * a[0] - (b[0] - a[0]) * a[1]) * inv];
+    let plane = |a: [f32; 2], b: [f32; 2]| {
+        [-(b[1] - a[1]) * inv, (b[0] - a[0]) * inv, ((b[1] - a[1]) * a[0] - (b[0] - a[0]) * a[1]) * inv]
+    };
     let bary = [plane(local[1], local[2]), plane(local[2], local[0]), plane(local[0], local[1])];
     let z = v.map(|c| c[2] / c[3]);
     let depth = std::array::from_fn(|k| bary[0][k] * z[0] + bary[1][k] * z[1] + bary[2][k] * z[2]);
@@ -62,7 +64,15 @@ fn setup(clip: &[[f32; 4]], face: [u32; 3], width: usize, height: usize) -> Opti
         (first <= last).then_some((first as usize, last as usize + 1))
     };
     let inv_slope = bary.map(|p| 1.0 / p[0]);
-    Some(Setup { bary, origin, inv_slope, depth, inv_w: v.map(|c| 1.0 / c[3]), x_range: range(0, width)?, y_range: range(1, height)? })
+    Some(Setup {
+        bary,
+        origin,
+        inv_slope,
+        depth,
+        inv_w: v.map(|c| 1.0 / c[3]),
+        x_range: range(0, width)?,
+        y_range: range(1, height)?,
+    })
 }
 
 /// Pixel columns of row centre `py` that may be covered: where all three barycentric planes
@@ -89,7 +99,9 @@ fn row_span(t: &Setup, py: f32) -> Option<(usize, usize, [f32; 3], f32)> {
         }
     }
     let depth_offset = t.depth[1] * dy + t.depth[2];
-    (lo <= hi).then(|| (lo.max(t.x_range.0 as f32) as usize, (hi + 1.0).min(t.x_range.1 as f32) as usize, offsets, depth_offset))
+    (lo <= hi).then(|| {
+        (lo.max(t.x_range.0 as f32) as usize, (hi + 1.0).min(t.x_range.1 as f32) as usize, offsets, depth_offset)
+    })
 }
 
 /// Rasterises one view. `clip` holds one entry per vertex.
@@ -114,7 +126,14 @@ pub fn rasterize_views(clip: &[[f32; 4]], vertices: usize, faces: &[[u32; 3]], w
 /// [`rasterize_views`] into an existing `[C, H, W, 4]` buffer (any previous content is
 /// overwritten), so that repeated calls reuse memory instead of faulting in new pages, which
 /// on a fresh 8 x 512 x 512 buffer costs several times the rasterisation itself.
-pub fn rasterize_views_into(clip: &[[f32; 4]], vertices: usize, faces: &[[u32; 3]], width: usize, height: usize, out: &mut [[f32; 4]]) {
+pub fn rasterize_views_into(
+    clip: &[[f32; 4]],
+    vertices: usize,
+    faces: &[[u32; 3]],
+    width: usize,
+    height: usize,
+    out: &mut [[f32; 4]],
+) {
     assert!(vertices > 0 && clip.len() % vertices == 0, "clip must be [C, N, 4]");
     assert_eq!(out.len(), clip.len() / vertices * width * height, "output must be [C, H, W, 4]");
     out.par_chunks_mut(width * height)
@@ -124,7 +143,14 @@ pub fn rasterize_views_into(clip: &[[f32; 4]], vertices: usize, faces: &[[u32; 3
 
 /// Rasterises one view into `out`, band by band; with `clear` each band is zeroed first while
 /// it is in cache, otherwise `out` must already be zero.
-fn rasterize_into(clip: &[[f32; 4]], faces: &[[u32; 3]], width: usize, height: usize, out: &mut [[f32; 4]], clear: bool) {
+fn rasterize_into(
+    clip: &[[f32; 4]],
+    faces: &[[u32; 3]],
+    width: usize,
+    height: usize,
+    out: &mut [[f32; 4]],
+    clear: bool,
+) {
     assert_eq!(out.len(), width * height);
     let setups: Vec<Option<Setup>> = faces.par_iter().map(|&f| setup(clip, f, width, height)).collect();
     let bands = height.div_ceil(BAND_ROWS);
@@ -151,7 +177,11 @@ fn rasterize_into(clip: &[[f32; 4]], faces: &[[u32; 3]], width: usize, height: u
                 let row = (y - row0) * width;
                 for x in x0..x1 {
                     let px = x as f32 + 0.5 - t.origin[0];
-                    let b = [t.bary[0][0] * px + offsets[0], t.bary[1][0] * px + offsets[1], t.bary[2][0] * px + offsets[2]];
+                    let b = [
+                        t.bary[0][0] * px + offsets[0],
+                        t.bary[1][0] * px + offsets[1],
+                        t.bary[2][0] * px + offsets[2],
+                    ];
                     if b[0] < 0.0 || b[1] < 0.0 || b[2] < 0.0 {
                         continue;
                     }
@@ -206,7 +236,14 @@ mod tests {
 
     #[test]
     fn nearer_triangle_wins_and_barycentrics_reproduce_position() {
-        let c = clip(&[[1.0, 1.0, 0.5], [15.0, 1.0, 0.5], [1.0, 15.0, 0.5], [0.0, 0.0, -0.5], [16.0, 0.0, -0.5], [0.0, 8.0, -0.5]]);
+        let c = clip(&[
+            [1.0, 1.0, 0.5],
+            [15.0, 1.0, 0.5],
+            [1.0, 15.0, 0.5],
+            [0.0, 0.0, -0.5],
+            [16.0, 0.0, -0.5],
+            [0.0, 8.0, -0.5],
+        ]);
         let faces = [[0, 1, 2], [3, 4, 5]];
         let r = rasterize(&c, &faces, 16, 16);
         // Pixel (4, 2) is covered by both; triangle 1 is nearer.

@@ -52,7 +52,11 @@ unsafe impl Sync for EmbreeScene {}
 impl EmbreeScene {
     /// Builds a BVH over `mesh` on a device made with `config` (such as `"threads=1"`), with
     /// an optional point-query callback on the geometry.
-    pub(crate) fn new(mesh: &TriMesh, config: &str, point_query: sys::RTCPointQueryFunction) -> Result<EmbreeScene, RaycastError> {
+    pub(crate) fn new(
+        mesh: &TriMesh,
+        config: &str,
+        point_query: sys::RTCPointQueryFunction,
+    ) -> Result<EmbreeScene, RaycastError> {
         if mesh.faces.is_empty() {
             return Err(RaycastError::Empty);
         }
@@ -67,8 +71,22 @@ impl EmbreeScene {
             // Owned from here on, so that every early return releases both handles.
             let owned = EmbreeScene { device, scene };
             let geometry = sys::rtcNewGeometry(device, sys::RTCGeometryType::TRIANGLE);
-            let vertices = sys::rtcSetNewGeometryBuffer(geometry, sys::RTCBufferType::VERTEX, 0, sys::RTCFormat::FLOAT3, 12, mesh.positions.len()) as *mut f32;
-            let indices = sys::rtcSetNewGeometryBuffer(geometry, sys::RTCBufferType::INDEX, 0, sys::RTCFormat::UINT3, 12, mesh.faces.len()) as *mut u32;
+            let vertices = sys::rtcSetNewGeometryBuffer(
+                geometry,
+                sys::RTCBufferType::VERTEX,
+                0,
+                sys::RTCFormat::FLOAT3,
+                12,
+                mesh.positions.len(),
+            ) as *mut f32;
+            let indices = sys::rtcSetNewGeometryBuffer(
+                geometry,
+                sys::RTCBufferType::INDEX,
+                0,
+                sys::RTCFormat::UINT3,
+                12,
+                mesh.faces.len(),
+            ) as *mut u32;
             if vertices.is_null() || indices.is_null() {
                 let code = sys::rtcGetDeviceError(device) as u32;
                 sys::rtcReleaseGeometry(geometry);
@@ -116,7 +134,10 @@ impl RayScene {
 
     /// Builds a BVH with an Embree device config string such as `"threads=1"`.
     pub fn with_config(mesh: &TriMesh, config: &str) -> Result<RayScene, RaycastError> {
-        Ok(RayScene { embree: EmbreeScene::new(mesh, config, None)?, offset: SELF_HIT_OFFSET * mesh.diagonal().max(1e-6) })
+        Ok(RayScene {
+            embree: EmbreeScene::new(mesh, config, None)?,
+            offset: SELF_HIT_OFFSET * mesh.diagonal().max(1e-6),
+        })
     }
 
     /// Absolute self-hit offset for this mesh.
@@ -161,7 +182,13 @@ impl RayScene {
                 let mut context = embree::IntersectContext::incoherent();
                 // SAFETY: `rays` is a contiguous slice of RTCRay with the given stride.
                 unsafe {
-                    sys::rtcOccluded1M(self.embree.scene, &mut context, rays.as_mut_ptr(), rays.len() as u32, std::mem::size_of::<sys::RTCRay>());
+                    sys::rtcOccluded1M(
+                        self.embree.scene,
+                        &mut context,
+                        rays.as_mut_ptr(),
+                        rays.len() as u32,
+                        std::mem::size_of::<sys::RTCRay>(),
+                    );
                 }
                 // Embree sets tfar to -inf for blocked rays.
                 rays.into_iter().map(|r| r.tfar == f32::NEG_INFINITY).collect::<Vec<_>>()
@@ -181,25 +208,43 @@ impl RayScene {
     pub fn closest_hits_into(&self, rays: &[(Vec3, Vec3)], tnear: f32, tfar: f32, out: &mut [Option<RayHit>]) {
         const BATCH: usize = 256;
         assert_eq!(rays.len(), out.len());
-        rays.par_chunks(BATCH)
-            .zip(out.par_chunks_mut(BATCH))
-            .for_each(|(chunk, out)| {
-                let mut hits: Vec<sys::RTCRayHit> = chunk
-                    .iter()
-                    .map(|&(o, d)| sys::RTCRayHit {
-                        ray: Self::ray(o, d, tnear, tfar),
-                        hit: sys::RTCHit { Ng_x: 0.0, Ng_y: 0.0, Ng_z: 0.0, u: 0.0, v: 0.0, primID: u32::MAX, geomID: u32::MAX, instID: [u32::MAX] },
-                    })
-                    .collect();
-                let mut context = embree::IntersectContext::coherent();
-                // SAFETY: `hits` is a contiguous slice of RTCRayHit with the given stride.
-                unsafe {
-                    sys::rtcIntersect1M(self.embree.scene, &mut context, hits.as_mut_ptr(), hits.len() as u32, std::mem::size_of::<sys::RTCRayHit>());
-                }
-                for (o, h) in out.iter_mut().zip(&hits) {
-                    *o = (h.hit.geomID != u32::MAX).then_some(RayHit { t: h.ray.tfar, triangle: h.hit.primID, u: h.hit.u, v: h.hit.v });
-                }
-            });
+        rays.par_chunks(BATCH).zip(out.par_chunks_mut(BATCH)).for_each(|(chunk, out)| {
+            let mut hits: Vec<sys::RTCRayHit> = chunk
+                .iter()
+                .map(|&(o, d)| sys::RTCRayHit {
+                    ray: Self::ray(o, d, tnear, tfar),
+                    hit: sys::RTCHit {
+                        Ng_x: 0.0,
+                        Ng_y: 0.0,
+                        Ng_z: 0.0,
+                        u: 0.0,
+                        v: 0.0,
+                        primID: u32::MAX,
+                        geomID: u32::MAX,
+                        instID: [u32::MAX],
+                    },
+                })
+                .collect();
+            let mut context = embree::IntersectContext::coherent();
+            // SAFETY: `hits` is a contiguous slice of RTCRayHit with the given stride.
+            unsafe {
+                sys::rtcIntersect1M(
+                    self.embree.scene,
+                    &mut context,
+                    hits.as_mut_ptr(),
+                    hits.len() as u32,
+                    std::mem::size_of::<sys::RTCRayHit>(),
+                );
+            }
+            for (o, h) in out.iter_mut().zip(&hits) {
+                *o = (h.hit.geomID != u32::MAX).then_some(RayHit {
+                    t: h.ray.tfar,
+                    triangle: h.hit.primID,
+                    u: h.hit.u,
+                    v: h.hit.v,
+                });
+            }
+        });
     }
 }
 
@@ -224,7 +269,11 @@ mod tests {
     fn closest_hit_reports_distance_and_triangle() {
         let mesh = octahedron();
         let scene = RayScene::new(&mesh).unwrap();
-        let hits = scene.closest_hits(&[(Vec3::new(0.2, 0.2, 5.0), -Vec3::Z), (Vec3::new(5.0, 5.0, 5.0), Vec3::Z)], 0.0, f32::INFINITY);
+        let hits = scene.closest_hits(
+            &[(Vec3::new(0.2, 0.2, 5.0), -Vec3::Z), (Vec3::new(5.0, 5.0, 5.0), Vec3::Z)],
+            0.0,
+            f32::INFINITY,
+        );
         let hit = hits[0].unwrap();
         // Upper face x + y + z = 1 at (0.2, 0.2): z = 0.6, so t = 4.4.
         assert!((hit.t - 4.4).abs() < 1e-5, "{hit:?}");

@@ -145,7 +145,8 @@ mod tests {
     use super::*;
 
     fn chain() -> Skeleton {
-        let joint = |name: &str, parent, offset| Joint { name: name.into(), parent, offset, rest_rotation: Quat::IDENTITY };
+        let joint =
+            |name: &str, parent, offset| Joint { name: name.into(), parent, offset, rest_rotation: Quat::IDENTITY };
         Skeleton {
             joints: vec![
                 joint("root", None, Vec3::new(0.0, 0.0, 1.0)),

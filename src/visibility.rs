@@ -18,7 +18,9 @@ pub fn visibility_masks(positions: &[Vec3], normals: &[Vec3], scene: &RayScene, 
                 .par_iter()
                 .zip(normals)
                 .map(|(&p, &n)| {
-                    let in_image = camera.project(p).is_some_and(|(px, _)| px.x >= 0.0 && px.y >= 0.0 && px.x < camera.width as f32 && px.y < camera.height as f32);
+                    let in_image = camera.project(p).is_some_and(|(px, _)| {
+                        px.x >= 0.0 && px.y >= 0.0 && px.x < camera.width as f32 && px.y < camera.height as f32
+                    });
                     in_image && n.dot(eye - p) > 0.0
                 })
                 .collect();

@@ -1,11 +1,11 @@
 //! Bone-heat initial skinning on CesiumMan's rest mesh and skeleton against the artist's
 //! weights: argmax agreement and the walk posed with each.
 
-use vinecs::bone_heat::{argmax_joints, bone_heat_weights, BoneHeatOptions};
+use vinecs::Pose;
+use vinecs::bone_heat::{BoneHeatOptions, argmax_joints, bone_heat_weights};
 use vinecs::decimate::weld;
 use vinecs::lbs::linear_blend_skinning;
 use vinecs::raycast::RayScene;
-use vinecs::Pose;
 use vinecs_datasets::default_capture::cesium_man;
 
 #[test]
@@ -17,7 +17,8 @@ fn bone_heat_agrees_with_the_artist_on_cesium_man() {
     let rest = Pose::rest(j);
     let joints = character.skeleton.joint_positions(&rest);
     let scene = RayScene::new(mesh).unwrap();
-    let (weights, report) = bone_heat_weights(mesh, &scene, &character.skeleton, &joints, &BoneHeatOptions::default()).unwrap();
+    let (weights, report) =
+        bone_heat_weights(mesh, &scene, &character.skeleton, &joints, &BoneHeatOptions::default()).unwrap();
     println!("{} vertices (welded from {}): {report:?}", mesh.vertex_count(), character.mesh.vertex_count());
     assert_eq!(report.heated + report.diffused + report.transferred, mesh.vertex_count());
     assert!(weights.iter().all(|w| w.is_finite() && *w >= 0.0));
@@ -25,7 +26,8 @@ fn bone_heat_agrees_with_the_artist_on_cesium_man() {
         assert!((row.iter().sum::<f32>() - 1.0).abs() < 1e-4);
     }
 
-    let artist: Vec<f32> = welded.source.iter().flat_map(|&s| character.weights[s as usize * j..][..j].to_vec()).collect();
+    let artist: Vec<f32> =
+        welded.source.iter().flat_map(|&s| character.weights[s as usize * j..][..j].to_vec()).collect();
     let ours = argmax_joints(&weights, j);
     let theirs = argmax_joints(&artist, j);
     let agree = ours.iter().zip(&theirs).filter(|(a, b)| a == b).count() as f64 / ours.len() as f64;
@@ -34,8 +36,10 @@ fn bone_heat_agrees_with_the_artist_on_cesium_man() {
 
     // Pinocchio's rule (no bone for leaf joints) hands CesiumMan's head, hands and feet to
     // their parents, which is where the artist's rig disagrees.
-    let (pinocchio, _) = bone_heat_weights(mesh, &scene, &character.skeleton, &joints, &BoneHeatOptions { leaf_bones: false }).unwrap();
-    let strict = argmax_joints(&pinocchio, j).iter().zip(&theirs).filter(|(a, b)| a == b).count() as f64 / ours.len() as f64;
+    let (pinocchio, _) =
+        bone_heat_weights(mesh, &scene, &character.skeleton, &joints, &BoneHeatOptions { leaf_bones: false }).unwrap();
+    let strict =
+        argmax_joints(&pinocchio, j).iter().zip(&theirs).filter(|(a, b)| a == b).count() as f64 / ours.len() as f64;
     println!("argmax agreement without leaf bones: {:.1}%", 100.0 * strict);
 
     let (mut sum, mut count, mut worst) = (0.0f64, 0usize, 0.0f32);
@@ -66,7 +70,11 @@ fn parts_that_see_no_bone_take_the_nearest_body_weights() {
     let (lo, hi) = mesh.bounds();
     let (lo, hi) = (lo - glam::Vec3::splat(0.05), hi + glam::Vec3::splat(0.05));
     for k in 0..8u32 {
-        mesh.positions.push(glam::Vec3::new([lo.x, hi.x][(k & 1) as usize], [lo.y, hi.y][((k >> 1) & 1) as usize], [lo.z, hi.z][((k >> 2) & 1) as usize]));
+        mesh.positions.push(glam::Vec3::new(
+            [lo.x, hi.x][(k & 1) as usize],
+            [lo.y, hi.y][((k >> 1) & 1) as usize],
+            [lo.z, hi.z][((k >> 2) & 1) as usize],
+        ));
     }
     let b = body as u32;
     for q in [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]] {
@@ -76,13 +84,20 @@ fn parts_that_see_no_bone_take_the_nearest_body_weights() {
     let j = character.skeleton.len();
     let joints = character.skeleton.joint_positions(&Pose::rest(j));
     let scene = RayScene::new(&mesh).unwrap();
-    let (weights, report) = bone_heat_weights(&mesh, &scene, &character.skeleton, &joints, &BoneHeatOptions::default()).unwrap();
+    let (weights, report) =
+        bone_heat_weights(&mesh, &scene, &character.skeleton, &joints, &BoneHeatOptions::default()).unwrap();
     println!("{report:?}");
     assert_eq!(report.transferred, 8);
     for v in body..body + 8 {
         let row = &weights[v * j..][..j];
         assert!(row.iter().all(|w| w.is_finite()) && (row.iter().sum::<f32>() - 1.0).abs() < 1e-4);
-        let nearest = (0..body).min_by(|&a, &c| (mesh.positions[a] - mesh.positions[v]).length().total_cmp(&(mesh.positions[c] - mesh.positions[v]).length())).unwrap();
+        let nearest = (0..body)
+            .min_by(|&a, &c| {
+                (mesh.positions[a] - mesh.positions[v])
+                    .length()
+                    .total_cmp(&(mesh.positions[c] - mesh.positions[v]).length())
+            })
+            .unwrap();
         assert_eq!(row, &weights[nearest * j..][..j]);
     }
 }

@@ -4,9 +4,9 @@
 use std::path::{Path, PathBuf};
 
 use serde_json::Value;
-use vinecs_datasets::default_capture::cesium_man;
-use vinecs_datasets::generator::{generate, GeneratorOptions};
 use vinecs_datasets::Capture;
+use vinecs_datasets::default_capture::cesium_man;
+use vinecs_datasets::generator::{GeneratorOptions, generate};
 
 fn copy_dir(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).unwrap();
@@ -30,7 +30,13 @@ impl Fixture {
     fn new() -> Fixture {
         let dir = tempfile::tempdir().unwrap();
         let good = dir.path().join("good");
-        let options = GeneratorOptions { views: 2, resolution: 32, train_frames: 2, test_frames: 1, ..GeneratorOptions::default() };
+        let options = GeneratorOptions {
+            views: 2,
+            resolution: 32,
+            train_frames: 2,
+            test_frames: 1,
+            ..GeneratorOptions::default()
+        };
         generate(&cesium_man().unwrap(), &options, &good, false).unwrap();
         Fixture { dir, good }
     }
@@ -74,39 +80,56 @@ fn reader_rejects_bad_captures_precisely() {
     let e = f.error_after("missing", |d| std::fs::remove_file(d.join("cameras.json")).unwrap());
     assert_mentions(&e, &["cameras.json", "missing"]);
 
-    let e = f.error_after("joints", |d| edit_json(&d.join("motion.json"), |v| drop(v["frames"][1]["rotations"].as_array_mut().unwrap().pop())));
+    let e = f.error_after("joints", |d| {
+        edit_json(&d.join("motion.json"), |v| drop(v["frames"][1]["rotations"].as_array_mut().unwrap().pop()))
+    });
     assert_mentions(&e, &["motion.json", "frames[1].rotations", "expected 19", "found 18"]);
 
     let e = f.error_after("nan", |d| {
         let path = d.join("motion.json");
-        let text = std::fs::read_to_string(&path).unwrap().replacen("\"root_translation\": [\n        ", "\"root_translation\": [\n        NaN, ", 1);
+        let text = std::fs::read_to_string(&path).unwrap().replacen(
+            "\"root_translation\": [\n        ",
+            "\"root_translation\": [\n        NaN, ",
+            1,
+        );
         std::fs::write(&path, text).unwrap();
     });
     assert_mentions(&e, &["motion.json", "frames[0].root_translation", "line"]);
 
-    let e = f.error_after("quaternion", |d| edit_json(&d.join("skeleton.json"), |v| v["joints"][3]["rotation"] = serde_json::json!([0.0, 0.0, 0.5, 0.5])));
+    let e = f.error_after("quaternion", |d| {
+        edit_json(&d.join("skeleton.json"), |v| v["joints"][3]["rotation"] = serde_json::json!([0.0, 0.0, 0.5, 0.5]))
+    });
     assert_mentions(&e, &["skeleton.json", "joints[3].rotation", "unit quaternion", "norm 0.707"]);
 
-    let e = f.error_after("focal", |d| edit_json(&d.join("cameras.json"), |v| v["cameras"][1]["K"][0][0] = serde_json::json!(-5.0)));
+    let e = f.error_after("focal", |d| {
+        edit_json(&d.join("cameras.json"), |v| v["cameras"][1]["K"][0][0] = serde_json::json!(-5.0))
+    });
     assert_mentions(&e, &["cameras.json", "cameras[1].K[0][0]", "positive focal length", "-5"]);
 
     let e = f.error_after("size", |d| image::RgbImage::new(16, 16).save(d.join("images/cam01/000002.png")).unwrap());
     assert_mentions(&e, &["images/cam01/000002.png", "size", "32x32", "16x16"]);
 
-    let e = f.error_after("splits", |d| edit_json(&d.join("subject.json"), |v| v["splits"]["test"].as_array_mut().unwrap().push(serde_json::json!(1))));
+    let e = f.error_after("splits", |d| {
+        edit_json(&d.join("subject.json"), |v| v["splits"]["test"].as_array_mut().unwrap().push(serde_json::json!(1)))
+    });
     assert_mentions(&e, &["subject.json", "splits.test[1]", "one split only", "also in \"train\""]);
 }
 
 #[test]
 fn reader_rejects_other_departures_from_the_format() {
     let f = Fixture::new();
-    let e = f.error_after("unknown-field", |d| edit_json(&d.join("subject.json"), |v| v["fsp"] = serde_json::json!(24)));
+    let e =
+        f.error_after("unknown-field", |d| edit_json(&d.join("subject.json"), |v| v["fsp"] = serde_json::json!(24)));
     assert_mentions(&e, &["subject.json", "unknown field `fsp`"]);
     let e = f.error_after("version", |d| edit_json(&d.join("subject.json"), |v| v["version"] = serde_json::json!(2)));
     assert_mentions(&e, &["subject.json", "`version`", "expected 1, found 2"]);
-    let e = f.error_after("rotation", |d| edit_json(&d.join("cameras.json"), |v| v["cameras"][0]["R"][0][0] = serde_json::json!(2.0)));
+    let e = f.error_after("rotation", |d| {
+        edit_json(&d.join("cameras.json"), |v| v["cameras"][0]["R"][0][0] = serde_json::json!(2.0))
+    });
     assert_mentions(&e, &["cameras.json", "cameras[0].R", "rotation matrix"]);
-    let e = f.error_after("parent", |d| edit_json(&d.join("skeleton.json"), |v| v["joints"][2]["parent"] = serde_json::json!(5)));
+    let e = f.error_after("parent", |d| {
+        edit_json(&d.join("skeleton.json"), |v| v["joints"][2]["parent"] = serde_json::json!(5))
+    });
     assert_mentions(&e, &["skeleton.json", "joints[2].parent", "earlier joint"]);
     let e = f.error_after("no-mask-no-key", |d| {
         std::fs::remove_dir_all(d.join("masks")).unwrap();
@@ -115,7 +138,8 @@ fn reader_rejects_other_departures_from_the_format() {
     assert_mentions(&e, &["subject.json", "background", "no masks/"]);
     let e = f.error_after("stray-camera", |d| std::fs::create_dir_all(d.join("images/cam99")).unwrap());
     assert_mentions(&e, &["images/cam99", "no camera of that name"]);
-    let e = f.error_after("grey-image", |d| image::GrayImage::new(32, 32).save(d.join("images/cam00/000000.png")).unwrap());
+    let e =
+        f.error_after("grey-image", |d| image::GrayImage::new(32, 32).save(d.join("images/cam00/000000.png")).unwrap());
     assert_mentions(&e, &["images/cam00/000000.png", "colour type", "8-bit RGB"]);
 }
 
@@ -129,11 +153,21 @@ fn writer_and_reader_round_trip() {
     for file in ["subject.json", "cameras.json", "skeleton.json", "motion.json"] {
         std::fs::remove_file(copy.join(file)).unwrap();
     }
-    vinecs_datasets::writer::write_metadata(&copy, &original.subject, &original.cameras, &original.skeleton, &original.motion).unwrap();
+    vinecs_datasets::writer::write_metadata(
+        &copy,
+        &original.subject,
+        &original.cameras,
+        &original.skeleton,
+        &original.motion,
+    )
+    .unwrap();
     let back = Capture::open(&copy).unwrap();
     assert_eq!(back.cameras, original.cameras);
     assert_eq!(back.skeleton, original.skeleton);
     assert_eq!(back.motion, original.motion);
-    assert_eq!((back.subject.train.clone(), back.subject.test.clone()), (original.subject.train.clone(), original.subject.test.clone()));
+    assert_eq!(
+        (back.subject.train.clone(), back.subject.test.clone()),
+        (original.subject.train.clone(), original.subject.test.clone())
+    );
     assert_eq!(back.subject.up, original.subject.up);
 }

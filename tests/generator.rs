@@ -2,7 +2,7 @@
 //! agrees with its masks, for the clip and for random motion.
 
 use vinecs_datasets::default_capture::cesium_man;
-use vinecs_datasets::generator::{generate, GeneratorOptions, MotionSource};
+use vinecs_datasets::generator::{GeneratorOptions, MotionSource, generate};
 use vinecs_datasets::{Capture, KeyOptions};
 
 fn render(motion: MotionSource) -> (tempfile::TempDir, Capture) {
@@ -24,7 +24,11 @@ fn inside_fraction(capture: &Capture) -> (f64, f64) {
         let gt = capture.gt(frame).unwrap().expect("every test frame has a gt mesh");
         for camera in 0..capture.cameras.len() {
             let mask = capture.mask(camera, frame, &KeyOptions::default()).unwrap();
-            let at = |x: i64, y: i64| (0..mask.width as i64).contains(&x) && (0..mask.height as i64).contains(&y) && mask.data[y as usize * mask.width + x as usize];
+            let at = |x: i64, y: i64| {
+                (0..mask.width as i64).contains(&x)
+                    && (0..mask.height as i64).contains(&y)
+                    && mask.data[y as usize * mask.width + x as usize]
+            };
             let cam = &capture.cameras[camera];
             for &p in &gt.positions {
                 total += 1;
@@ -48,7 +52,11 @@ fn clip_capture_is_complete_and_gt_projects_into_masks() {
     assert_eq!(template.vertex_count(), 3273);
     assert!(template.colors.is_some());
     let (exact, near) = inside_fraction(&capture);
-    println!("clip: gt vertex projections inside the masks: {:.3}% exactly, {:.3}% within one pixel", 100.0 * exact, 100.0 * near);
+    println!(
+        "clip: gt vertex projections inside the masks: {:.3}% exactly, {:.3}% within one pixel",
+        100.0 * exact,
+        100.0 * near
+    );
     assert!(near >= 0.99 && exact >= 0.85, "{exact} {near}");
 }
 
@@ -56,12 +64,20 @@ fn clip_capture_is_complete_and_gt_projects_into_masks() {
 fn random_capture_gt_projects_into_masks_and_keyed_masks_agree() {
     let (_dir, capture) = render(MotionSource::Random);
     let (exact, near) = inside_fraction(&capture);
-    println!("random: gt vertex projections inside the masks: {:.3}% exactly, {:.3}% within one pixel", 100.0 * exact, 100.0 * near);
+    println!(
+        "random: gt vertex projections inside the masks: {:.3}% exactly, {:.3}% within one pixel",
+        100.0 * exact,
+        100.0 * near
+    );
     assert!(near >= 0.99 && exact >= 0.85, "{exact} {near}");
     // Keying the RGB image against the background colour recovers the written mask.
     let frame = capture.subject.train[0];
     let written = capture.mask(0, frame, &KeyOptions::default()).unwrap();
-    let keyed = vinecs_datasets::masks::key_mask(&capture.image(0, frame).unwrap(), capture.subject.background.unwrap(), &KeyOptions::default());
+    let keyed = vinecs_datasets::masks::key_mask(
+        &capture.image(0, frame).unwrap(),
+        capture.subject.background.unwrap(),
+        &KeyOptions::default(),
+    );
     assert!(written.iou(&keyed) > 0.98, "IoU {}", written.iou(&keyed));
 }
 
@@ -69,7 +85,10 @@ fn random_capture_gt_projects_into_masks_and_keyed_masks_agree() {
 fn test_poses_of_random_motion_differ_from_training_poses() {
     let (_dir, capture) = render(MotionSource::Random);
     let spread = |frames: &[u32]| {
-        frames.iter().map(|f| capture.pose(*f).unwrap().rotations.iter().skip(1).map(|r| r.length()).fold(0.0f32, f32::max)).fold(0.0f32, f32::max)
+        frames
+            .iter()
+            .map(|f| capture.pose(*f).unwrap().rotations.iter().skip(1).map(|r| r.length()).fold(0.0f32, f32::max))
+            .fold(0.0f32, f32::max)
     };
     let (train, test) = (spread(&capture.subject.train), spread(&capture.subject.test));
     assert!(capture.pose(capture.subject.test[0]) != capture.pose(capture.subject.train[0]));

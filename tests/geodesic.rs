@@ -5,9 +5,9 @@
 
 use std::collections::HashMap;
 
-use vinecs::decimate::weld;
-use vinecs::geodesic::{edge_distances, HeatGeodesics};
 use vinecs::TriMesh;
+use vinecs::decimate::weld;
+use vinecs::geodesic::{HeatGeodesics, edge_distances};
 use vinecs_datasets::default_capture::cesium_man;
 
 /// Shortest paths over a Steiner graph: `k` extra points on every edge, and straight segments

@@ -3,9 +3,9 @@
 //! `J_j IBM_j`, and `v' = sum_j w_j J_j IBM_j v`.
 
 use glam::{Mat4, Quat, Vec3};
-use vinecs::lbs::linear_blend_skinning;
 use vinecs::Pose;
-use vinecs_datasets::default_capture::{cesium_man, CESIUM_MAN_GLTF};
+use vinecs::lbs::linear_blend_skinning;
+use vinecs_datasets::default_capture::{CESIUM_MAN_GLTF, cesium_man};
 
 struct Reference {
     parents: Vec<Option<usize>>,
@@ -52,7 +52,12 @@ fn reference() -> Reference {
     let node = doc.nodes().find(|n| n.skin().is_some()).unwrap();
     let skin = node.skin().unwrap();
     let joints = skin.joints().map(|j| j.index()).collect();
-    let ibms = skin.reader(|b| Some(&buffers[b.index()])).read_inverse_bind_matrices().unwrap().map(|m| Mat4::from_cols_array_2d(&m)).collect();
+    let ibms = skin
+        .reader(|b| Some(&buffers[b.index()]))
+        .read_inverse_bind_matrices()
+        .unwrap()
+        .map(|m| Mat4::from_cols_array_2d(&m))
+        .collect();
     let primitive = node.mesh().unwrap().primitives().next().unwrap();
     let reader = primitive.reader(|b| Some(&buffers[b.index()]));
     let positions = reader.read_positions().unwrap().map(Vec3::from).collect();
@@ -124,7 +129,13 @@ fn ours(poses: &[Pose]) -> Vec<Vec<Vec3>> {
     let rest = Pose::rest(character.skeleton.len());
     poses
         .iter()
-        .map(|pose| linear_blend_skinning(&character.mesh.positions, &character.weights, &character.skeleton.skinning_transforms(&rest, pose)))
+        .map(|pose| {
+            linear_blend_skinning(
+                &character.mesh.positions,
+                &character.weights,
+                &character.skeleton.skinning_transforms(&rest, pose),
+            )
+        })
         .collect()
 }
 
@@ -164,7 +175,11 @@ fn walk_stays_within_the_clips_bone_offset_change_of_the_raw_file() {
     let reference = reference();
     let character = cesium_man().unwrap();
     let poses = character.sample_clip(0, 24.0, 48, 0.0);
-    let worst = ours(&poses).iter().enumerate().map(|(k, posed)| max_error(posed, &reference.skin(k as f32 / 24.0, false))).fold(0.0, f32::max);
+    let worst = ours(&poses)
+        .iter()
+        .enumerate()
+        .map(|(k, posed)| max_error(posed, &reference.skin(k as f32 / 24.0, false)))
+        .fold(0.0, f32::max);
     println!("max vertex distance to the unmodified file's skinning: {:.2} mm", worst * 1e3);
     assert!(worst < 4e-3, "{worst}");
 }

@@ -2,10 +2,10 @@
 //! visible at (nearly) every covered pixel centre.
 
 use glam::Vec2;
-use vinecs::raycast::RayScene;
 use vinecs::rasterizer::{rasterize_views, triangle_at};
+use vinecs::raycast::RayScene;
 use vinecs_datasets::default_capture::cesium_man;
-use vinecs_datasets::generator::{pose_character, rig, UP};
+use vinecs_datasets::generator::{UP, pose_character, rig};
 
 #[test]
 fn rasteriser_ids_equal_embree_hits_on_covered_pixels() {
@@ -17,11 +17,13 @@ fn rasteriser_ids_equal_embree_hits_on_covered_pixels() {
     let cameras = rig::two_rings(8, 512, centre, (hi - lo).length() / 2.0, UP);
     let scene = RayScene::new(&mesh).unwrap();
     let n = mesh.vertex_count();
-    let clip: Vec<[f32; 4]> = cameras.iter().flat_map(|c| mesh.positions.iter().map(move |&p| c.clip(p, 0.1, 20.0))).collect();
+    let clip: Vec<[f32; 4]> =
+        cameras.iter().flat_map(|c| mesh.positions.iter().map(move |&p| c.clip(p, 0.1, 20.0))).collect();
     let raster = rasterize_views(&clip, n, &mesh.faces, 512, 512);
     let (mut covered, mut agree) = (0usize, 0usize);
     for (v, cam) in cameras.iter().enumerate() {
-        let rays: Vec<_> = (0..512 * 512).map(|k| cam.pixel_ray(Vec2::new((k % 512) as f32 + 0.5, (k / 512) as f32 + 0.5))).collect();
+        let rays: Vec<_> =
+            (0..512 * 512).map(|k| cam.pixel_ray(Vec2::new((k % 512) as f32 + 0.5, (k / 512) as f32 + 0.5))).collect();
         let hits = scene.closest_hits(&rays, 0.0, f32::INFINITY);
         for (k, hit) in hits.iter().enumerate() {
             let ours = triangle_at(&raster[v * 512 * 512 + k]);

@@ -31,7 +31,10 @@ impl Keyframe for Vec3 {
     }
     fn hermite(p0: Self, m0: Self, p1: Self, m1: Self, t: f32, dt: f32) -> Self {
         let (t2, t3) = (t * t, t * t * t);
-        p0 * (2.0 * t3 - 3.0 * t2 + 1.0) + m0 * (dt * (t3 - 2.0 * t2 + t)) + p1 * (-2.0 * t3 + 3.0 * t2) + m1 * (dt * (t3 - t2))
+        p0 * (2.0 * t3 - 3.0 * t2 + 1.0)
+            + m0 * (dt * (t3 - 2.0 * t2 + t))
+            + p1 * (-2.0 * t3 + 3.0 * t2)
+            + m1 * (dt * (t3 - t2))
     }
 }
 
@@ -42,7 +45,10 @@ impl Keyframe for Quat {
     fn hermite(p0: Self, m0: Self, p1: Self, m1: Self, t: f32, dt: f32) -> Self {
         let v = |q: Quat| Vec4::from(q);
         let (t2, t3) = (t * t, t * t * t);
-        let r = v(p0) * (2.0 * t3 - 3.0 * t2 + 1.0) + v(m0) * (dt * (t3 - 2.0 * t2 + t)) + v(p1) * (-2.0 * t3 + 3.0 * t2) + v(m1) * (dt * (t3 - t2));
+        let r = v(p0) * (2.0 * t3 - 3.0 * t2 + 1.0)
+            + v(m0) * (dt * (t3 - 2.0 * t2 + t))
+            + v(p1) * (-2.0 * t3 + 3.0 * t2)
+            + v(m1) * (dt * (t3 - t2));
         Quat::from_vec4(r).normalize()
     }
 }
@@ -108,7 +114,11 @@ mod tests {
 
     #[test]
     fn linear_step_and_cubic_sampling() {
-        let linear = Track { times: vec![0.0, 1.0, 3.0], values: vec![Vec3::ZERO, Vec3::X, Vec3::Y], interpolation: Interpolation::Linear };
+        let linear = Track {
+            times: vec![0.0, 1.0, 3.0],
+            values: vec![Vec3::ZERO, Vec3::X, Vec3::Y],
+            interpolation: Interpolation::Linear,
+        };
         assert!((linear.sample(0.5) - Vec3::new(0.5, 0.0, 0.0)).length() < 1e-6);
         assert!((linear.sample(2.0) - Vec3::new(0.5, 0.5, 0.0)).length() < 1e-6);
         assert_eq!(linear.sample(-1.0), Vec3::ZERO);
@@ -116,7 +126,11 @@ mod tests {
         let step = Track { interpolation: Interpolation::Step, ..linear.clone() };
         assert_eq!(step.sample(0.99), Vec3::ZERO);
         // Zero tangents: a smoothstep between the two values.
-        let cubic = Track { times: vec![0.0, 2.0], values: vec![Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, Vec3::X, Vec3::ZERO], interpolation: Interpolation::CubicSpline };
+        let cubic = Track {
+            times: vec![0.0, 2.0],
+            values: vec![Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, Vec3::X, Vec3::ZERO],
+            interpolation: Interpolation::CubicSpline,
+        };
         assert!((cubic.sample(1.0).x - 0.5).abs() < 1e-6 && (cubic.sample(0.5).x - 0.15625).abs() < 1e-6);
     }
 }

@@ -14,7 +14,7 @@ use vinecs::mesh_io::read_mesh;
 use vinecs::skeleton::Joint;
 use vinecs::{Camera, Pose, Skeleton, TriMesh};
 
-use crate::error::{read_json, CaptureError};
+use crate::error::{CaptureError, read_json};
 use crate::format::*;
 
 /// Tolerance on |q| - 1 for rest quaternions and on R^T R - I for camera rotations.
@@ -75,7 +75,12 @@ impl Capture {
             ));
         }
         if has_parsing && subject.parsing_labels.is_none() {
-            return Err(CaptureError::field(&root.join("subject.json"), "parsing_labels", "label names because the capture has a parsing/ folder", "nothing"));
+            return Err(CaptureError::field(
+                &root.join("subject.json"),
+                "parsing_labels",
+                "label names because the capture has a parsing/ folder",
+                "nothing",
+            ));
         }
         let capture = Capture { root: root.to_path_buf(), subject, cameras, skeleton, motion, has_masks, has_parsing };
         capture.check_camera_folders()?;
@@ -137,7 +142,12 @@ impl Capture {
         let labels = read_gray(&path, &self.cameras[camera])?;
         let count = self.subject.parsing_labels.as_ref().map_or(0, Vec::len);
         if let Some(bad) = labels.pixels().find(|p| p.0[0] as usize >= count) {
-            return Err(CaptureError::field(&path, "label id", format!("ids below {count} (parsing_labels in subject.json)"), bad.0[0]));
+            return Err(CaptureError::field(
+                &path,
+                "label id",
+                format!("ids below {count} (parsing_labels in subject.json)"),
+                bad.0[0],
+            ));
         }
         Ok(Some(labels))
     }
@@ -170,7 +180,10 @@ impl Capture {
             let entry = entry.map_err(|e| CaptureError::io(&images, e))?;
             let name = entry.file_name().to_string_lossy().to_string();
             if entry.path().is_dir() && self.camera_index(&name).is_none() {
-                return Err(CaptureError::content(&entry.path(), "image folder has no camera of that name in cameras.json"));
+                return Err(CaptureError::content(
+                    &entry.path(),
+                    "image folder has no camera of that name in cameras.json",
+                ));
             }
         }
         Ok(())
@@ -180,7 +193,8 @@ impl Capture {
     /// camera's size and the right pixel format (headers only).
     fn check_images(&self) -> Result<(), CaptureError> {
         let frames = self.used_frames();
-        let jobs: Vec<(usize, u32)> = (0..self.cameras.len()).flat_map(|c| frames.iter().map(move |&f| (c, f))).collect();
+        let jobs: Vec<(usize, u32)> =
+            (0..self.cameras.len()).flat_map(|c| frames.iter().map(move |&f| (c, f))).collect();
         jobs.par_iter().try_for_each(|&(camera, frame)| {
             let cam = &self.cameras[camera];
             check_header(&self.image_path(camera, frame), cam, image::ColorType::Rgb8, "8-bit RGB")?;
@@ -204,7 +218,12 @@ pub(crate) fn read_gray(path: &Path, camera: &Camera) -> Result<image::GrayImage
         return Err(CaptureError::field(path, "colour type", "8-bit grey", format!("{:?}", image.color())));
     };
     if gray.dimensions() != (camera.width, camera.height) {
-        return Err(CaptureError::field(path, "size", format!("{}x{} (camera {})", camera.width, camera.height, camera.name), format!("{}x{}", gray.width(), gray.height())));
+        return Err(CaptureError::field(
+            path,
+            "size",
+            format!("{}x{} (camera {})", camera.width, camera.height, camera.name),
+            format!("{}x{}", gray.width(), gray.height()),
+        ));
     }
     Ok(gray)
 }
@@ -218,7 +237,12 @@ fn check_header(path: &Path, camera: &Camera, color: image::ColorType, what: &st
         .map_err(|e| CaptureError::content(path, format!("cannot read image header: {e}")))?;
     let (w, h) = decoder.dimensions();
     if (w, h) != (camera.width, camera.height) {
-        return Err(CaptureError::field(path, "size", format!("{}x{} (camera {} in cameras.json)", camera.width, camera.height, camera.name), format!("{w}x{h}")));
+        return Err(CaptureError::field(
+            path,
+            "size",
+            format!("{}x{} (camera {} in cameras.json)", camera.width, camera.height, camera.name),
+            format!("{w}x{h}"),
+        ));
     }
     if decoder.color_type() != color {
         return Err(CaptureError::field(path, "colour type", what, format!("{:?}", decoder.color_type())));
@@ -250,16 +274,30 @@ fn read_subject(file: &Path, motion: &BTreeMap<u32, Pose>) -> Result<Subject, Ca
     }
     let mut seen: BTreeMap<u32, &str> = BTreeMap::new();
     if let Some(split) = s.splits.keys().find(|k| *k != "train" && *k != "test") {
-        return Err(CaptureError::field(file, format!("splits.{split}"), "only the splits \"train\" and \"test\"", format!("\"{split}\"")));
+        return Err(CaptureError::field(
+            file,
+            format!("splits.{split}"),
+            "only the splits \"train\" and \"test\"",
+            format!("\"{split}\""),
+        ));
     }
     for (split, frames) in ["train", "test"].iter().filter_map(|k| s.splits.get_key_value(*k)) {
         for (i, &frame) in frames.iter().enumerate() {
             if let Some(other) = seen.insert(frame, split.as_str()) {
-                let expected = if other == split { "each frame once".to_string() } else { format!("a frame in one split only (frame {frame} is also in \"{other}\")") };
+                let expected = if other == split {
+                    "each frame once".to_string()
+                } else {
+                    format!("a frame in one split only (frame {frame} is also in \"{other}\")")
+                };
                 return Err(CaptureError::field(file, format!("splits.{split}[{i}]"), expected, frame));
             }
             if !motion.contains_key(&frame) {
-                return Err(CaptureError::field(file, format!("splits.{split}[{i}]"), "a frame listed in motion.json", frame));
+                return Err(CaptureError::field(
+                    file,
+                    format!("splits.{split}[{i}]"),
+                    "a frame listed in motion.json",
+                    frame,
+                ));
             }
         }
     }
@@ -291,7 +329,12 @@ pub fn camera_from_entry(file: &Path, i: usize, c: &CameraEntry) -> Result<Camer
         return Err(CaptureError::field(file, field("name"), "a folder name", format!("\"{}\"", c.name)));
     }
     if c.width == 0 || c.height == 0 {
-        return Err(CaptureError::field(file, field("width/height"), "positive image size", format!("{}x{}", c.width, c.height)));
+        return Err(CaptureError::field(
+            file,
+            field("width/height"),
+            "positive image size",
+            format!("{}x{}", c.width, c.height),
+        ));
     }
     finite(file, &field("K"), c.k.as_flattened())?;
     finite(file, &field("R"), c.r.as_flattened())?;
@@ -309,7 +352,12 @@ pub fn camera_from_entry(file: &Path, i: usize, c: &CameraEntry) -> Result<Camer
     let r = Mat3::from_cols_array_2d(&c.r.map(|row| row.map(|x| x as f32))).transpose();
     let orthogonality = (r.transpose() * r - Mat3::IDENTITY).to_cols_array().iter().fold(0.0f32, |m, x| m.max(x.abs()));
     if orthogonality as f64 > UNIT_TOLERANCE || r.determinant() <= 0.0 {
-        return Err(CaptureError::field(file, field("R"), "a rotation matrix (orthonormal, determinant +1)", format!("{:?} (max |R^T R - I| = {orthogonality:.2e}, det = {:.4})", c.r, r.determinant())));
+        return Err(CaptureError::field(
+            file,
+            field("R"),
+            "a rotation matrix (orthonormal, determinant +1)",
+            format!("{:?} (max |R^T R - I| = {orthogonality:.2e}, det = {:.4})", c.r, r.determinant()),
+        ));
     }
     let distortion = c.distortion.unwrap_or([0.0; 5]);
     finite(file, &field("distortion"), &distortion)?;
@@ -340,7 +388,12 @@ fn read_cameras(file: &Path) -> Result<Vec<Camera>, CaptureError> {
         .enumerate()
         .map(|(i, c)| {
             if !names.insert(c.name.clone()) {
-                return Err(CaptureError::field(file, format!("cameras[{i}].name"), "a unique camera name", format!("\"{}\" again", c.name)));
+                return Err(CaptureError::field(
+                    file,
+                    format!("cameras[{i}].name"),
+                    "a unique camera name",
+                    format!("\"{}\" again", c.name),
+                ));
             }
             camera_from_entry(file, i, c)
         })
@@ -357,13 +410,25 @@ fn read_skeleton(file: &Path) -> Result<Skeleton, CaptureError> {
     for (i, j) in s.joints.iter().enumerate() {
         let field = |name: &str| format!("joints[{i}].{name}");
         if !names.insert(j.name.clone()) {
-            return Err(CaptureError::field(file, field("name"), "a unique joint name", format!("\"{}\" again", j.name)));
+            return Err(CaptureError::field(
+                file,
+                field("name"),
+                "a unique joint name",
+                format!("\"{}\" again", j.name),
+            ));
         }
         let parent = match (i, j.parent) {
             (0, -1) => None,
             (0, p) => return Err(CaptureError::field(file, field("parent"), "-1 (the first joint is the root)", p)),
             (_, p) if p >= 0 && (p as usize) < i => Some(p as usize),
-            (_, p) => return Err(CaptureError::field(file, field("parent"), format!("the index of an earlier joint (0..{i})"), p)),
+            (_, p) => {
+                return Err(CaptureError::field(
+                    file,
+                    field("parent"),
+                    format!("the index of an earlier joint (0..{i})"),
+                    p,
+                ));
+            }
         };
         finite(file, &field("offset"), &j.offset)?;
         let rest_rotation = match j.rotation {
@@ -372,7 +437,12 @@ fn read_skeleton(file: &Path) -> Result<Skeleton, CaptureError> {
                 finite(file, &field("rotation"), &q)?;
                 let norm = q.iter().map(|x| x * x).sum::<f64>().sqrt();
                 if (norm - 1.0).abs() > UNIT_TOLERANCE {
-                    return Err(CaptureError::field(file, field("rotation"), "a unit quaternion [x, y, z, w]", format!("{q:?} (norm {norm:.6})")));
+                    return Err(CaptureError::field(
+                        file,
+                        field("rotation"),
+                        "a unit quaternion [x, y, z, w]",
+                        format!("{q:?} (norm {norm:.6})"),
+                    ));
                 }
                 Quat::from_xyzw(q[0] as f32, q[1] as f32, q[2] as f32, q[3] as f32).normalize()
             }
@@ -402,7 +472,10 @@ fn read_motion(file: &Path, skeleton: &Skeleton) -> Result<BTreeMap<u32, Pose>, 
         for (j, r) in f.rotations.iter().enumerate() {
             finite(file, &format!("frames[{i}].rotations[{j}]"), r)?;
         }
-        let pose = Pose { root_translation: vec3(f.root_translation), rotations: f.rotations.iter().map(|&r| vec3(r)).collect() };
+        let pose = Pose {
+            root_translation: vec3(f.root_translation),
+            rotations: f.rotations.iter().map(|&r| vec3(r)).collect(),
+        };
         if motion.insert(f.frame, pose).is_some() {
             return Err(CaptureError::field(file, field("frame"), "each frame index once", f.frame));
         }

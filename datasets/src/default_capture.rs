@@ -3,13 +3,14 @@
 
 use std::path::PathBuf;
 
-use crate::error::{write_json, CaptureError};
-use crate::generator::{generate, GeneratorOptions, UP};
+use crate::error::{CaptureError, write_json};
+use crate::generator::{GeneratorOptions, UP, generate};
 use crate::gltf_character::{Character, CharacterError};
 
 /// CesiumMan.gltf, embedded so that the binaries run with no files at hand.
 pub const CESIUM_MAN_GLTF: &[u8] = include_bytes!("../assets/CesiumMan.gltf");
-pub const CESIUM_MAN_ATTRIBUTION: &str = "\"CesiumMan\" by Cesium, from the Khronos Group glTF Sample Models, licensed under CC-BY 4.0";
+pub const CESIUM_MAN_ATTRIBUTION: &str =
+    "\"CesiumMan\" by Cesium, from the Khronos Group glTF Sample Models, licensed under CC-BY 4.0";
 
 /// Bump when the generator's output for the default options changes, so caches refresh.
 const DEFAULT_CAPTURE_VERSION: u32 = 1;
@@ -53,7 +54,8 @@ pub fn ensure_default_capture(show_progress: bool) -> Result<PathBuf, CaptureErr
     let character = cesium_man().map_err(|e| CaptureError::content(&dir, e.to_string()))?;
     let options = GeneratorOptions::default();
     generate(&character, &options, &partial, show_progress)?;
-    std::fs::write(partial.join("ATTRIBUTION.txt"), format!("{CESIUM_MAN_ATTRIBUTION}\n")).map_err(|e| CaptureError::io(&partial, e))?;
+    std::fs::write(partial.join("ATTRIBUTION.txt"), format!("{CESIUM_MAN_ATTRIBUTION}\n"))
+        .map_err(|e| CaptureError::io(&partial, e))?;
     write_json(&partial.join(COMPLETE_MARKER), &options)?;
     if dir.exists() {
         // A folder without the marker is an earlier incomplete render of our own cache.

@@ -20,7 +20,12 @@ pub enum CaptureError {
 
 impl CaptureError {
     pub fn field(file: &Path, field: impl Into<String>, expected: impl Display, found: impl Display) -> CaptureError {
-        CaptureError::Field { file: file.to_path_buf(), field: field.into(), expected: expected.to_string(), found: found.to_string() }
+        CaptureError::Field {
+            file: file.to_path_buf(),
+            field: field.into(),
+            expected: expected.to_string(),
+            found: found.to_string(),
+        }
     }
 
     pub fn content(file: &Path, message: impl Into<String>) -> CaptureError {
@@ -44,7 +49,11 @@ pub fn read_json<T: serde::de::DeserializeOwned>(file: &Path) -> Result<T, Captu
         let field = e.path().to_string();
         CaptureError::Parse { file: file.to_path_buf(), field, message: e.into_inner().to_string() }
     })?;
-    deserializer.end().map_err(|e| CaptureError::Parse { file: file.to_path_buf(), field: ".".into(), message: e.to_string() })?;
+    deserializer.end().map_err(|e| CaptureError::Parse {
+        file: file.to_path_buf(),
+        field: ".".into(),
+        message: e.to_string(),
+    })?;
     Ok(value)
 }
 

@@ -9,7 +9,7 @@
 use std::path::Path;
 
 use glam::{Affine3A, Mat4, Quat, Vec2, Vec3};
-use vinecs::skeleton::{quat_to_axis_angle, Joint};
+use vinecs::skeleton::{Joint, quat_to_axis_angle};
 use vinecs::{Pose, Skeleton, TriMesh};
 
 use crate::animation::{Clip, Interpolation, NodeTracks, Track};
@@ -63,13 +63,15 @@ pub fn gltf_to_capture(up: Vec3) -> Quat {
 impl Character {
     pub fn from_path(path: &Path, up: Vec3) -> Result<Character, CharacterError> {
         let file = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|e| CharacterError::Read { file: file.clone(), message: e.to_string() })?;
+        let bytes =
+            std::fs::read(path).map_err(|e| CharacterError::Read { file: file.clone(), message: e.to_string() })?;
         Self::from_slice(&bytes, &file, up)
     }
 
     /// Loads a `.gltf` (with embedded buffers) or `.glb` from memory; `file` names it in errors.
     pub fn from_slice(bytes: &[u8], file: &str, up: Vec3) -> Result<Character, CharacterError> {
-        let (document, buffers, images) = gltf::import_slice(bytes).map_err(|e| CharacterError::Read { file: file.to_string(), message: e.to_string() })?;
+        let (document, buffers, images) = gltf::import_slice(bytes)
+            .map_err(|e| CharacterError::Read { file: file.to_string(), message: e.to_string() })?;
         let err = |message: String| CharacterError::Content { file: file.to_string(), message };
         let up_axis = Affine3A::from_quat(gltf_to_capture(up));
 
@@ -89,7 +91,10 @@ impl Character {
             .collect();
 
         let skinned: Vec<gltf::Node> = document.nodes().filter(|n| n.mesh().is_some() && n.skin().is_some()).collect();
-        let skin = skinned.first().and_then(|n| n.skin()).ok_or_else(|| err("no skinned mesh (a node with both a mesh and a skin)".into()))?;
+        let skin = skinned
+            .first()
+            .and_then(|n| n.skin())
+            .ok_or_else(|| err("no skinned mesh (a node with both a mesh and a skin)".into()))?;
         if skinned.iter().any(|n| n.skin().map(|s| s.index()) != Some(skin.index())) {
             return Err(err("skinned meshes use different skins; one skeleton per character is supported".into()));
         }
@@ -99,8 +104,13 @@ impl Character {
         // rest surface (and, times the inverse bind matrices, the rest skeleton).
         let mesh_world = node_world_default(skinned[0].index(), &node_defaults, &node_parents);
         let to_capture = up_axis * mesh_world;
-        if skinned.iter().any(|n| !node_world_default(n.index(), &node_defaults, &node_parents).abs_diff_eq(mesh_world, 1e-5)) {
-            tracing::warn!("{file}: skinned nodes sit at different transforms; the first one's places the rest surface");
+        if skinned
+            .iter()
+            .any(|n| !node_world_default(n.index(), &node_defaults, &node_parents).abs_diff_eq(mesh_world, 1e-5))
+        {
+            tracing::warn!(
+                "{file}: skinned nodes sit at different transforms; the first one's places the rest surface"
+            );
         }
 
         // Joints in parents-first order: pre-order over the node tree.
@@ -154,7 +164,8 @@ impl Character {
                 Some(p) => bind[p].inverse() * bind[j],
             };
             let (_, rotation, translation) = local.to_scale_rotation_translation();
-            let name = document.nodes().nth(node).unwrap().name().map(str::to_string).unwrap_or_else(|| format!("joint{j}"));
+            let name =
+                document.nodes().nth(node).unwrap().name().map(str::to_string).unwrap_or_else(|| format!("joint{j}"));
             joints.push(Joint { name, parent, offset: translation, rest_rotation: rotation.normalize() });
         }
         if joints.iter().filter(|j| j.parent.is_none()).count() != 1 {
@@ -177,11 +188,18 @@ impl Character {
         for node in &skinned {
             for primitive in node.mesh().unwrap().primitives() {
                 if primitive.mode() != gltf::mesh::Mode::Triangles {
-                    tracing::warn!("{file}: skipping a primitive of mode {:?}; only triangles are read", primitive.mode());
+                    tracing::warn!(
+                        "{file}: skipping a primitive of mode {:?}; only triangles are read",
+                        primitive.mode()
+                    );
                     continue;
                 }
                 let reader = primitive.reader(|b| Some(&buffers[b.index()]));
-                let positions: Vec<Vec3> = reader.read_positions().ok_or_else(|| err("primitive without POSITION".into()))?.map(Vec3::from).collect();
+                let positions: Vec<Vec3> = reader
+                    .read_positions()
+                    .ok_or_else(|| err("primitive without POSITION".into()))?
+                    .map(Vec3::from)
+                    .collect();
                 let base = mesh.positions.len() as u32;
                 let count = positions.len();
                 mesh.positions.extend(positions.iter().map(|&p| to_capture.transform_point3(p)));
@@ -198,7 +216,12 @@ impl Character {
                 while let (Some(js), Some(ws)) = (reader.read_joints(set), reader.read_weights(set)) {
                     for (v, (j4, w4)) in js.into_u16().zip(ws.into_f32()).enumerate() {
                         for (&j, &w) in j4.iter().zip(&w4) {
-                            let joint = *skin_to_joint.get(j as usize).ok_or_else(|| err(format!("JOINTS_{set} refers to joint {j}, but the skin has {}", skin_to_joint.len())))?;
+                            let joint = *skin_to_joint.get(j as usize).ok_or_else(|| {
+                                err(format!(
+                                    "JOINTS_{set} refers to joint {j}, but the skin has {}",
+                                    skin_to_joint.len()
+                                ))
+                            })?;
                             rows[v * joint_count + joint] += w;
                         }
                     }
@@ -237,10 +260,14 @@ impl Character {
             return Err(err("skinned meshes have no triangles".into()));
         }
         if renormalized_vertices > 0 {
-            tracing::warn!("{file}: {renormalized_vertices} vertices have skinning weights that do not sum to 1; they were divided by their sum");
+            tracing::warn!(
+                "{file}: {renormalized_vertices} vertices have skinning weights that do not sum to 1; they were divided by their sum"
+            );
         }
         if zero_weight_vertices > 0 {
-            tracing::warn!("{file}: {zero_weight_vertices} vertices have no skinning weight; they follow the root joint");
+            tracing::warn!(
+                "{file}: {zero_weight_vertices} vertices have no skinning weight; they follow the root joint"
+            );
         }
         mesh.colors = (has_colors && !colors.is_empty()).then_some(colors);
         mesh.compute_normals();
@@ -250,13 +277,20 @@ impl Character {
             .map(|m| {
                 let pbr = m.pbr_metallic_roughness();
                 let texture = pbr.base_color_texture().map(|info| to_rgba(&images[info.texture().source().index()]));
-                Material { name: m.name().unwrap_or("material").to_string(), base_color: pbr.base_color_factor(), texture }
+                Material {
+                    name: m.name().unwrap_or("material").to_string(),
+                    base_color: pbr.base_color_factor(),
+                    texture,
+                }
             })
             .collect();
         materials.push(Material { name: "default".into(), base_color: [1.0; 4], texture: None });
 
         let clips = document.animations().map(|a| read_clip(&a, &buffers)).collect();
-        let name = Path::new(file).file_stem().map(|s| s.to_string_lossy().to_lowercase()).unwrap_or_else(|| "character".into());
+        let name = Path::new(file)
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_lowercase())
+            .unwrap_or_else(|| "character".into());
         Ok(Character {
             name,
             skeleton,
@@ -293,7 +327,12 @@ impl Character {
             }
         }
         let mut global: Vec<Option<Affine3A>> = vec![None; local.len()];
-        fn resolve(n: usize, local: &[(Vec3, Quat, Vec3)], parents: &[Option<usize>], global: &mut [Option<Affine3A>]) -> Affine3A {
+        fn resolve(
+            n: usize,
+            local: &[(Vec3, Quat, Vec3)],
+            parents: &[Option<usize>],
+            global: &mut [Option<Affine3A>],
+        ) -> Affine3A {
             if let Some(g) = global[n] {
                 return g;
             }
@@ -346,7 +385,10 @@ impl Character {
             })
             .collect();
         if worst > 1e-4 {
-            tracing::warn!("clip '{}' moves non-root joints by up to {worst:.4} m from their rest offsets; the capture format keeps bone lengths fixed", c.name);
+            tracing::warn!(
+                "clip '{}' moves non-root joints by up to {worst:.4} m from their rest offsets; the capture format keeps bone lengths fixed",
+                c.name
+            );
         }
         poses
     }
@@ -378,7 +420,8 @@ fn to_rgba(data: &gltf::image::Data) -> image::RgbaImage {
         Format::R16G16B16A16 => px.chunks(8).flat_map(|c| [c[1], c[3], c[5], c[7]]).collect(),
         _ => vec![255; (w * h * 4) as usize],
     };
-    image::RgbaImage::from_raw(w, h, rgba).unwrap_or_else(|| image::RgbaImage::from_pixel(w.max(1), h.max(1), image::Rgba([255; 4])))
+    image::RgbaImage::from_raw(w, h, rgba)
+        .unwrap_or_else(|| image::RgbaImage::from_pixel(w.max(1), h.max(1), image::Rgba([255; 4])))
 }
 
 fn read_clip(animation: &gltf::Animation, buffers: &[gltf::buffer::Data]) -> Clip {
@@ -409,9 +452,16 @@ fn read_clip(animation: &gltf::Animation, buffers: &[gltf::buffer::Data]) -> Cli
         };
         let tracks = &mut nodes[slot].1;
         match outputs {
-            ReadOutputs::Translations(v) => tracks.translation = Some(Track { times, values: v.map(Vec3::from).collect(), interpolation }),
-            ReadOutputs::Rotations(v) => tracks.rotation = Some(Track { times, values: v.into_f32().map(Quat::from_array).collect(), interpolation }),
-            ReadOutputs::Scales(v) => tracks.scale = Some(Track { times, values: v.map(Vec3::from).collect(), interpolation }),
+            ReadOutputs::Translations(v) => {
+                tracks.translation = Some(Track { times, values: v.map(Vec3::from).collect(), interpolation })
+            }
+            ReadOutputs::Rotations(v) => {
+                tracks.rotation =
+                    Some(Track { times, values: v.into_f32().map(Quat::from_array).collect(), interpolation })
+            }
+            ReadOutputs::Scales(v) => {
+                tracks.scale = Some(Track { times, values: v.map(Vec3::from).collect(), interpolation })
+            }
             ReadOutputs::MorphTargetWeights(_) => {}
         }
     }

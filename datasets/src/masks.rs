@@ -3,7 +3,7 @@
 
 use vinecs::distance_transform::SilhouetteDistances;
 
-use crate::capture::{read_gray, Capture};
+use crate::capture::{Capture, read_gray};
 use crate::error::CaptureError;
 
 /// A binary foreground mask, row-major.
@@ -98,7 +98,11 @@ impl Capture {
         let cam = &self.cameras[camera];
         if self.has_masks {
             let gray = read_gray(&self.mask_path(camera, frame), cam)?;
-            return Ok(Mask { width: cam.width as usize, height: cam.height as usize, data: gray.pixels().map(|p| p.0[0] > 127).collect() });
+            return Ok(Mask {
+                width: cam.width as usize,
+                height: cam.height as usize,
+                data: gray.pixels().map(|p| p.0[0] > 127).collect(),
+            });
         }
         let background = self.subject.background.expect("Capture::open requires a key colour without masks/");
         Ok(key_mask(&self.image(camera, frame)?, background, key))

@@ -7,7 +7,7 @@ use std::path::Path;
 use vinecs::{Camera, Pose, Skeleton};
 
 use crate::capture::Subject;
-use crate::error::{write_json, CaptureError};
+use crate::error::{CaptureError, write_json};
 use crate::format::*;
 
 fn f64s<const N: usize>(v: [f32; N]) -> [f64; N] {
@@ -29,7 +29,13 @@ pub fn camera_entry(c: &Camera) -> CameraEntry {
 
 /// Writes `subject.json`, `cameras.json`, `skeleton.json` and `motion.json` into `dir`
 /// (each atomically).
-pub fn write_metadata(dir: &Path, subject: &Subject, cameras: &[Camera], skeleton: &Skeleton, motion: &BTreeMap<u32, Pose>) -> Result<(), CaptureError> {
+pub fn write_metadata(
+    dir: &Path,
+    subject: &Subject,
+    cameras: &[Camera],
+    skeleton: &Skeleton,
+    motion: &BTreeMap<u32, Pose>,
+) -> Result<(), CaptureError> {
     let mut splits = BTreeMap::new();
     splits.insert("train".to_string(), subject.train.clone());
     if !subject.test.is_empty() {
@@ -54,12 +60,21 @@ pub fn write_metadata(dir: &Path, subject: &Subject, cameras: &[Camera], skeleto
     let joints = skeleton
         .joints
         .iter()
-        .map(|j| JointEntry { name: j.name.clone(), parent: j.parent.map_or(-1, |p| p as i64), offset: f64s(j.offset.to_array()), rotation: Some(f64s(j.rest_rotation.to_array())) })
+        .map(|j| JointEntry {
+            name: j.name.clone(),
+            parent: j.parent.map_or(-1, |p| p as i64),
+            offset: f64s(j.offset.to_array()),
+            rotation: Some(f64s(j.rest_rotation.to_array())),
+        })
         .collect();
     write_json(&dir.join("skeleton.json"), &SkeletonFile { joints })?;
     let frames = motion
         .iter()
-        .map(|(&frame, p)| FrameEntry { frame, root_translation: f64s(p.root_translation.to_array()), rotations: p.rotations.iter().map(|r| f64s(r.to_array())).collect() })
+        .map(|(&frame, p)| FrameEntry {
+            frame,
+            root_translation: f64s(p.root_translation.to_array()),
+            rotations: p.rotations.iter().map(|r| f64s(r.to_array())).collect(),
+        })
         .collect();
     write_json(&dir.join("motion.json"), &MotionFile { frames })
 }

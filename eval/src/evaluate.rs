@@ -7,17 +7,17 @@ use burn::tensor::{Device, Tensor, TensorData};
 use glam::Vec3;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
-use vinecs::closest_point::SurfaceQuery;
 use vinecs::TriMesh;
+use vinecs::closest_point::SurfaceQuery;
 use vinecs_datasets::Capture;
-use vinecs_models::burn;
 use vinecs_models::ComputeDevice;
+use vinecs_models::burn;
 use vinecs_train::character::TrainingCharacter;
-use vinecs_train::data::{frame_pose, FramePose};
+use vinecs_train::data::{FramePose, frame_pose};
 use vinecs_train::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
-use vinecs_train::run_dir::{read_json, RunDir, RunInfo};
+use vinecs_train::run_dir::{RunDir, RunInfo, read_json};
 
-use crate::metrics::{compare, sample_surface, SurfaceMetrics, SAMPLES_PER_SQUARE_METRE};
+use crate::metrics::{SAMPLES_PER_SQUARE_METRE, SurfaceMetrics, compare, sample_surface};
 
 /// A trained run loaded for evaluation (networks on the ndarray device, no autodiff).
 pub struct LoadedRun {
@@ -41,7 +41,12 @@ pub fn method_name(variant: Variant) -> String {
 impl LoadedRun {
     pub fn open(dir: &Path, capture: &Capture) -> anyhow::Result<LoadedRun> {
         let run = RunDir::new(dir);
-        anyhow::ensure!(run.is_complete(), "{}: not a finished training run ({} is missing)", dir.display(), run.summary().display());
+        anyhow::ensure!(
+            run.is_complete(),
+            "{}: not a finished training run ({} is missing)",
+            dir.display(),
+            run.summary().display()
+        );
         let info: RunInfo = read_json(&run.info())?;
         let joint_names: Vec<String> = capture.skeleton.joints.iter().map(|j| j.name.clone()).collect();
         vinecs_train::run_dir::check_same_capture(&info, &run.info(), capture)?;
@@ -66,7 +71,9 @@ impl LoadedRun {
         let device = ComputeDevice::Ndarray.burn_device()?;
         let positions: Vec<[f32; 3]> = character.template.positions.iter().map(|p| p.to_array()).collect();
         let points = QueryPoints::new(&positions, &character.weights, spec.joints, &spec.skin_net.encoding, &device);
-        let model = CharacterModel::new(spec.clone(), &points, &device).load(dir).map_err(|e| anyhow::anyhow!("{}: cannot read the networks: {e}", dir.display()))?;
+        let model = CharacterModel::new(spec.clone(), &points, &device)
+            .load(dir)
+            .map_err(|e| anyhow::anyhow!("{}: cannot read the networks: {e}", dir.display()))?;
         let mut name = method_name(spec.variant);
         if info.cameras.len() != capture.cameras.len() {
             name = format!("{name}, {} views", info.cameras.len());
@@ -85,7 +92,13 @@ impl LoadedRun {
         let transforms = Tensor::<4>::from_data(TensorData::new(pose.transforms.clone(), [1, j, 3, 4]), &self.device);
         let poses = Tensor::<2>::from_data(TensorData::new(pose.normalized.clone(), [1, 3 * j]), &self.device);
         let (posed, _) = self.model.pose(points, transforms, poses);
-        posed.into_data().try_into_vec::<f32>().expect("f32 tensor").chunks(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()
+        posed
+            .into_data()
+            .try_into_vec::<f32>()
+            .expect("f32 tensor")
+            .chunks(3)
+            .map(|c| Vec3::new(c[0], c[1], c[2]))
+            .collect()
     }
 
     /// The run's weights at its template vertices in `pose`, `[N, J]`.
@@ -128,7 +141,10 @@ pub struct GroundTruth {
 pub fn ground_truth(capture: &Capture, frame: u32) -> anyhow::Result<GroundTruth> {
     let mesh = capture.gt(frame)?.ok_or_else(|| {
         let stem = capture.root.join("gt").join(format!("{frame:06}"));
-        anyhow::anyhow!("{}.ply (or .obj): missing ground-truth mesh for test frame {frame}; evaluation needs one per test frame", stem.display())
+        anyhow::anyhow!(
+            "{}.ply (or .obj): missing ground-truth mesh for test frame {frame}; evaluation needs one per test frame",
+            stem.display()
+        )
     })?;
     let samples = sample_surface(&mesh, SAMPLES_PER_SQUARE_METRE, frame as u64);
     let query = SurfaceQuery::new(&mesh)?;
@@ -148,13 +164,20 @@ pub fn evaluate(capture: &Capture, runs: &[LoadedRun], progress: bool) -> anyhow
         methods.push(name);
     }
     let bar = if progress { ProgressBar::new(frames.len() as u64) } else { ProgressBar::hidden() };
-    bar.set_style(ProgressStyle::with_template("evaluating [{bar:30}] {pos}/{len} frames, ETA {eta}")?.progress_chars("=> "));
+    bar.set_style(
+        ProgressStyle::with_template("evaluating [{bar:30}] {pos}/{len} frames, ETA {eta}")?.progress_chars("=> "),
+    );
     let mut per_frame = Vec::new();
     let mut vertex_errors = Vec::new();
     for &frame in &frames {
         let gt = ground_truth(capture, frame)?;
-        let pose = frame_pose(capture, frame, capture.pose(frame).expect("the capture reader checks every split frame has a pose"));
-        let mut posed: Vec<(String, TriMesh)> = vec![(methods[0].clone(), runs[0].character.template.with_positions(runs[0].pose_initial(&pose)))];
+        let pose = frame_pose(
+            capture,
+            frame,
+            capture.pose(frame).expect("the capture reader checks every split frame has a pose"),
+        );
+        let mut posed: Vec<(String, TriMesh)> =
+            vec![(methods[0].clone(), runs[0].character.template.with_positions(runs[0].pose_initial(&pose)))];
         for (run, name) in runs.iter().zip(&methods[1..]) {
             posed.push((name.clone(), run.character.template.with_positions(run.pose(&pose))));
         }
@@ -162,7 +185,11 @@ pub fn evaluate(capture: &Capture, runs: &[LoadedRun], progress: bool) -> anyhow
             let samples = sample_surface(mesh, SAMPLES_PER_SQUARE_METRE, 1_000_000 + frame as u64);
             let metrics = compare(mesh, &samples, &gt.query, &gt.samples)?;
             per_frame.push(FrameResult { frame, method: name.clone(), metrics });
-            vertex_errors.push((name.clone(), frame, gt.query.distances(&mesh.positions).into_iter().map(|d| 100.0 * d).collect()));
+            vertex_errors.push((
+                name.clone(),
+                frame,
+                gt.query.distances(&mesh.positions).into_iter().map(|d| 100.0 * d).collect(),
+            ));
         }
         bar.inc(1);
     }
@@ -172,7 +199,8 @@ pub fn evaluate(capture: &Capture, runs: &[LoadedRun], progress: bool) -> anyhow
 
 impl Evaluation {
     pub fn mean(&self, method: &str) -> SurfaceMetrics {
-        let rows: Vec<SurfaceMetrics> = self.per_frame.iter().filter(|r| r.method == method).map(|r| r.metrics).collect();
+        let rows: Vec<SurfaceMetrics> =
+            self.per_frame.iter().filter(|r| r.method == method).map(|r| r.metrics).collect();
         SurfaceMetrics::mean(&rows)
     }
 }

@@ -29,7 +29,12 @@ fn overlay(image: &RgbImage, mesh: &TriMesh, colour: Vec3, camera: &Camera) -> R
 
 /// Fig. 3: for each (frame, camera), the captured image, the initial weights' mesh over it
 /// and the run's mesh over it.
-pub fn posed_over_images(capture: &Capture, run: &LoadedRun, frames: &[u32], cameras: &[usize]) -> anyhow::Result<RgbImage> {
+pub fn posed_over_images(
+    capture: &Capture,
+    run: &LoadedRun,
+    frames: &[u32],
+    cameras: &[usize],
+) -> anyhow::Result<RgbImage> {
     let mut panels = Vec::new();
     for &frame in frames {
         let pose = frame_pose(capture, frame, capture.pose(frame).expect("test frames have poses"));
@@ -48,16 +53,27 @@ pub fn posed_over_images(capture: &Capture, run: &LoadedRun, frames: &[u32], cam
 
 /// Fig. 4: the weights painted with one colour per joint, on the template posed in each
 /// frame: the initial weights in the top row, the run's (pose-dependent) weights below.
-pub fn weights_in_poses(capture: &Capture, run: &LoadedRun, frames: &[u32], camera: &Camera) -> anyhow::Result<RgbImage> {
+pub fn weights_in_poses(
+    capture: &Capture,
+    run: &LoadedRun,
+    frames: &[u32],
+    camera: &Camera,
+) -> anyhow::Result<RgbImage> {
     let j = run.character.joints;
     let mut top = Vec::new();
     let mut bottom = Vec::new();
     for &frame in frames {
         let pose = frame_pose(capture, frame, capture.pose(frame).expect("test frames have poses"));
         let initial = run.character.template.with_positions(run.pose_initial(&pose));
-        top.push(caption(&render_colors(&initial, &paint_weights(&run.character.weights, j), camera), &format!("initial, frame {frame}")));
+        top.push(caption(
+            &render_colors(&initial, &paint_weights(&run.character.weights, j), camera),
+            &format!("initial, frame {frame}"),
+        ));
         let ours = run.character.template.with_positions(run.pose(&pose));
-        bottom.push(caption(&render_colors(&ours, &paint_weights(&run.weights(&pose), j), camera), &format!("{}, frame {frame}", run.name)));
+        bottom.push(caption(
+            &render_colors(&ours, &paint_weights(&run.weights(&pose), j), camera),
+            &format!("{}, frame {frame}", run.name),
+        ));
     }
     top.extend(bottom);
     Ok(grid(&top, frames.len()))
@@ -66,7 +82,13 @@ pub fn weights_in_poses(capture: &Capture, run: &LoadedRun, frames: &[u32], came
 /// A perceptually ordered map from 0 (dark blue) to 1 (yellow), piecewise linear through
 /// viridis' key colours.
 pub fn colour_map(t: f32) -> Vec3 {
-    const KEYS: [[f32; 3]; 5] = [[0.267, 0.005, 0.329], [0.230, 0.322, 0.546], [0.128, 0.567, 0.551], [0.369, 0.789, 0.383], [0.993, 0.906, 0.144]];
+    const KEYS: [[f32; 3]; 5] = [
+        [0.267, 0.005, 0.329],
+        [0.230, 0.322, 0.546],
+        [0.128, 0.567, 0.551],
+        [0.369, 0.789, 0.383],
+        [0.993, 0.906, 0.144],
+    ];
     let t = t.clamp(0.0, 1.0) * (KEYS.len() - 1) as f32;
     let (i, f) = ((t as usize).min(KEYS.len() - 2), t - (t as usize).min(KEYS.len() - 2) as f32);
     Vec3::from(KEYS[i]).lerp(Vec3::from(KEYS[i + 1]), f)

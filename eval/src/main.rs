@@ -9,10 +9,10 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use vinecs_datasets::Capture;
-use vinecs_eval::evaluate::{evaluate, LoadedRun};
-use vinecs_eval::{figures, resolution};
+use vinecs_eval::evaluate::{LoadedRun, evaluate};
 use vinecs_eval::report::write_report;
-use vinecs_train::run_dir::{read_json, RunDir, RunInfo};
+use vinecs_eval::{figures, resolution};
+use vinecs_train::run_dir::{RunDir, RunInfo, read_json};
 
 #[derive(Parser, Debug)]
 #[command(about = "Evaluate trained VINECS characters on the held-out frames of their capture")]
@@ -36,7 +36,12 @@ struct Args {
 }
 
 /// Fig. 3-5 of the first run, on up to three test frames spread over the split.
-fn write_figures(capture: &Capture, run: &LoadedRun, evaluation: &vinecs_eval::evaluate::Evaluation, out: &std::path::Path) -> anyhow::Result<()> {
+fn write_figures(
+    capture: &Capture,
+    run: &LoadedRun,
+    evaluation: &vinecs_eval::evaluate::Evaluation,
+    out: &std::path::Path,
+) -> anyhow::Result<()> {
     let test = &capture.subject.test;
     let frames: Vec<u32> = (0..3.min(test.len())).map(|i| test[i * test.len() / 3.min(test.len())]).collect();
     let cameras: Vec<usize> = (0..2.min(capture.cameras.len())).map(|i| i * capture.cameras.len() / 2).collect();
@@ -44,7 +49,12 @@ fn write_figures(capture: &Capture, run: &LoadedRun, evaluation: &vinecs_eval::e
     figures::weights_in_poses(capture, run, &frames, &capture.cameras[0])?.save(out.join("fig4_weights.png"))?;
     // The error maps show the test frame where the initial weights do worst.
     let mean = |e: &[f32]| e.iter().sum::<f32>() / e.len().max(1) as f32;
-    let (_, worst, _) = evaluation.vertex_errors.iter().filter(|(m, _, _)| m == "initial").max_by(|a, b| mean(&a.2).total_cmp(&mean(&b.2))).expect("at least one test frame");
+    let (_, worst, _) = evaluation
+        .vertex_errors
+        .iter()
+        .filter(|(m, _, _)| m == "initial")
+        .max_by(|a, b| mean(&a.2).total_cmp(&mean(&b.2)))
+        .expect("at least one test frame");
     let worst = *worst;
     let pose = vinecs_train::data::frame_pose(capture, worst, capture.pose(worst).expect("test frames have poses"));
     let meshes: Vec<(String, vinecs::TriMesh, Vec<f32>)> = evaluation
@@ -92,11 +102,24 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     if !resolutions.is_empty() {
         std::fs::write(out.join("resolutions.json"), serde_json::to_string_pretty(&resolutions)?)?;
-        let mut table = String::from("\n\nThe same run at other template resolutions (weights queried at the new vertices, no retraining):\n\n| Vertices | Initial Chamfer (cm) | Run Chamfer (cm) |\n|---:|---:|---:|\n");
-        table.push_str(&format!("| {} (trained) | {:.3} | {:.3} |\n", runs[0].character.template.vertex_count(), metrics.methods["initial"].chamfer, metrics.methods[&metrics.order[1]].chamfer));
+        let mut table = String::from(
+            "\n\nThe same run at other template resolutions (weights queried at the new vertices, no retraining):\n\n| Vertices | Initial Chamfer (cm) | Run Chamfer (cm) |\n|---:|---:|---:|\n",
+        );
+        table.push_str(&format!(
+            "| {} (trained) | {:.3} | {:.3} |\n",
+            runs[0].character.template.vertex_count(),
+            metrics.methods["initial"].chamfer,
+            metrics.methods[&metrics.order[1]].chamfer
+        ));
         for r in &resolutions {
-            println!("{:>6} vertices ({}x): initial {:.3} cm, {} {:.3} cm", r.vertices, r.factor, r.initial.chamfer, runs[0].name, r.run.chamfer);
-            table.push_str(&format!("| {} ({}x) | {:.3} | {:.3} |\n", r.vertices, r.factor, r.initial.chamfer, r.run.chamfer));
+            println!(
+                "{:>6} vertices ({}x): initial {:.3} cm, {} {:.3} cm",
+                r.vertices, r.factor, r.initial.chamfer, runs[0].name, r.run.chamfer
+            );
+            table.push_str(&format!(
+                "| {} ({}x) | {:.3} | {:.3} |\n",
+                r.vertices, r.factor, r.initial.chamfer, r.run.chamfer
+            ));
         }
         let mut text = std::fs::read_to_string(out.join("table.md"))?;
         text.push_str(&table);
@@ -104,7 +127,10 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     for name in &metrics.order {
         let m = metrics.methods[name];
-        println!("{name:>14}: chamfer {:.3} cm (M2S {:.3}, S2M {:.3}), Hausdorff {:.2} / {:.2} cm", m.chamfer, m.m2s, m.s2m, m.hausdorff_m2s, m.hausdorff_s2m);
+        println!(
+            "{name:>14}: chamfer {:.3} cm (M2S {:.3}, S2M {:.3}), Hausdorff {:.2} / {:.2} cm",
+            m.chamfer, m.m2s, m.s2m, m.hausdorff_m2s, m.hausdorff_s2m
+        );
     }
     println!("wrote {}", out.display());
     Ok(())

@@ -9,8 +9,8 @@ use glam::Vec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use vinecs::closest_point::SurfaceQuery;
 use vinecs::TriMesh;
+use vinecs::closest_point::SurfaceQuery;
 
 /// Samples per square metre of surface (2 per cm^2): about 3 000 on CesiumMan.
 pub const SAMPLES_PER_SQUARE_METRE: f32 = 20_000.0;
@@ -28,7 +28,13 @@ impl SurfaceMetrics {
     pub fn mean(all: &[SurfaceMetrics]) -> SurfaceMetrics {
         let n = all.len().max(1) as f64;
         let sum = |f: fn(&SurfaceMetrics) -> f64| all.iter().map(f).sum::<f64>() / n;
-        SurfaceMetrics { chamfer: sum(|m| m.chamfer), m2s: sum(|m| m.m2s), s2m: sum(|m| m.s2m), hausdorff_m2s: sum(|m| m.hausdorff_m2s), hausdorff_s2m: sum(|m| m.hausdorff_s2m) }
+        SurfaceMetrics {
+            chamfer: sum(|m| m.chamfer),
+            m2s: sum(|m| m.m2s),
+            s2m: sum(|m| m.s2m),
+            hausdorff_m2s: sum(|m| m.hausdorff_m2s),
+            hausdorff_s2m: sum(|m| m.hausdorff_s2m),
+        }
     }
 }
 
@@ -68,7 +74,12 @@ fn mean_max(distances: &[f32]) -> (f64, f64) {
 
 /// The metrics of one posed mesh against one ground-truth mesh; `gt_query` and `gt_samples`
 /// can be shared by every method evaluated on that frame.
-pub fn compare(posed: &TriMesh, posed_samples: &[Vec3], gt_query: &SurfaceQuery, gt_samples: &[Vec3]) -> anyhow::Result<SurfaceMetrics> {
+pub fn compare(
+    posed: &TriMesh,
+    posed_samples: &[Vec3],
+    gt_query: &SurfaceQuery,
+    gt_samples: &[Vec3],
+) -> anyhow::Result<SurfaceMetrics> {
     let posed_query = SurfaceQuery::new(posed)?;
     let (m2s, hausdorff_m2s) = mean_max(&gt_query.distances(posed_samples));
     let (s2m, hausdorff_s2m) = mean_max(&posed_query.distances(gt_samples));
@@ -80,8 +91,23 @@ mod tests {
     use super::*;
 
     fn cube(size: f32, offset: Vec3) -> TriMesh {
-        let p: Vec<Vec3> = (0..8).map(|i| offset + size * Vec3::new((i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32)).collect();
-        let faces = vec![[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4], [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]];
+        let p: Vec<Vec3> = (0..8)
+            .map(|i| offset + size * Vec3::new((i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32))
+            .collect();
+        let faces = vec![
+            [0, 2, 1],
+            [1, 2, 3],
+            [4, 5, 6],
+            [5, 7, 6],
+            [0, 1, 4],
+            [1, 5, 4],
+            [2, 6, 3],
+            [3, 6, 7],
+            [0, 4, 2],
+            [2, 4, 6],
+            [1, 3, 5],
+            [3, 7, 5],
+        ];
         TriMesh::new(p, faces)
     }
 
@@ -102,7 +128,8 @@ mod tests {
         let inner = cube(1.0, Vec3::splat(0.5));
         let outer = cube(2.0, Vec3::ZERO);
         let outer_query = SurfaceQuery::new(&outer).unwrap();
-        let m = compare(&inner, &sample_surface(&inner, 5000.0, 1), &outer_query, &sample_surface(&outer, 5000.0, 2)).unwrap();
+        let m = compare(&inner, &sample_surface(&inner, 5000.0, 1), &outer_query, &sample_surface(&outer, 5000.0, 2))
+            .unwrap();
         assert!((m.m2s - 50.0).abs() < 1e-3, "{m:?}");
         assert!(m.s2m > 50.0 && m.hausdorff_s2m <= 100.0 * (0.75f64).sqrt() + 1e-3, "{m:?}");
         assert!((m.chamfer - m.m2s - m.s2m).abs() < 1e-9);

@@ -7,7 +7,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::evaluate::Evaluation;
-use crate::metrics::{SurfaceMetrics, SAMPLES_PER_SQUARE_METRE};
+use crate::metrics::{SAMPLES_PER_SQUARE_METRE, SurfaceMetrics};
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct MetricsFile {
@@ -33,18 +33,26 @@ pub fn per_frame_csv(evaluation: &Evaluation) -> String {
     let mut text = String::from("frame,method,chamfer,m2s,s2m,hausdorff_m2s,hausdorff_s2m\n");
     for r in &evaluation.per_frame {
         let m = r.metrics;
-        text.push_str(&format!("{},{},{:.5},{:.5},{:.5},{:.5},{:.5}\n", r.frame, r.method, m.chamfer, m.m2s, m.s2m, m.hausdorff_m2s, m.hausdorff_s2m));
+        text.push_str(&format!(
+            "{},{},{:.5},{:.5},{:.5},{:.5},{:.5}\n",
+            r.frame, r.method, m.chamfer, m.m2s, m.s2m, m.hausdorff_m2s, m.hausdorff_s2m
+        ));
     }
     text
 }
 
 /// A markdown table of `rows` (method, metrics).
 pub fn table(title: &str, rows: &[(String, SurfaceMetrics)]) -> String {
-    let mut text = format!("{title}\n\n| Method | Chamfer (cm) | M2S (cm) | S2M (cm) | Hausdorff M2S (cm) | Hausdorff S2M (cm) |\n|---|---:|---:|---:|---:|---:|\n");
+    let mut text = format!(
+        "{title}\n\n| Method | Chamfer (cm) | M2S (cm) | S2M (cm) | Hausdorff M2S (cm) | Hausdorff S2M (cm) |\n|---|---:|---:|---:|---:|---:|\n"
+    );
     let best = rows.iter().map(|(_, m)| m.chamfer).fold(f64::INFINITY, f64::min);
     for (name, m) in rows {
         let chamfer = if m.chamfer == best { format!("**{:.3}**", m.chamfer) } else { format!("{:.3}", m.chamfer) };
-        text.push_str(&format!("| {name} | {chamfer} | {:.3} | {:.3} | {:.3} | {:.3} |\n", m.m2s, m.s2m, m.hausdorff_m2s, m.hausdorff_s2m));
+        text.push_str(&format!(
+            "| {name} | {chamfer} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
+            m.m2s, m.s2m, m.hausdorff_m2s, m.hausdorff_s2m
+        ));
     }
     text
 }
@@ -55,7 +63,10 @@ pub fn write_report(evaluation: &Evaluation, dir: &Path, capture_name: &str) -> 
     std::fs::write(dir.join("metrics.json"), serde_json::to_string_pretty(&metrics)?)?;
     std::fs::write(dir.join("per_frame.csv"), per_frame_csv(evaluation))?;
     let rows: Vec<(String, SurfaceMetrics)> = metrics.order.iter().map(|m| (m.clone(), metrics.methods[m])).collect();
-    let title = format!("Surface error on the {} test frames of {capture_name} (mean over frames; lower is better)", evaluation.frames.len());
+    let title = format!(
+        "Surface error on the {} test frames of {capture_name} (mean over frames; lower is better)",
+        evaluation.frames.len()
+    );
     std::fs::write(dir.join("table.md"), table(&title, &rows))?;
     Ok(metrics)
 }

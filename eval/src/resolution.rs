@@ -5,15 +5,15 @@
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
+use vinecs::TriMesh;
 use vinecs::closest_point::SurfaceQuery;
 use vinecs::decimate::{decimate, weld};
-use vinecs::TriMesh;
 use vinecs_datasets::Capture;
 use vinecs_train::data::frame_pose;
 use vinecs_train::model::{QueryPoints, Skinning};
 
-use crate::evaluate::{ground_truth, LoadedRun};
-use crate::metrics::{compare, sample_surface, SurfaceMetrics, SAMPLES_PER_SQUARE_METRE};
+use crate::evaluate::{LoadedRun, ground_truth};
+use crate::metrics::{SAMPLES_PER_SQUARE_METRE, SurfaceMetrics, compare, sample_surface};
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ResolutionResult {
@@ -39,7 +39,9 @@ fn barycentric(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> [f32; 3] {
 
 /// The capture's template at about `target` vertices.
 pub fn template_at(capture: &Capture, target: usize) -> anyhow::Result<TriMesh> {
-    let raw = capture.template()?.ok_or_else(|| anyhow::anyhow!("{}: the capture has no template", capture.template_path().display()))?;
+    let raw = capture
+        .template()?
+        .ok_or_else(|| anyhow::anyhow!("{}: the capture has no template", capture.template_path().display()))?;
     let mut mesh = weld(&raw).mesh;
     while mesh.vertex_count() < target {
         mesh = mesh.subdivided();
@@ -58,7 +60,11 @@ pub fn transfer_weights(run: &LoadedRun, points: &[Vec3]) -> anyhow::Result<Vec<
         let face = template.faces[hit.triangle as usize];
         let [a, b, c] = face.map(|i| template.positions[i as usize]);
         let bary = barycentric(hit.point, a, b, c);
-        let row: Vec<f32> = (0..j).map(|k| face.iter().zip(bary).map(|(&i, w)| w * run.character.weights[i as usize * j + k]).sum::<f32>().max(0.0)).collect();
+        let row: Vec<f32> = (0..j)
+            .map(|k| {
+                face.iter().zip(bary).map(|(&i, w)| w * run.character.weights[i as usize * j + k]).sum::<f32>().max(0.0)
+            })
+            .collect();
         let sum: f32 = row.iter().sum();
         weights.extend(row.iter().map(|w| w / sum.max(1e-12)));
     }
@@ -68,7 +74,11 @@ pub fn transfer_weights(run: &LoadedRun, points: &[Vec3]) -> anyhow::Result<Vec<
 /// Metrics of the run's skinning at `factor` times its template's vertex count, over all test
 /// frames; `None` for per-vertex models (the `static` variant), which have no value between
 /// their vertices.
-pub fn evaluate_resolution(capture: &Capture, run: &LoadedRun, factor: f32) -> anyhow::Result<Option<ResolutionResult>> {
+pub fn evaluate_resolution(
+    capture: &Capture,
+    run: &LoadedRun,
+    factor: f32,
+) -> anyhow::Result<Option<ResolutionResult>> {
     if matches!(run.model.skinning, Skinning::Static(_)) {
         return Ok(None);
     }
@@ -76,17 +86,24 @@ pub fn evaluate_resolution(capture: &Capture, run: &LoadedRun, factor: f32) -> a
     let mesh = template_at(capture, target)?;
     let weights = transfer_weights(run, &mesh.positions)?;
     let positions: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.to_array()).collect();
-    let points = QueryPoints::new(&positions, &weights, run.character.joints, &run.model.spec.skin_net.encoding, &run.device);
+    let points =
+        QueryPoints::new(&positions, &weights, run.character.joints, &run.model.spec.skin_net.encoding, &run.device);
     let (mut initial, mut ours) = (Vec::new(), Vec::new());
     for &frame in &capture.subject.test {
         let gt = ground_truth(capture, frame)?;
         let pose = frame_pose(capture, frame, capture.pose(frame).expect("test frames have poses"));
-        let by_initial = mesh.with_positions(vinecs::lbs::linear_blend_skinning(&mesh.positions, &weights, &pose.affines));
+        let by_initial =
+            mesh.with_positions(vinecs::lbs::linear_blend_skinning(&mesh.positions, &weights, &pose.affines));
         let by_run = mesh.with_positions(run.pose_points(&points, &pose));
         for (posed, out) in [(by_initial, &mut initial), (by_run, &mut ours)] {
             let samples = sample_surface(&posed, SAMPLES_PER_SQUARE_METRE, 1_000_000 + frame as u64);
             out.push(compare(&posed, &samples, &gt.query, &gt.samples)?);
         }
     }
-    Ok(Some(ResolutionResult { factor, vertices: mesh.vertex_count(), initial: SurfaceMetrics::mean(&initial), run: SurfaceMetrics::mean(&ours) }))
+    Ok(Some(ResolutionResult {
+        factor,
+        vertices: mesh.vertex_count(),
+        initial: SurfaceMetrics::mean(&initial),
+        run: SurfaceMetrics::mean(&ours),
+    }))
 }

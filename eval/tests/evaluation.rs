@@ -5,24 +5,42 @@
 use std::path::{Path, PathBuf};
 
 use vinecs_datasets::default_capture::{cesium_man, ensure_default_capture};
-use vinecs_datasets::generator::{generate, GeneratorOptions, MotionSource};
+use vinecs_datasets::generator::{GeneratorOptions, MotionSource, generate};
 use vinecs_datasets::{Capture, KeyOptions};
-use vinecs_eval::evaluate::{evaluate, LoadedRun};
+use vinecs_eval::evaluate::{LoadedRun, evaluate};
 use vinecs_eval::report::write_report;
 use vinecs_models::ComputeDevice;
 use vinecs_train::config::{StageConfig, TrainConfig};
 use vinecs_train::model::Variant;
-use vinecs_train::run::{run_training, TrainOptions};
+use vinecs_train::run::{TrainOptions, run_training};
 
 fn train(data: &Path, out: &Path, config: TrainConfig) {
-    let options = TrainOptions { data: data.to_path_buf(), out: out.to_path_buf(), config, config_given: true, resume: false, variant: Variant::Full, views: None, device: ComputeDevice::Ndarray, key: KeyOptions::default(), progress: false, cache_bytes: 1 << 30 };
+    let options = TrainOptions {
+        data: data.to_path_buf(),
+        out: out.to_path_buf(),
+        config,
+        config_given: true,
+        resume: false,
+        variant: Variant::Full,
+        views: None,
+        device: ComputeDevice::Ndarray,
+        key: KeyOptions::default(),
+        progress: false,
+        cache_bytes: 1 << 30,
+    };
     run_training(&options).unwrap();
 }
 
 /// The skinning stage alone (the appearance stages need no check here).
 fn skinning_only(iterations: usize) -> TrainConfig {
     let none = StageConfig { iterations: 0, learning_rate: 1e-3 };
-    TrainConfig { skinning: StageConfig { iterations, learning_rate: 2e-3 }, albedo: none.clone(), shadow: none.clone(), refinement: none, ..TrainConfig::default() }
+    TrainConfig {
+        skinning: StageConfig { iterations, learning_rate: 2e-3 },
+        albedo: none.clone(),
+        shadow: none.clone(),
+        refinement: none,
+        ..TrainConfig::default()
+    }
 }
 
 fn chamfer_of(data: &Path, run: &Path) -> (f64, f64) {
@@ -43,7 +61,13 @@ fn trained_skinning_beats_the_initial_weights() {
     let dir = tempfile::tempdir().unwrap();
     let default = ensure_default_capture(false).unwrap();
     let random = dir.path().join("random");
-    let options = GeneratorOptions { motion: MotionSource::Random, train_frames: 60, test_frames: 20, seed: 5, ..GeneratorOptions::default() };
+    let options = GeneratorOptions {
+        motion: MotionSource::Random,
+        train_frames: 60,
+        test_frames: 20,
+        seed: 5,
+        ..GeneratorOptions::default()
+    };
     generate(&cesium_man().unwrap(), &options, &random, false).unwrap();
     for (name, data) in [("default", default), ("random", random)] {
         let run = dir.path().join(format!("run-{name}"));
@@ -55,7 +79,8 @@ fn trained_skinning_beats_the_initial_weights() {
 }
 
 fn small_capture(dir: &Path) -> PathBuf {
-    let options = GeneratorOptions { views: 4, resolution: 96, train_frames: 3, test_frames: 2, ..GeneratorOptions::default() };
+    let options =
+        GeneratorOptions { views: 4, resolution: 96, train_frames: 3, test_frames: 2, ..GeneratorOptions::default() };
     generate(&cesium_man().unwrap(), &options, dir, false).unwrap();
     dir.to_path_buf()
 }
@@ -108,7 +133,12 @@ fn mismatched_runs_and_captures_are_named() {
     let gt = capture.gt_path(frame).unwrap();
     std::fs::remove_file(&gt).unwrap();
     let err = open_error(&missing, &run);
-    assert!(err.contains(&gt.with_extension("").display().to_string()) && err.contains("ground-truth") && err.contains(&format!("test frame {frame}")), "{err}");
+    assert!(
+        err.contains(&gt.with_extension("").display().to_string())
+            && err.contains("ground-truth")
+            && err.contains(&format!("test frame {frame}")),
+        "{err}"
+    );
 
     // A template whose weights have another joint count than the skeleton.
     let broken = dir.path().join("broken-run");

@@ -43,7 +43,12 @@ fn surface_distances_match_trimesh() {
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
     let reference: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     println!("ours {ours:?}\ntrimesh {reference}");
-    for (field, value) in [("m2s", ours.m2s), ("s2m", ours.s2m), ("hausdorff_m2s", ours.hausdorff_m2s), ("hausdorff_s2m", ours.hausdorff_s2m)] {
+    for (field, value) in [
+        ("m2s", ours.m2s),
+        ("s2m", ours.s2m),
+        ("hausdorff_m2s", ours.hausdorff_m2s),
+        ("hausdorff_s2m", ours.hausdorff_s2m),
+    ] {
         let expected = reference[field].as_f64().unwrap();
         assert!(expected > 0.05, "{field}: the meshes must differ measurably ({expected} cm)");
         assert!((value - expected).abs() <= 1e-4 * expected, "{field}: ours {value} vs trimesh {expected}");

@@ -12,8 +12,8 @@
 use std::time::Instant;
 
 use burn::tensor::{Distribution, Tensor};
-use vinecs_models::ops::{lbs, lbs_composite};
 use vinecs_models::ComputeDevice;
+use vinecs_models::ops::{lbs, lbs_composite};
 
 const N: usize = 20_000;
 const J: usize = 24;
@@ -39,10 +39,13 @@ fn measure(b: usize, caller: &str) {
     let probe = Tensor::<3>::random([b, N, 3], Distribution::Uniform(-1.0, 1.0), &device);
     let step = |fused: bool| {
         let s = Instant::now();
-        let out = if fused { lbs(v.clone(), w.clone(), t.clone()) } else { lbs_composite(v.clone(), w.clone(), t.clone()) };
+        let out =
+            if fused { lbs(v.clone(), w.clone(), t.clone()) } else { lbs_composite(v.clone(), w.clone(), t.clone()) };
         let grads = (out * probe.clone()).sum().backward();
         // Reading the gradients waits for the work to finish.
-        let g = w.grad(&grads).unwrap().sum().into_scalar::<f32>() + t.grad(&grads).unwrap().sum().into_scalar::<f32>() + v.grad(&grads).unwrap().sum().into_scalar::<f32>();
+        let g = w.grad(&grads).unwrap().sum().into_scalar::<f32>()
+            + t.grad(&grads).unwrap().sum().into_scalar::<f32>()
+            + v.grad(&grads).unwrap().sum().into_scalar::<f32>();
         std::hint::black_box(g);
         s.elapsed().as_secs_f64()
     };
@@ -67,5 +70,10 @@ fn measure(b: usize, caller: &str) {
 }
 
 fn report(b: usize, caller: &str, order: &str, fused: f64, composite: f64) {
-    println!("B = {b}, N = {N}, J = {J}, {order}, {caller}: fused {:.2} ms, composite {:.2} ms, ratio {:.1}x", fused * 1e3, composite * 1e3, composite / fused);
+    println!(
+        "B = {b}, N = {N}, J = {J}, {order}, {caller}: fused {:.2} ms, composite {:.2} ms, ratio {:.1}x",
+        fused * 1e3,
+        composite * 1e3,
+        composite / fused
+    );
 }

@@ -11,8 +11,8 @@ use std::time::Instant;
 
 use burn::tensor::{Device, Distribution, Tensor, TensorData};
 use vinecs_datasets::generator::{self, rig};
-use vinecs_models::ops::{interpolate, rasterize, Topology};
 use vinecs_models::ComputeDevice;
+use vinecs_models::ops::{Topology, interpolate, rasterize};
 
 struct Counting;
 static CURRENT: AtomicUsize = AtomicUsize::new(0);
@@ -49,17 +49,20 @@ fn main() {
     let n = template.vertex_count();
     let topology = Topology::new(template.faces.clone());
     let (lo, hi) = template.bounds();
-    for (device_name, device) in ComputeDevice::compiled().into_iter().map(|d| (d, d.burn_device().unwrap().autodiff())) {
+    for (device_name, device) in ComputeDevice::compiled().into_iter().map(|d| (d, d.burn_device().unwrap().autodiff()))
+    {
         for size in [256u32, 512] {
             let cameras = rig::two_rings(8, size, (lo + hi) / 2.0, (hi - lo).length() / 2.0, generator::UP);
-            let clip: Vec<f32> = cameras.iter().flat_map(|c| template.positions.iter().flat_map(|&p| c.clip(p, 0.05, 100.0))).collect();
+            let clip: Vec<f32> =
+                cameras.iter().flat_map(|c| template.positions.iter().flat_map(|&p| c.clip(p, 0.05, 100.0))).collect();
             let run = |device: &Device| {
                 let c = Tensor::<3>::from_data(TensorData::new(clip.clone(), [8, n, 4]), device).require_grad();
                 let a = Tensor::<3>::random([8, n, CHANNELS], Distribution::Uniform(0.0, 1.0), device).require_grad();
                 let raster = rasterize(c.clone(), &topology, size as usize, size as usize);
                 let image = interpolate(a.clone(), c.clone(), raster, &topology);
                 let grads = image.sum().backward();
-                let g = c.grad(&grads).unwrap().sum().into_scalar::<f32>() + a.grad(&grads).unwrap().sum().into_scalar::<f32>();
+                let g = c.grad(&grads).unwrap().sum().into_scalar::<f32>()
+                    + a.grad(&grads).unwrap().sum().into_scalar::<f32>();
                 std::hint::black_box(g);
             };
             run(&device);

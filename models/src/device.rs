@@ -73,7 +73,9 @@ impl ComputeDevice {
             DispatchDevice::NdArray(_) => Some(ComputeDevice::Ndarray),
             #[cfg(feature = "wgpu")]
             DispatchDevice::Cube(_) => Some(ComputeDevice::Wgpu),
-            DispatchDevice::Autodiff(_) => Self::compiled().into_iter().find(|d| d.burn_device().is_ok_and(|inner| inner.autodiff() == *device)),
+            DispatchDevice::Autodiff(_) => {
+                Self::compiled().into_iter().find(|d| d.burn_device().is_ok_and(|inner| inner.autodiff() == *device))
+            }
             #[allow(unreachable_patterns)]
             _ => None,
         }

@@ -25,12 +25,23 @@ impl CameraTensors {
         let c = cameras.len();
         let rotation_t: Vec<f32> = cameras.iter().flat_map(|cam| cam.rotation.to_cols_array()).collect();
         let translation: Vec<f32> = cameras.iter().flat_map(|cam| cam.translation.to_array()).collect();
-        let column = |f: &dyn Fn(&Camera) -> f32| Tensor::<3>::from_data(TensorData::new(cameras.iter().map(|cam| f(cam)).collect::<Vec<f32>>(), [c, 1, 1]), device);
+        let column = |f: &dyn Fn(&Camera) -> f32| {
+            Tensor::<3>::from_data(
+                TensorData::new(cameras.iter().map(|cam| f(cam)).collect::<Vec<f32>>(), [c, 1, 1]),
+                device,
+            )
+        };
         CameraTensors {
             // glam is column-major, so the column array of R is the row array of R^T.
             rotation_t: Tensor::from_data(TensorData::new(rotation_t, [c, 3, 3]), device),
             translation: Tensor::from_data(TensorData::new(translation, [c, 1, 3]), device),
-            intrinsics: [column(&|k| k.fx), column(&|k| k.fy), column(&|k| k.cx), column(&|k| k.cy), column(&|k| k.skew)],
+            intrinsics: [
+                column(&|k| k.fx),
+                column(&|k| k.fy),
+                column(&|k| k.cx),
+                column(&|k| k.cy),
+                column(&|k| k.skew),
+            ],
             distortion: std::array::from_fn(|i| column(&|k| k.distortion[i])),
             near,
             far,
@@ -42,7 +53,8 @@ impl CameraTensors {
     pub fn clip(&self, vertices: Tensor<3>) -> Tensor<3> {
         let [b, n, _] = vertices.dims();
         let c = self.count;
-        let cam = vertices.reshape([b, 1, n, 3]).matmul(self.rotation_t.clone().reshape([1, c, 3, 3])) + self.translation.clone().reshape([1, c, 1, 3]);
+        let cam = vertices.reshape([b, 1, n, 3]).matmul(self.rotation_t.clone().reshape([1, c, 3, 3]))
+            + self.translation.clone().reshape([1, c, 1, 3]);
         let cam = cam.reshape([b * c, n, 3]);
         let repeat = |t: &Tensor<3>| t.clone().reshape([1, c, 1]).repeat_dim(0, b).reshape([b * c, 1, 1]);
         let w = cam.clone().narrow(2, 2, 1);
@@ -53,7 +65,9 @@ impl CameraTensors {
         let r2 = x.clone() * x.clone() + y.clone() * y.clone();
         let radial = (k3 * r2.clone() + k2) * r2.clone() * r2.clone() + k1 * r2.clone() + 1.0;
         let xy = x.clone() * y.clone();
-        let xd = x.clone() * radial.clone() + p1.clone() * xy.clone() * 2.0 + p2.clone() * (r2.clone() + x.clone() * x * 2.0);
+        let xd = x.clone() * radial.clone()
+            + p1.clone() * xy.clone() * 2.0
+            + p2.clone() * (r2.clone() + x.clone() * x * 2.0);
         let yd = y.clone() * radial + p1 * (r2 + y.clone() * y * 2.0) + p2 * xy * 2.0;
         let px = fx * xd + skew * yd.clone() + cx;
         let py = fy * yd + cy;

@@ -3,9 +3,9 @@
 //! (ndarray loops, CubeCL kernel on wgpu) against the composite on every compiled device.
 
 use burn::tensor::{Device, Distribution, Tensor, TensorData};
-use vinecs_models::ops::lbs::{lbs_forward_slices, LbsBackend};
-use vinecs_models::ops::{lbs, lbs_composite};
 use vinecs_models::ComputeDevice;
+use vinecs_models::ops::lbs::{LbsBackend, lbs_forward_slices};
+use vinecs_models::ops::{lbs, lbs_composite};
 
 const B: usize = 2;
 const N: usize = 7;
@@ -69,7 +69,10 @@ fn gradients_match_finite_differences_on(compute: ComputeDevice) {
             let numeric = (plus - minus) / (2.0 * eps as f64);
             let a = analytic[input][k] as f64;
             // LBS is linear in each input separately, so central differences are exact up to rounding.
-            assert!((a - numeric).abs() <= 1e-3 * (1.0 + numeric.abs()), "{compute}: input {input}, entry {k}: analytic {a}, numeric {numeric}");
+            assert!(
+                (a - numeric).abs() <= 1e-3 * (1.0 + numeric.abs()),
+                "{compute}: input {input}, entry {k}: analytic {a}, numeric {numeric}"
+            );
         }
     }
 }
@@ -101,7 +104,11 @@ fn the_extension_is_reached_through_dispatch_on_ndarray() {
     // Calling the trait directly proves the fused path is what `lbs` uses on ndarray.
     let device = ndarray();
     let (v, w, t) = inputs(&device);
-    let direct = Tensor::<3>::from_dispatch(<burn::backend::Dispatch as LbsBackend>::lbs(v.clone().into_dispatch(), w.clone().into_dispatch(), t.clone().into_dispatch()));
+    let direct = Tensor::<3>::from_dispatch(<burn::backend::Dispatch as LbsBackend>::lbs(
+        v.clone().into_dispatch(),
+        w.clone().into_dispatch(),
+        t.clone().into_dispatch(),
+    ));
     assert_eq!(to_vec(direct), to_vec(lbs(v, w, t)));
     assert_eq!(ComputeDevice::of(&device), Some(ComputeDevice::Ndarray));
     assert_eq!(ComputeDevice::of(&device.autodiff()), Some(ComputeDevice::Ndarray));
@@ -148,19 +155,32 @@ fn gradients_equal_the_composite_across_chunks_poses_and_subsets() {
                 if wanted[1] { w.clone().require_grad() } else { w.clone() },
                 if wanted[2] { t.clone().require_grad() } else { t.clone() },
             );
-            let out = if fused { lbs(v.clone(), w.clone(), t.clone()) } else { lbs_composite(v.clone(), w.clone(), t.clone()) };
+            let out = if fused {
+                lbs(v.clone(), w.clone(), t.clone())
+            } else {
+                lbs_composite(v.clone(), w.clone(), t.clone())
+            };
             let grads = (out * probe.clone()).sum().backward();
             [v.grad(&grads).map(to_vec), w.grad(&grads).map(to_vec), t.grad(&grads).map(to_vec)]
         };
-        for wanted in [[true, true, true], [false, true, false], [false, false, true], [true, false, false], [true, true, false]] {
+        for wanted in
+            [[true, true, true], [false, true, false], [false, false, true], [true, false, false], [true, true, false]]
+        {
             let (fused, composite) = (gradients(true, wanted), gradients(false, wanted));
             for input in 0..3 {
-                assert_eq!(fused[input].is_some(), wanted[input], "{compute}, {wanted:?}: gradient {input} present exactly when asked for");
+                assert_eq!(
+                    fused[input].is_some(),
+                    wanted[input],
+                    "{compute}, {wanted:?}: gradient {input} present exactly when asked for"
+                );
                 let (Some(a), Some(c)) = (&fused[input], &composite[input]) else { continue };
                 assert_eq!(a.len(), c.len(), "{compute}, {wanted:?}: gradient {input}");
                 let scale = c.iter().fold(1f32, |m, x| m.max(x.abs()));
                 for (k, (x, y)) in a.iter().zip(c).enumerate() {
-                    assert!((x - y).abs() <= 1e-5 * scale, "{compute}, {wanted:?}: input {input}, entry {k}: fused {x}, composite {y}");
+                    assert!(
+                        (x - y).abs() <= 1e-5 * scale,
+                        "{compute}, {wanted:?}: input {input}, entry {k}: fused {x}, composite {y}"
+                    );
                 }
             }
         }

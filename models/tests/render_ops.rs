@@ -6,15 +6,17 @@ use std::sync::Arc;
 
 use burn::tensor::{Device, Tensor, TensorData};
 use glam::{Affine3A, Vec3};
+use vinecs::Camera;
 use vinecs::distance_transform::SilhouetteDistances;
 use vinecs::rasterizer::{rasterize_views, triangle_at};
 use vinecs::skeleton::Pose;
-use vinecs::Camera;
-use vinecs_datasets::generator::{self, render, rig};
 use vinecs_datasets::Character;
-use vinecs_models::ops::{interpolate, lbs, rasterize, silhouette, silhouette_loss, SilhouetteTarget, SilhouetteTargets, Topology};
-use vinecs_models::projection::CameraTensors;
+use vinecs_datasets::generator::{self, render, rig};
 use vinecs_models::ComputeDevice;
+use vinecs_models::ops::{
+    SilhouetteTarget, SilhouetteTargets, Topology, interpolate, lbs, rasterize, silhouette, silhouette_loss,
+};
+use vinecs_models::projection::CameraTensors;
 
 const NEAR: f32 = 0.1;
 const FAR: f32 = 20.0;
@@ -70,17 +72,32 @@ fn interpolate_gradients_match_finite_differences() {
         for shared in [true, false] {
             let attribute_shape: Vec<usize> = if shared { vec![n, 3] } else { vec![2, n, 3] };
             let attribute_values = pseudo_random(attribute_shape.iter().product(), 7);
-            let weights = Tensor::<4>::from_data(TensorData::new(pseudo_random(2 * height * width * 3, 11), [2, height, width, 3]), &device);
-            let raster = rasterize(Tensor::<3>::from_data(TensorData::new(clip_values.clone(), [2, n, 4]), &device), &topology, height, width);
+            let weights = Tensor::<4>::from_data(
+                TensorData::new(pseudo_random(2 * height * width * 3, 11), [2, height, width, 3]),
+                &device,
+            );
+            let raster = rasterize(
+                Tensor::<3>::from_data(TensorData::new(clip_values.clone(), [2, n, 4]), &device),
+                &topology,
+                height,
+                width,
+            );
             let covered = to_vec(raster.clone()).chunks(4).filter(|p| p[3] > 0.0).count();
             assert!(covered > 1500, "{name}: only {covered} pixels covered");
             let loss_of = |attributes: &[f32], clip: &[f32], autodiff: bool| {
                 let dev = if autodiff { device.clone().autodiff() } else { device.clone() };
-                let a = Tensor::<3>::from_data(TensorData::new(attributes.to_vec(), if shared { vec![1, n, 3] } else { vec![2, n, 3] }), &dev);
+                let a = Tensor::<3>::from_data(
+                    TensorData::new(attributes.to_vec(), if shared { vec![1, n, 3] } else { vec![2, n, 3] }),
+                    &dev,
+                );
                 let c = Tensor::<3>::from_data(TensorData::new(clip.to_vec(), [2, n, 4]), &dev);
                 let (a, c) = if autodiff { (a.require_grad(), c.require_grad()) } else { (a, c) };
                 let r = Tensor::<4>::from_data(raster.clone().into_data(), &dev);
-                let image = if shared { interpolate(a.clone().reshape([n, 3]), c.clone(), r, &topology) } else { interpolate(a.clone(), c.clone(), r, &topology) };
+                let image = if shared {
+                    interpolate(a.clone().reshape([n, 3]), c.clone(), r, &topology)
+                } else {
+                    interpolate(a.clone(), c.clone(), r, &topology)
+                };
                 let loss = (image * Tensor::<4>::from_data(weights.clone().into_data(), &dev)).sum();
                 (loss, a, c)
             };
@@ -88,13 +105,18 @@ fn interpolate_gradients_match_finite_differences() {
             let grads = loss.backward();
             let grad_a = to_vec(a.grad(&grads).unwrap());
             let grad_c = to_vec(c.grad(&grads).unwrap());
-            let value = |attributes: &[f32], clip: &[f32]| loss_of(attributes, clip, false).0.into_scalar::<f32>() as f64;
+            let value =
+                |attributes: &[f32], clip: &[f32]| loss_of(attributes, clip, false).0.into_scalar::<f32>() as f64;
             for k in (0..attribute_values.len()).step_by(7) {
                 let (mut plus, mut minus) = (attribute_values.clone(), attribute_values.clone());
                 plus[k] += 0.1;
                 minus[k] -= 0.1;
                 let fd = (value(&plus, &clip_values) - value(&minus, &clip_values)) / 0.2;
-                assert!((fd - grad_a[k] as f64).abs() < 2e-3 * (1.0 + fd.abs()), "{name} shared={shared}: attribute {k}: fd {fd} vs {}", grad_a[k]);
+                assert!(
+                    (fd - grad_a[k] as f64).abs() < 2e-3 * (1.0 + fd.abs()),
+                    "{name} shared={shared}: attribute {k}: fd {fd} vs {}",
+                    grad_a[k]
+                );
             }
             let mut checked = 0;
             for k in (0..clip_values.len()).filter(|k| k % 4 != 2).step_by(3) {
@@ -103,7 +125,11 @@ fn interpolate_gradients_match_finite_differences() {
                 plus[k] += eps;
                 minus[k] -= eps;
                 let fd = (value(&attribute_values, &plus) - value(&attribute_values, &minus)) / (2.0 * eps as f64);
-                assert!((fd - grad_c[k] as f64).abs() < 2e-2 * (1.0 + fd.abs()), "{name} shared={shared}: clip {k}: fd {fd} vs {}", grad_c[k]);
+                assert!(
+                    (fd - grad_c[k] as f64).abs() < 2e-2 * (1.0 + fd.abs()),
+                    "{name} shared={shared}: clip {k}: fd {fd} vs {}",
+                    grad_c[k]
+                );
                 checked += (fd.abs() > 1e-2) as usize;
             }
             assert!(checked > 10, "{name}: too few clip coordinates with a gradient ({checked})");
@@ -130,7 +156,8 @@ fn targets_of(points: &[Vec3], cameras: &[Camera], topology: &Topology) -> (Arc<
     let (w, h) = (cameras[0].width as usize, cameras[0].height as usize);
     let as4: Vec<[f32; 4]> = clip.chunks(4).map(|c| [c[0], c[1], c[2], c[3]]).collect();
     let raster = rasterize_views(&as4, points.len(), &topology.faces, w, h);
-    let masks: Vec<Vec<bool>> = raster.chunks(w * h).map(|view| view.iter().map(|p| triangle_at(p).is_some()).collect()).collect();
+    let masks: Vec<Vec<bool>> =
+        raster.chunks(w * h).map(|view| view.iter().map(|p| triangle_at(p).is_some()).collect()).collect();
     let views = masks.iter().map(|m| Arc::new(SilhouetteTarget::new(&SilhouetteDistances::new(m, w, h)))).collect();
     (Arc::new(SilhouetteTargets { views, radius: 0.05 * h as f32, data_to_model_weight: 1.0 }), masks)
 }
@@ -195,7 +222,10 @@ fn silhouette_gradient_matches_finite_differences() {
             if (right - left).abs() <= 1e-2 * right.abs().max(left.abs()) + floor {
                 smooth += 1;
                 let fd = (right + left) / 2.0;
-                assert!((fd - analytic).abs() < 2e-2 * fd.abs().max(analytic.abs()) + floor, "clip {k}: fd {fd} vs analytic {analytic}");
+                assert!(
+                    (fd - analytic).abs() < 2e-2 * fd.abs().max(analytic.abs()) + floor,
+                    "clip {k}: fd {fd} vs analytic {analytic}"
+                );
                 break;
             }
         }
@@ -229,7 +259,12 @@ fn rasterize_and_interpolate_agree_across_devices() {
         .map(|(_, device)| {
             let c = Tensor::<3>::from_data(TensorData::new(clip.clone(), [8, n, 4]), &device);
             let r = rasterize(c.clone(), &topology, 128, 128);
-            let image = interpolate(Tensor::<2>::from_data(TensorData::new(colours.clone(), [n, 3]), &device), c, r.clone(), &topology);
+            let image = interpolate(
+                Tensor::<2>::from_data(TensorData::new(colours.clone(), [n, 3]), &device),
+                c,
+                r.clone(),
+                &topology,
+            );
             (to_vec(r), to_vec(image))
         })
         .collect();
@@ -255,11 +290,19 @@ fn rasterize_and_interpolate_agree_across_devices() {
 /// `G(theta)` for the joints as `[1, J, 3, 4]` row-major values.
 fn transforms_of(character: &Character, pose: &Pose) -> Vec<f32> {
     let rest = Pose::rest(character.skeleton.len());
-    character.skeleton.skinning_transforms(&rest, pose).iter().flat_map(|t: &Affine3A| {
-        let m = t.matrix3;
-        let c = t.translation;
-        [m.x_axis.x, m.y_axis.x, m.z_axis.x, c.x, m.x_axis.y, m.y_axis.y, m.z_axis.y, c.y, m.x_axis.z, m.y_axis.z, m.z_axis.z, c.z]
-    }).collect()
+    character
+        .skeleton
+        .skinning_transforms(&rest, pose)
+        .iter()
+        .flat_map(|t: &Affine3A| {
+            let m = t.matrix3;
+            let c = t.translation;
+            [
+                m.x_axis.x, m.y_axis.x, m.z_axis.x, c.x, m.x_axis.y, m.y_axis.y, m.z_axis.y, c.y, m.x_axis.z,
+                m.y_axis.z, m.z_axis.z, c.z,
+            ]
+        })
+        .collect()
 }
 
 /// The parameters being optimised: root translation and the rotations of `joints`.
@@ -290,8 +333,16 @@ fn silhouette_loss_alone_recovers_a_misposed_character() {
     joints.truncate(3);
     let offset = [0.12, -0.08, 0.06, 0.35, -0.2, 0.1, -0.25, 0.3, 0.2, 0.3, 0.25, -0.3];
     let mut theta: Vec<f32> = offset.to_vec();
-    let start = mean_iou(&generator::pose_character(&character, &apply(&target_pose, &joints, &theta)), &cameras, &topology, &masks);
-    let vertices = Tensor::<2>::from_data(TensorData::new(character.mesh.positions.iter().flat_map(|p| p.to_array()).collect::<Vec<f32>>(), [n, 3]), &device);
+    let start = mean_iou(
+        &generator::pose_character(&character, &apply(&target_pose, &joints, &theta)),
+        &cameras,
+        &topology,
+        &masks,
+    );
+    let vertices = Tensor::<2>::from_data(
+        TensorData::new(character.mesh.positions.iter().flat_map(|p| p.to_array()).collect::<Vec<f32>>(), [n, 3]),
+        &device,
+    );
     let weights = Tensor::<3>::from_data(TensorData::new(character.weights.clone(), [1, n, j]), &device);
     let cams: Vec<&Camera> = cameras.iter().collect();
     let camera_tensors = CameraTensors::new(&cams, NEAR, FAR, &device);
@@ -301,7 +352,8 @@ fn silhouette_loss_alone_recovers_a_misposed_character() {
     let rates: Vec<f32> = (0..theta.len()).map(|k| if k < 3 { 0.004 } else { 0.015 }).collect();
     for step in 1..=250 {
         let pose = apply(&target_pose, &joints, &theta);
-        let g = Tensor::<4>::from_data(TensorData::new(transforms_of(&character, &pose), [1, j, 3, 4]), &device).require_grad();
+        let g = Tensor::<4>::from_data(TensorData::new(transforms_of(&character, &pose), [1, j, 3, 4]), &device)
+            .require_grad();
         let clip = camera_tensors.clip(lbs(vertices.clone(), weights.clone(), g.clone()));
         let raster = rasterize(clip.clone(), &topology, 128, 128);
         let loss = silhouette_loss(clip, raster, &topology, &targets);
@@ -311,7 +363,10 @@ fn silhouette_loss_alone_recovers_a_misposed_character() {
             let (mut plus, mut minus) = (theta.clone(), theta.clone());
             plus[k] += h;
             minus[k] -= h;
-            let (tp, tm) = (transforms_of(&character, &apply(&target_pose, &joints, &plus)), transforms_of(&character, &apply(&target_pose, &joints, &minus)));
+            let (tp, tm) = (
+                transforms_of(&character, &apply(&target_pose, &joints, &plus)),
+                transforms_of(&character, &apply(&target_pose, &joints, &minus)),
+            );
             let d: f32 = grad_g.iter().zip(tp.iter().zip(&tm)).map(|(g, (p, q))| g * (p - q) / (2.0 * h)).sum();
             m[k] = 0.9 * m[k] + 0.1 * d;
             v[k] = 0.999 * v[k] + 0.001 * d * d;
@@ -319,7 +374,12 @@ fn silhouette_loss_alone_recovers_a_misposed_character() {
             theta[k] -= rates[k] * mh / (vh.sqrt() + 1e-12);
         }
     }
-    let end = mean_iou(&generator::pose_character(&character, &apply(&target_pose, &joints, &theta)), &cameras, &topology, &masks);
+    let end = mean_iou(
+        &generator::pose_character(&character, &apply(&target_pose, &joints, &theta)),
+        &cameras,
+        &topology,
+        &masks,
+    );
     println!("mean IoU over 8 views: {start:.3} -> {end:.3}; theta {theta:?}");
     assert!(start < 0.7, "the mis-pose is too small: IoU {start}");
     assert!(end > 0.95, "IoU {start} -> {end}");
@@ -343,7 +403,10 @@ fn rendering_loss_alone_recovers_a_translation() {
     let target = Tensor::<4>::from_data(TensorData::new(images, [8, 128, 128, 3]), &device);
     let colours: Vec<f32> = appearance.vertex_albedo().iter().flat_map(|c| c.to_array()).collect();
     let colours = Tensor::<2>::from_data(TensorData::new(colours, [n, 3]), &device);
-    let posed = Tensor::<3>::from_data(TensorData::new(points.iter().flat_map(|p| p.to_array()).collect::<Vec<f32>>(), [1, n, 3]), &device);
+    let posed = Tensor::<3>::from_data(
+        TensorData::new(points.iter().flat_map(|p| p.to_array()).collect::<Vec<f32>>(), [1, n, 3]),
+        &device,
+    );
     let cams: Vec<&Camera> = cameras.iter().collect();
     let camera_tensors = CameraTensors::new(&cams, NEAR, FAR, &device);
     let truth = [0.0f32; 3];
@@ -365,7 +428,8 @@ fn rendering_loss_alone_recovers_a_translation() {
             shift[k] -= 0.001 * mh / (vh.sqrt() + 1e-12);
         }
     }
-    let error = |s: [f32; 3]| ((s[0] - truth[0]).powi(2) + (s[1] - truth[1]).powi(2) + (s[2] - truth[2]).powi(2)).sqrt();
+    let error =
+        |s: [f32; 3]| ((s[0] - truth[0]).powi(2) + (s[1] - truth[1]).powi(2) + (s[2] - truth[2]).powi(2)).sqrt();
     println!("translation error {:.4} m -> {:.4} m ({shift:?})", error(start), error(shift));
     assert!(error(shift) < 0.25 * error(start), "translation error {} -> {}", error(start), error(shift));
 }

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use vinecs::TriMesh;
 
-use crate::prepare::{read_template, CharacterSummary, PrepareError};
+use crate::prepare::{CharacterSummary, PrepareError, read_template};
 
 /// Template, initial weights and regulariser sets, at the template's resolution.
 #[derive(Clone, Debug)]
@@ -47,10 +47,15 @@ impl TrainingCharacter {
     /// Reads `dir`; `joints` is the capture skeleton's joint count, which every file must match.
     pub fn read(dir: &Path, joints: usize) -> Result<TrainingCharacter, CharacterError> {
         let summary_path = dir.join("character.json");
-        let text = std::fs::read_to_string(&summary_path).map_err(|e| file_error(&summary_path, format!("cannot read: {e}")))?;
-        let summary: CharacterSummary = serde_json::from_str(&text).map_err(|e| file_error(&summary_path, format!("invalid: {e}")))?;
+        let text = std::fs::read_to_string(&summary_path)
+            .map_err(|e| file_error(&summary_path, format!("cannot read: {e}")))?;
+        let summary: CharacterSummary =
+            serde_json::from_str(&text).map_err(|e| file_error(&summary_path, format!("invalid: {e}")))?;
         if summary.joints.len() != joints {
-            return Err(file_error(&summary_path, format!("the character has {} joints, the capture's skeleton {joints}", summary.joints.len())));
+            return Err(file_error(
+                &summary_path,
+                format!("the character has {} joints, the capture's skeleton {joints}", summary.joints.len()),
+            ));
         }
         let template = read_template(dir)?;
         let n = template.vertex_count() as u64;

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use vinecs_models::burn;
 
 use crate::model::CharacterModel;
-use crate::run_dir::{write_atomically, write_json, RunDir};
+use crate::run_dir::{RunDir, write_atomically, write_json};
 use crate::trainer::{LossRecord, Stage};
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -43,11 +43,20 @@ pub fn parse_losses_csv(path: &Path) -> anyhow::Result<Vec<LossRecord>> {
         .enumerate()
         .skip(1)
         .filter(|(_, l)| !l.is_empty())
-        .map(|(i, l)| LossRecord::parse_csv_row(l).ok_or_else(|| anyhow::anyhow!("{}:{}: expected `{}`", path.display(), i + 1, LossRecord::CSV_HEADER)))
+        .map(|(i, l)| {
+            LossRecord::parse_csv_row(l)
+                .ok_or_else(|| anyhow::anyhow!("{}:{}: expected `{}`", path.display(), i + 1, LossRecord::CSV_HEADER))
+        })
         .collect()
 }
 
-pub fn save(run: &RunDir, model: &CharacterModel, optimizer: &ModuleOptimizer, state: &CheckpointState, losses: &[LossRecord]) -> anyhow::Result<()> {
+pub fn save(
+    run: &RunDir,
+    model: &CharacterModel,
+    optimizer: &ModuleOptimizer,
+    state: &CheckpointState,
+    losses: &[LossRecord],
+) -> anyhow::Result<()> {
     let target = run.checkpoint();
     let partial = target.with_extension("partial");
     let old = target.with_extension("old");
@@ -56,7 +65,9 @@ pub fn save(run: &RunDir, model: &CharacterModel, optimizer: &ModuleOptimizer, s
     }
     std::fs::create_dir_all(&partial)?;
     model.save(&partial).map_err(|e| anyhow::anyhow!("{}: cannot write the networks: {e}", partial.display()))?;
-    optimizer.save(partial.join(OPTIMIZER)).map_err(|e| anyhow::anyhow!("{}: cannot write the optimiser state: {e}", partial.display()))?;
+    optimizer
+        .save(partial.join(OPTIMIZER))
+        .map_err(|e| anyhow::anyhow!("{}: cannot write the optimiser state: {e}", partial.display()))?;
     write_atomically(&partial.join(LOSSES), losses_csv(losses).as_bytes())?;
     write_json(&partial.join(STATE), state)?;
     if target.exists() {
@@ -88,7 +99,9 @@ pub struct Restored {
 pub fn load(dir: &Path, model: CharacterModel, optimizer: ModuleOptimizer) -> anyhow::Result<Restored> {
     let state: CheckpointState = crate::run_dir::read_json(&dir.join(STATE))?;
     let model = model.load(dir).map_err(|e| anyhow::anyhow!("{}: cannot read the networks: {e}", dir.display()))?;
-    let optimizer = optimizer.load(dir.join(OPTIMIZER)).map_err(|e| anyhow::anyhow!("{}: cannot read the optimiser state: {e}", dir.display()))?;
+    let optimizer = optimizer
+        .load(dir.join(OPTIMIZER))
+        .map_err(|e| anyhow::anyhow!("{}: cannot read the optimiser state: {e}", dir.display()))?;
     let losses = parse_losses_csv(&dir.join(LOSSES))?;
     Ok(Restored { state, model, optimizer, losses })
 }

@@ -123,7 +123,8 @@ impl TrainConfig {
         let invalid = |message: String| ConfigError::Invalid { path: name.clone(), message };
         let config: TrainConfig = if path.extension().is_some_and(|e| e == "json") {
             let mut de = serde_json::Deserializer::from_str(&text);
-            serde_path_to_error::deserialize(&mut de).map_err(|e| invalid(format!("field `{}`: {}", e.path(), e.inner())))?
+            serde_path_to_error::deserialize(&mut de)
+                .map_err(|e| invalid(format!("field `{}`: {}", e.path(), e.inner())))?
         } else {
             toml::from_str(&text).map_err(|e| invalid(e.to_string()))?
         };
@@ -149,13 +150,24 @@ impl TrainConfig {
                 return Err(format!("field `{field}` must be at least 1"));
             }
         }
-        for (field, stage) in [("skinning", &self.skinning), ("albedo", &self.albedo), ("shadow", &self.shadow), ("refinement", &self.refinement)] {
+        for (field, stage) in [
+            ("skinning", &self.skinning),
+            ("albedo", &self.albedo),
+            ("shadow", &self.shadow),
+            ("refinement", &self.refinement),
+        ] {
             if !(stage.learning_rate > 0.0 && stage.learning_rate.is_finite()) {
                 return Err(format!("field `{field}.learning_rate` must be positive, got {}", stage.learning_rate));
             }
         }
         let w = &self.losses;
-        for (field, value) in [("silhouette", w.silhouette), ("rendering", w.rendering), ("laplacian", w.laplacian), ("geodesic", w.geodesic), ("part", w.part)] {
+        for (field, value) in [
+            ("silhouette", w.silhouette),
+            ("rendering", w.rendering),
+            ("laplacian", w.laplacian),
+            ("geodesic", w.geodesic),
+            ("part", w.part),
+        ] {
             if !(value >= 0.0 && value.is_finite()) {
                 return Err(format!("field `losses.{field}` must be a non-negative number, got {value}"));
             }

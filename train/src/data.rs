@@ -22,7 +22,10 @@ pub struct FramePose {
 /// Row-major `[3, 4]` of an affine transform.
 pub fn affine_rows(t: &Affine3A) -> [f32; 12] {
     let (m, c) = (t.matrix3, t.translation);
-    [m.x_axis.x, m.y_axis.x, m.z_axis.x, c.x, m.x_axis.y, m.y_axis.y, m.z_axis.y, c.y, m.x_axis.z, m.y_axis.z, m.z_axis.z, c.z]
+    [
+        m.x_axis.x, m.y_axis.x, m.z_axis.x, c.x, m.x_axis.y, m.y_axis.y, m.z_axis.y, c.y, m.x_axis.z, m.y_axis.z,
+        m.z_axis.z, c.z,
+    ]
 }
 
 pub fn frame_pose(capture: &Capture, frame: u32, pose: &Pose) -> FramePose {
@@ -37,7 +40,12 @@ pub fn frame_pose(capture: &Capture, frame: u32, pose: &Pose) -> FramePose {
 
 /// The poses of `frames` (which the capture reader has checked exist).
 pub fn frame_poses(capture: &Capture, frames: &[u32]) -> Vec<FramePose> {
-    frames.iter().map(|&f| frame_pose(capture, f, capture.pose(f).expect("the capture reader checks every split frame has a pose"))).collect()
+    frames
+        .iter()
+        .map(|&f| {
+            frame_pose(capture, f, capture.pose(f).expect("the capture reader checks every split frame has a pose"))
+        })
+        .collect()
 }
 
 /// One camera's data at one frame.
@@ -77,7 +85,10 @@ impl<'a> ViewCache<'a> {
         }
         let distances = self.capture.distances(camera, frame, &self.key)?;
         let image = self.capture.image(camera, frame)?;
-        let view = Arc::new(ViewData { target: Arc::new(SilhouetteTarget::new(&distances)), rgb: image.into_raw().into_iter().map(|c| c as f32 / 255.0).collect() });
+        let view = Arc::new(ViewData {
+            target: Arc::new(SilhouetteTarget::new(&distances)),
+            rgb: image.into_raw().into_iter().map(|c| c as f32 / 255.0).collect(),
+        });
         let mut cached = self.cached.lock().unwrap();
         if cached.1 + view.bytes() <= self.budget {
             cached.1 += view.bytes();

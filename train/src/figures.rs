@@ -98,25 +98,39 @@ pub fn plot_losses(records: &[crate::trainer::LossRecord], path: &std::path::Pat
         spans
     };
     for ((name, term), panel) in shown.iter().zip(panels.iter()) {
-        let values: Vec<(usize, f32)> = records.iter().enumerate().map(|(i, r)| (i, term(r))).filter(|(_, v)| *v > 0.0 && v.is_finite()).collect();
+        let values: Vec<(usize, f32)> =
+            records.iter().enumerate().map(|(i, r)| (i, term(r))).filter(|(_, v)| *v > 0.0 && v.is_finite()).collect();
         let (lo, hi) = values.iter().fold((f32::INFINITY, 0.0f32), |(lo, hi), (_, v)| (lo.min(*v), hi.max(*v)));
         let (lo, hi) = if lo < hi { (lo * 0.8, hi * 1.25) } else { (lo.max(1e-12) * 0.5, lo.max(1e-12) * 2.0) };
         let (first_value, last_value) = (values.first().map_or(0.0, |v| v.1), values.last().map_or(0.0, |v| v.1));
         let mut chart = ChartBuilder::on(panel)
-            .caption(format!("{name}: first {first_value:.3e}, last {last_value:.3e}"), (crate::labels::FONT_FAMILY, 16))
+            .caption(
+                format!("{name}: first {first_value:.3e}, last {last_value:.3e}"),
+                (crate::labels::FONT_FAMILY, 16),
+            )
             .margin(8)
             .x_label_area_size(28)
             .y_label_area_size(70)
             .build_cartesian_2d(0usize..records.len().max(1), (lo..hi).log_scale())?;
-        chart.configure_mesh().x_desc("iteration (all stages)").y_label_formatter(&|v| format!("{v:.1e}")).label_style((crate::labels::FONT_FAMILY, 12)).draw()?;
+        chart
+            .configure_mesh()
+            .x_desc("iteration (all stages)")
+            .y_label_formatter(&|v| format!("{v:.1e}"))
+            .label_style((crate::labels::FONT_FAMILY, 12))
+            .draw()?;
         for (k, (stage, first, last)) in stages.iter().enumerate() {
             let shade = if k % 2 == 0 { RGBColor(240, 240, 250) } else { RGBColor(250, 245, 235) };
             chart.draw_series(std::iter::once(Rectangle::new([(*first, lo), (*last + 1, hi)], shade.filled())))?;
-            chart.draw_series(std::iter::once(Text::new(stage.clone(), (*first, hi / 1.15), (crate::labels::FONT_FAMILY, 12))))?;
+            chart.draw_series(std::iter::once(Text::new(
+                stage.clone(),
+                (*first, hi / 1.15),
+                (crate::labels::FONT_FAMILY, 12),
+            )))?;
         }
         // One line per stage, so that stages without the term leave a gap.
         for (stage, _, _) in &stages {
-            let points: Vec<(usize, f32)> = values.iter().copied().filter(|(i, _)| records[*i].stage == *stage).collect();
+            let points: Vec<(usize, f32)> =
+                values.iter().copied().filter(|(i, _)| records[*i].stage == *stage).collect();
             chart.draw_series(LineSeries::new(points, &BLUE))?;
         }
     }

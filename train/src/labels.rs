@@ -4,7 +4,7 @@
 
 use image::{Rgb, RgbImage};
 use plotters::prelude::*;
-use plotters::style::{register_font, FontStyle};
+use plotters::style::{FontStyle, register_font};
 
 const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 pub const FONT_FAMILY: &str = "sans-serif";
@@ -45,7 +45,11 @@ pub fn grid(panels: &[RgbImage], columns: usize) -> RgbImage {
     let cell_w = panels.iter().map(|p| p.width()).max().unwrap_or(1);
     let cell_h = panels.iter().map(|p| p.height()).max().unwrap_or(1);
     let rows = panels.len().div_ceil(columns).max(1);
-    let mut sheet = RgbImage::from_pixel(cell_w * columns.min(panels.len().max(1)) as u32, cell_h * rows as u32, Rgb([255, 255, 255]));
+    let mut sheet = RgbImage::from_pixel(
+        cell_w * columns.min(panels.len().max(1)) as u32,
+        cell_h * rows as u32,
+        Rgb([255, 255, 255]),
+    );
     for (i, panel) in panels.iter().enumerate() {
         let (x, y) = ((i % columns) as u32 * cell_w, (i / columns) as u32 * cell_h);
         image::imageops::overlay(&mut sheet, panel, x as i64, y as i64);

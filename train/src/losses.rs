@@ -1,9 +1,9 @@
 //! The loss terms of Sec. 3.4, one function each. The silhouette loss is the operator of
 //! `vinecs_models::ops::silhouette` (DDC); the others are written in burn tensor ops.
 
-use vinecs_models::burn;
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use vinecs::TriMesh;
+use vinecs_models::burn;
 
 /// Eq. 5: L1 between rendered colours `albedo * shadow` and the captured pixels, `[M, 3]`
 /// each, averaged over pixels and channels.
@@ -38,7 +38,8 @@ impl UniformLaplacian {
         }
         let edges = vinecs::topology::edges(template);
         let p = &template.positions;
-        let edge_length = edges.iter().map(|&(a, b)| p[a as usize].distance(p[b as usize])).sum::<f32>() / edges.len().max(1) as f32;
+        let edge_length =
+            edges.iter().map(|&(a, b)| p[a as usize].distance(p[b as usize])).sum::<f32>() / edges.len().max(1) as f32;
         UniformLaplacian {
             neighbours: Tensor::from_data(TensorData::new(indices, [n * valence]), device),
             weights: Tensor::from_data(TensorData::new(weights, [1, n, valence, 1]), device),
@@ -60,7 +61,13 @@ impl UniformLaplacian {
         self.host
             .iter()
             .enumerate()
-            .map(|(i, ring)| if ring.is_empty() { glam::Vec3::ZERO } else { vertices[i] - ring.iter().map(|&j| vertices[j as usize]).sum::<glam::Vec3>() / ring.len() as f32 })
+            .map(|(i, ring)| {
+                if ring.is_empty() {
+                    glam::Vec3::ZERO
+                } else {
+                    vertices[i] - ring.iter().map(|&j| vertices[j as usize]).sum::<glam::Vec3>() / ring.len() as f32
+                }
+            })
             .collect()
     }
 }
@@ -112,9 +119,13 @@ impl RigidSet {
         if members.is_empty() {
             return None;
         }
-        let initial: Vec<f32> = members.iter().flat_map(|&i| initial_weights[i * joints..][..joints].iter().copied()).collect();
+        let initial: Vec<f32> =
+            members.iter().flat_map(|&i| initial_weights[i * joints..][..joints].iter().copied()).collect();
         Some(RigidSet {
-            indices: Tensor::from_data(TensorData::new(members.iter().map(|&i| i as i64).collect::<Vec<_>>(), [members.len()]), device),
+            indices: Tensor::from_data(
+                TensorData::new(members.iter().map(|&i| i as i64).collect::<Vec<_>>(), [members.len()]),
+                device,
+            ),
             initial: Tensor::from_data(TensorData::new(initial, [1, members.len(), joints]), device),
             len: members.len(),
         })

@@ -10,11 +10,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use vinecs_datasets::{default_capture, KeyOptions};
+use vinecs_datasets::{KeyOptions, default_capture};
 use vinecs_models::ComputeDevice;
 use vinecs_train::config::TrainConfig;
 use vinecs_train::model::Variant;
-use vinecs_train::run::{run_training, TrainOptions};
+use vinecs_train::run::{TrainOptions, run_training};
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
 enum Ablation {
@@ -72,7 +72,12 @@ fn run(args: Args) -> anyhow::Result<()> {
         Some(Ablation::AlbedoOnly) => Variant::AlbedoOnly,
         Some(Ablation::Displacement) => Variant::Displacement,
     };
-    let out = args.out.unwrap_or_else(|| PathBuf::from("runs").join(format!("cesiumman{}", if variant == Variant::Full { String::new() } else { format!("-{}", variant.name()) })));
+    let out = args.out.unwrap_or_else(|| {
+        PathBuf::from("runs").join(format!(
+            "cesiumman{}",
+            if variant == Variant::Full { String::new() } else { format!("-{}", variant.name()) }
+        ))
+    });
     let config = match &args.config {
         Some(path) => TrainConfig::read(path)?,
         None => TrainConfig::default(),
@@ -91,6 +96,13 @@ fn run(args: Args) -> anyhow::Result<()> {
         cache_bytes: args.cache_mib << 20,
     };
     let summary = run_training(&options)?;
-    println!("trained {} ({}) on {} in {:.1} s; run directory {}", variant.name(), summary.backend, options.data.display(), summary.total_seconds, out.display());
+    println!(
+        "trained {} ({}) on {} in {:.1} s; run directory {}",
+        variant.name(),
+        summary.backend,
+        options.data.display(),
+        summary.total_seconds,
+        out.display()
+    );
     Ok(())
 }

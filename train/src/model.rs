@@ -10,7 +10,10 @@ use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 use vinecs_models::burn;
 use vinecs_models::nets::skin_net::prior_logits;
-use vinecs_models::nets::{AlbedoNet, AlbedoNetConfig, DisplacementNet, DisplacementNetConfig, PositionalEncoding, ShadowNet, ShadowNetConfig, SkinNet, SkinNetConfig, StaticWeights};
+use vinecs_models::nets::{
+    AlbedoNet, AlbedoNetConfig, DisplacementNet, DisplacementNetConfig, PositionalEncoding, ShadowNet, ShadowNetConfig,
+    SkinNet, SkinNetConfig, StaticWeights,
+};
 use vinecs_models::ops::lbs;
 
 use crate::config::TrainConfig;
@@ -63,10 +66,31 @@ impl ModelSpec {
             variant,
             vertices: template.vertex_count(),
             joints,
-            skin_net: SkinNetConfig { encoding: encoding(config.skin_net.frequencies), joints, pose_dims, hidden: config.skin_net.hidden, depth: config.skin_net.depth },
-            displacement_net: DisplacementNetConfig { encoding: encoding(config.skin_net.frequencies), pose_dims, hidden: config.skin_net.hidden, depth: config.skin_net.depth, scale: config.displacement_scale },
-            albedo_net: AlbedoNetConfig { encoding: encoding(config.albedo_net.frequencies), hidden: config.albedo_net.hidden, depth: config.albedo_net.depth },
-            shadow_net: ShadowNetConfig { encoding: encoding(config.shadow_net.frequencies), pose_dims, hidden: config.shadow_net.hidden, depth: config.shadow_net.depth },
+            skin_net: SkinNetConfig {
+                encoding: encoding(config.skin_net.frequencies),
+                joints,
+                pose_dims,
+                hidden: config.skin_net.hidden,
+                depth: config.skin_net.depth,
+            },
+            displacement_net: DisplacementNetConfig {
+                encoding: encoding(config.skin_net.frequencies),
+                pose_dims,
+                hidden: config.skin_net.hidden,
+                depth: config.skin_net.depth,
+                scale: config.displacement_scale,
+            },
+            albedo_net: AlbedoNetConfig {
+                encoding: encoding(config.albedo_net.frequencies),
+                hidden: config.albedo_net.hidden,
+                depth: config.albedo_net.depth,
+            },
+            shadow_net: ShadowNetConfig {
+                encoding: encoding(config.shadow_net.frequencies),
+                pose_dims,
+                hidden: config.shadow_net.hidden,
+                depth: config.shadow_net.depth,
+            },
         }
     }
 }
@@ -90,11 +114,22 @@ pub struct QueryPoints {
 
 impl QueryPoints {
     /// Points `[N]` with their initial weights `[N, J]`.
-    pub fn new(points: &[[f32; 3]], initial_weights: &[f32], joints: usize, encoding: &PositionalEncoding, device: &Device) -> QueryPoints {
+    pub fn new(
+        points: &[[f32; 3]],
+        initial_weights: &[f32],
+        joints: usize,
+        encoding: &PositionalEncoding,
+        device: &Device,
+    ) -> QueryPoints {
         let n = points.len();
         let positions = Tensor::from_data(TensorData::new(points.concat(), [n, 3]), device);
         let initial = Tensor::<2>::from_data(TensorData::new(initial_weights.to_vec(), [n, joints]), device);
-        QueryPoints { positions, encoded: encoding.encode(points, device), prior: prior_logits(initial.clone()), initial }
+        QueryPoints {
+            positions,
+            encoded: encoding.encode(points, device),
+            prior: prior_logits(initial.clone()),
+            initial,
+        }
     }
 }
 
@@ -143,9 +178,16 @@ impl CharacterModel {
             Skinning::Displacement(net) => {
                 let b = poses.dims()[0];
                 let n = points.initial.dims()[0];
-                let displaced = points.positions.clone().reshape([1, n, 3]) + net.forward(points.encoded.clone(), poses);
+                let displaced =
+                    points.positions.clone().reshape([1, n, 3]) + net.forward(points.encoded.clone(), poses);
                 let per_pose: Vec<Tensor<3>> = (0..b)
-                    .map(|k| lbs(displaced.clone().narrow(0, k, 1).reshape([n, 3]), weights.clone().narrow(0, k, 1), transforms.clone().narrow(0, k, 1)))
+                    .map(|k| {
+                        lbs(
+                            displaced.clone().narrow(0, k, 1).reshape([n, 3]),
+                            weights.clone().narrow(0, k, 1),
+                            transforms.clone().narrow(0, k, 1),
+                        )
+                    })
                     .collect();
                 Tensor::cat(per_pose, 0)
             }
@@ -182,7 +224,12 @@ impl CharacterModel {
     }
 
     /// One Adam step of the skinning model.
-    pub fn step_skinning(&mut self, optimizer: &mut ModuleOptimizer, learning_rate: f64, grads: &mut burn::tensor::Gradients) {
+    pub fn step_skinning(
+        &mut self,
+        optimizer: &mut ModuleOptimizer,
+        learning_rate: f64,
+        grads: &mut burn::tensor::Gradients,
+    ) {
         self.skinning = match self.skinning.clone() {
             Skinning::Net(m) => {
                 let g = GradientsParams::from_module(grads, &m);

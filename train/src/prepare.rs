@@ -6,13 +6,13 @@
 use std::path::{Path, PathBuf};
 
 use glam::{Vec2, Vec3};
-use vinecs::bone_heat::{argmax_joints, bone_heat_weights, BoneHeatOptions, BoneHeatReport};
+use vinecs::TriMesh;
+use vinecs::bone_heat::{BoneHeatOptions, BoneHeatReport, argmax_joints, bone_heat_weights};
 use vinecs::decimate::{decimate, weld};
 use vinecs::geodesic::HeatGeodesics;
 use vinecs::mesh_io::{read_mesh, write_mesh};
 use vinecs::raycast::RayScene;
 use vinecs::visibility::visibility_masks;
-use vinecs::TriMesh;
 use vinecs_datasets::Capture;
 
 /// Label stored for vertices no parsing map could label.
@@ -72,7 +72,9 @@ pub struct PreparedCharacter {
 pub enum PrepareError {
     #[error(transparent)]
     Capture(#[from] vinecs_datasets::CaptureError),
-    #[error("{0}: the capture has no template/mesh.obj; reconstructing one from the canonical frame is not supported yet")]
+    #[error(
+        "{0}: the capture has no template/mesh.obj; reconstructing one from the canonical frame is not supported yet"
+    )]
     NoTemplate(PathBuf),
     #[error("{path}: {message}")]
     Template { path: PathBuf, message: String },
@@ -99,13 +101,22 @@ pub fn prepare(capture: &Capture, options: &PrepareOptions) -> Result<PreparedCh
     let mut template = decimate(&welded, options.vertices).mesh;
     template.compute_normals();
     let n = template.vertex_count();
-    tracing::info!("template: {} vertices ({} after welding seams), decimated to {n}", raw.vertex_count(), welded.vertex_count());
+    tracing::info!(
+        "template: {} vertices ({} after welding seams), decimated to {n}",
+        raw.vertex_count(),
+        welded.vertex_count()
+    );
 
     let skeleton = &capture.skeleton;
     let joints = skeleton.joint_positions(capture.canonical_pose());
     let scene = RayScene::new(&template)?;
     let (weights, bone_heat) = bone_heat_weights(&template, &scene, skeleton, &joints, &options.bone_heat)?;
-    tracing::info!("bone heat: {} heated, {} diffused, {} transferred from the nearest body surface", bone_heat.heated, bone_heat.diffused, bone_heat.transferred);
+    tracing::info!(
+        "bone heat: {} heated, {} diffused, {} transferred from the nearest body surface",
+        bone_heat.heated,
+        bone_heat.diffused,
+        bone_heat.transferred
+    );
 
     let normals = template.normals.clone().expect("computed above");
     let visibility = visibility_masks(&template.positions, &normals, &scene, &capture.cameras);
@@ -123,13 +134,26 @@ pub fn prepare(capture: &Capture, options: &PrepareOptions) -> Result<PreparedCh
     let rigid: Vec<bool> = (0..n).map(|v| skin[v] && max_weight[v] > RIGID_THRESHOLD).collect();
 
     let owners = argmax_joints(&weights, skeleton.len());
-    let sources: Vec<Vec<u32>> = (0..skeleton.len()).map(|j| (0..n as u32).filter(|&v| owners[v as usize] == j).collect()).collect();
+    let sources: Vec<Vec<u32>> =
+        (0..skeleton.len()).map(|j| (0..n as u32).filter(|&v| owners[v as usize] == j).collect()).collect();
     let mut geodesic = HeatGeodesics::new(&template)?.distances(&sources);
     let max_geodesic = geodesic.iter().flatten().copied().filter(|d| d.is_finite()).fold(0.0, f32::max);
     for row in &mut geodesic {
         row.iter_mut().filter(|d| !d.is_finite()).for_each(|d| *d = max_geodesic);
     }
-    Ok(PreparedCharacter { template, weights, bone_heat, labels, label_names, label_report, skin, rigid, geodesic, max_geodesic, visible_views })
+    Ok(PreparedCharacter {
+        template,
+        weights,
+        bone_heat,
+        labels,
+        label_names,
+        label_report,
+        skin,
+        rigid,
+        geodesic,
+        max_geodesic,
+        visible_views,
+    })
 }
 
 fn bilinear(image: &image::RgbImage, p: Vec2) -> Vec3 {
@@ -146,7 +170,13 @@ fn bilinear(image: &image::RgbImage, p: Vec2) -> Vec3 {
 
 /// Colour of each vertex from the views that see it, weighted by the cosine between its
 /// normal and the ray to the camera. Unseen vertices keep the template's colour, or grey.
-fn vertex_colors(capture: &Capture, frame: u32, mesh: &TriMesh, normals: &[Vec3], visibility: &[Vec<bool>]) -> Result<Vec<Vec3>, PrepareError> {
+fn vertex_colors(
+    capture: &Capture,
+    frame: u32,
+    mesh: &TriMesh,
+    normals: &[Vec3],
+    visibility: &[Vec<bool>],
+) -> Result<Vec<Vec3>, PrepareError> {
     let n = mesh.vertex_count();
     let mut sum = vec![Vec3::ZERO; n];
     let mut weight = vec![0.0f32; n];
@@ -171,7 +201,12 @@ fn vertex_colors(capture: &Capture, frame: u32, mesh: &TriMesh, normals: &[Vec3]
 
 /// Majority label of each vertex over the views that see it in the canonical frame; unseen
 /// vertices take the label of the nearest voted vertex along the mesh (breadth first).
-fn parsing_labels(capture: &Capture, frame: u32, mesh: &TriMesh, visibility: &[Vec<bool>]) -> Result<(Vec<u8>, LabelReport), PrepareError> {
+fn parsing_labels(
+    capture: &Capture,
+    frame: u32,
+    mesh: &TriMesh,
+    visibility: &[Vec<bool>],
+) -> Result<(Vec<u8>, LabelReport), PrepareError> {
     let n = mesh.vertex_count();
     let mut report = LabelReport::default();
     if !capture.has_parsing {
@@ -222,10 +257,15 @@ fn npy_error(path: &Path) -> impl Fn(std::io::Error) -> PrepareError + '_ {
     move |e| PrepareError::Write { path: path.to_path_buf(), message: e.to_string() }
 }
 
-fn write_npy<T: npyz::Serialize + npyz::AutoSerialize + Copy>(path: &Path, shape: &[u64], data: &[T]) -> Result<(), PrepareError> {
+fn write_npy<T: npyz::Serialize + npyz::AutoSerialize + Copy>(
+    path: &Path,
+    shape: &[u64],
+    data: &[T],
+) -> Result<(), PrepareError> {
     use npyz::WriterBuilder;
     let mut file = std::io::BufWriter::new(std::fs::File::create(path).map_err(npy_error(path))?);
-    let mut writer = npyz::WriteOptions::new().default_dtype().shape(shape).writer(&mut file).begin_nd().map_err(npy_error(path))?;
+    let mut writer =
+        npyz::WriteOptions::new().default_dtype().shape(shape).writer(&mut file).begin_nd().map_err(npy_error(path))?;
     writer.extend(data.iter().copied()).map_err(npy_error(path))?;
     writer.finish().map_err(npy_error(path))
 }
@@ -249,12 +289,18 @@ pub struct CharacterSummary {
 impl PreparedCharacter {
     /// Writes `template.obj`, `weights.npy` [N, J], `labels.npy` [N] (255 = unknown),
     /// `skin.npy` / `rigid.npy` [N] (0/1), `geodesic.npy` [J, N] and `character.json`.
-    pub fn write(&self, dir: &Path, capture: &Capture, options: &PrepareOptions) -> Result<CharacterSummary, PrepareError> {
+    pub fn write(
+        &self,
+        dir: &Path,
+        capture: &Capture,
+        options: &PrepareOptions,
+    ) -> Result<CharacterSummary, PrepareError> {
         std::fs::create_dir_all(dir).map_err(npy_error(dir))?;
         let n = self.template.vertex_count() as u64;
         let j = capture.skeleton.len() as u64;
         let path = dir.join("template.obj");
-        write_mesh(&path, &self.template).map_err(|e| PrepareError::Write { path: path.clone(), message: e.to_string() })?;
+        write_mesh(&path, &self.template)
+            .map_err(|e| PrepareError::Write { path: path.clone(), message: e.to_string() })?;
         write_npy(&dir.join("weights.npy"), &[n, j], &self.weights)?;
         write_npy(&dir.join("labels.npy"), &[n], &self.labels)?;
         write_npy(&dir.join("skin.npy"), &[n], &self.skin.iter().map(|&b| b as u8).collect::<Vec<_>>())?;
@@ -274,7 +320,8 @@ impl PreparedCharacter {
             vertices_seen_by_no_view: self.visible_views.iter().filter(|&&c| c == 0).count(),
         };
         let path = dir.join("character.json");
-        std::fs::write(&path, serde_json::to_string_pretty(&summary).expect("serialisable")).map_err(npy_error(&path))?;
+        std::fs::write(&path, serde_json::to_string_pretty(&summary).expect("serialisable"))
+            .map_err(npy_error(&path))?;
         Ok(summary)
     }
 }

@@ -6,18 +6,21 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use vinecs_datasets::{Capture, KeyOptions};
-use vinecs_models::ops::Topology;
 use vinecs_models::ComputeDevice;
+use vinecs_models::ops::Topology;
 
 use crate::character::TrainingCharacter;
 use crate::checkpoint::{self, CheckpointState};
 use crate::config::TrainConfig;
-use crate::data::{frame_poses, ViewCache};
-use crate::losses::{geodesic_penalty, RigidSet, UniformLaplacian};
+use crate::data::{ViewCache, frame_poses};
+use crate::losses::{RigidSet, UniformLaplacian, geodesic_penalty};
 use crate::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
-use crate::prepare::{prepare, PrepareOptions};
-use crate::run_dir::{capture_fingerprint, check_same_capture, read_json, write_atomically, write_json, RunDir, RunInfo, StageSummary, TrainSummary};
-use crate::trainer::{new_optimizer, LossRecord, Stage, Trainer, STAGES};
+use crate::prepare::{PrepareOptions, prepare};
+use crate::run_dir::{
+    RunDir, RunInfo, StageSummary, TrainSummary, capture_fingerprint, check_same_capture, read_json, write_atomically,
+    write_json,
+};
+use crate::trainer::{LossRecord, STAGES, Stage, Trainer, new_optimizer};
 
 pub struct TrainOptions {
     pub data: PathBuf,
@@ -51,45 +54,94 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
     let run = RunDir::new(&options.out);
     let j = capture.skeleton.len();
     let (config, info) = if options.resume {
-        anyhow::ensure!(run.config().exists(), "{}: no run to resume here (config.toml missing); start one without --resume", run.root.display());
+        anyhow::ensure!(
+            run.config().exists(),
+            "{}: no run to resume here (config.toml missing); start one without --resume",
+            run.root.display()
+        );
         let config = TrainConfig::read(&run.config())?;
         if options.config_given && config != options.config {
-            anyhow::bail!("{}: the run was started with another configuration; resume without --config, or start a new run", run.config().display());
+            anyhow::bail!(
+                "{}: the run was started with another configuration; resume without --config, or start a new run",
+                run.config().display()
+            );
         }
         let info: RunInfo = read_json(&run.info())?;
         check_same_capture(&info, &run.info(), &capture)?;
-        anyhow::ensure!(info.variant == options.variant, "{}: the run trains variant `{}`, not `{}`", run.info().display(), info.variant.name(), options.variant.name());
+        anyhow::ensure!(
+            info.variant == options.variant,
+            "{}: the run trains variant `{}`, not `{}`",
+            run.info().display(),
+            info.variant.name(),
+            options.variant.name()
+        );
         (config, info)
     } else {
         if run.root.exists() && !is_empty_dir(&run.root) {
-            anyhow::bail!("{}: already exists and is not empty; continue it with --resume, or choose another --out", run.root.display());
+            anyhow::bail!(
+                "{}: already exists and is not empty; continue it with --resume, or choose another --out",
+                run.root.display()
+            );
         }
-        std::fs::create_dir_all(&run.root).map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", run.root.display()))?;
+        std::fs::create_dir_all(&run.root)
+            .map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", run.root.display()))?;
         let cameras = match options.views {
             Some(k) => {
-                anyhow::ensure!(k >= 1 && k <= capture.cameras.len(), "--views {k}: the capture has {} cameras", capture.cameras.len());
+                anyhow::ensure!(
+                    k >= 1 && k <= capture.cameras.len(),
+                    "--views {k}: the capture has {} cameras",
+                    capture.cameras.len()
+                );
                 spread_cameras(capture.cameras.len(), k)
             }
             None => (0..capture.cameras.len()).collect(),
         };
-        let info = RunInfo { capture: capture.root.clone(), subject: capture.subject.name.clone(), device: options.device.to_string(), variant: options.variant, cameras, capture_fingerprint: capture_fingerprint(&capture) };
+        let info = RunInfo {
+            capture: capture.root.clone(),
+            subject: capture.subject.name.clone(),
+            device: options.device.to_string(),
+            variant: options.variant,
+            cameras,
+            capture_fingerprint: capture_fingerprint(&capture),
+        };
         write_atomically(&run.config(), options.config.to_toml().as_bytes())?;
         write_json(&run.info(), &info)?;
         tracing::info!("preparing the character ({} vertices)", options.config.vertices);
-        let prepared = prepare(&capture, &PrepareOptions { vertices: options.config.vertices, ..PrepareOptions::default() })?;
-        prepared.write(&run.character(), &capture, &PrepareOptions { vertices: options.config.vertices, ..PrepareOptions::default() })?;
+        let prepared =
+            prepare(&capture, &PrepareOptions { vertices: options.config.vertices, ..PrepareOptions::default() })?;
+        prepared.write(
+            &run.character(),
+            &capture,
+            &PrepareOptions { vertices: options.config.vertices, ..PrepareOptions::default() },
+        )?;
         (options.config.clone(), info)
     };
     let character = TrainingCharacter::read(&run.character(), j)?;
     let names: Vec<String> = capture.skeleton.joints.iter().map(|j| j.name.clone()).collect();
-    anyhow::ensure!(character.summary.joints == names, "{}: the prepared character's joints {:?} differ from the capture skeleton's {:?}", run.character().display(), character.summary.joints, names);
+    anyhow::ensure!(
+        character.summary.joints == names,
+        "{}: the prepared character's joints {:?} differ from the capture skeleton's {:?}",
+        run.character().display(),
+        character.summary.joints,
+        names
+    );
 
     let cameras: Vec<(usize, vinecs::Camera)> = info.cameras.iter().map(|&c| (c, capture.cameras[c].clone())).collect();
     let (width, height) = (cameras[0].1.width as usize, cameras[0].1.height as usize);
     if let Some((_, odd)) = cameras.iter().find(|(_, c)| (c.width as usize, c.height as usize) != (width, height)) {
-        anyhow::bail!("cameras.json: camera {} is {}x{} but {} is {width}x{height}; training needs one image size for all cameras", odd.name, odd.width, odd.height, cameras[0].1.name);
+        anyhow::bail!(
+            "cameras.json: camera {} is {}x{} but {} is {width}x{height}; training needs one image size for all cameras",
+            odd.name,
+            odd.width,
+            odd.height,
+            cameras[0].1.name
+        );
     }
-    anyhow::ensure!(!capture.subject.train.is_empty(), "{}: the train split is empty", capture.root.join("subject.json").display());
+    anyhow::ensure!(
+        !capture.subject.train.is_empty(),
+        "{}: the train split is empty",
+        capture.root.join("subject.json").display()
+    );
 
     let device = options.device.burn_device()?.autodiff();
     device.seed(config.seed);
@@ -143,14 +195,20 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
             continue;
         }
         let bar = if options.progress { ProgressBar::new(iterations as u64) } else { ProgressBar::hidden() };
-        bar.set_style(ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} {per_sec} ETA {eta} {msg}")?.progress_chars("=> "));
+        bar.set_style(
+            ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} {per_sec} ETA {eta} {msg}")?
+                .progress_chars("=> "),
+        );
         bar.set_prefix(stage.name());
         bar.set_position(first as u64);
         bar.reset_eta();
         let mut clock = Instant::now();
         for iteration in first..iterations {
             let record = trainer.step(&mut model, &mut optimizer, stage, iteration)?;
-            bar.set_message(format!("sil {:.2e} rend {:.3} lap {:.2e} geo {:.2e} part {:.2e}", record.silhouette, record.rendering, record.laplacian, record.geodesic, record.part));
+            bar.set_message(format!(
+                "sil {:.2e} rend {:.3} lap {:.2e} geo {:.2e} part {:.2e}",
+                record.silhouette, record.rendering, record.laplacian, record.geodesic, record.part
+            ));
             bar.inc(1);
             losses.push(record);
             let done = iteration + 1;
@@ -164,7 +222,12 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
         bar.finish_and_clear();
         let last = losses.iter().rev().find(|r| r.stage == stage.name());
         if let Some(r) = last {
-            println!("{:>10}: {iterations} iterations in {:.1} s, final total loss {:.4e}", stage.name(), state.stage_seconds[stage.index()], r.total);
+            println!(
+                "{:>10}: {iterations} iterations in {:.1} s, final total loss {:.4e}",
+                stage.name(),
+                state.stage_seconds[stage.index()],
+                r.total
+            );
         }
     }
 

@@ -14,7 +14,7 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use vinecs::Camera;
 use vinecs_models::burn;
-use vinecs_models::ops::{interpolate, rasterize, silhouette_loss, SilhouetteTargets, Topology};
+use vinecs_models::ops::{SilhouetteTargets, Topology, interpolate, rasterize, silhouette_loss};
 use vinecs_models::projection::CameraTensors;
 
 use crate::character::TrainingCharacter;
@@ -101,7 +101,17 @@ impl LossRecord {
     pub const CSV_HEADER: &'static str = "stage,iteration,silhouette,rendering,laplacian,geodesic,part,total";
 
     pub fn csv_row(&self) -> String {
-        format!("{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}", self.stage, self.iteration, self.silhouette, self.rendering, self.laplacian, self.geodesic, self.part, self.total)
+        format!(
+            "{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
+            self.stage,
+            self.iteration,
+            self.silhouette,
+            self.rendering,
+            self.laplacian,
+            self.geodesic,
+            self.part,
+            self.total
+        )
     }
 
     pub fn parse_csv_row(line: &str) -> Option<LossRecord> {
@@ -110,7 +120,16 @@ impl LossRecord {
             return None;
         }
         let n = |i: usize| f[i].parse::<f32>().ok();
-        Some(LossRecord { stage: f[0].to_string(), iteration: f[1].parse().ok()?, silhouette: n(2)?, rendering: n(3)?, laplacian: n(4)?, geodesic: n(5)?, part: n(6)?, total: n(7)? })
+        Some(LossRecord {
+            stage: f[0].to_string(),
+            iteration: f[1].parse().ok()?,
+            silhouette: n(2)?,
+            rendering: n(3)?,
+            laplacian: n(4)?,
+            geodesic: n(5)?,
+            part: n(6)?,
+            total: n(7)?,
+        })
     }
 }
 
@@ -138,17 +157,38 @@ pub fn new_optimizer() -> ModuleOptimizer {
 impl Trainer<'_> {
     /// One iteration of `stage`: draws frames, views and pixels, evaluates the stage's losses,
     /// steps the stage's network and returns the loss terms.
-    pub fn step(&self, model: &mut CharacterModel, optimizer: &mut ModuleOptimizer, stage: Stage, iteration: usize) -> anyhow::Result<LossRecord> {
+    pub fn step(
+        &self,
+        model: &mut CharacterModel,
+        optimizer: &mut ModuleOptimizer,
+        stage: Stage,
+        iteration: usize,
+    ) -> anyhow::Result<LossRecord> {
         let config = self.config;
         let weights = &config.losses;
         let mut rng = iteration_rng(config.seed, stage.index(), iteration);
-        let frames: Vec<&FramePose> = distinct(&mut rng, self.frames.len(), config.frames_per_iteration).into_iter().map(|i| &self.frames[i]).collect();
-        let views: Vec<&(usize, Camera)> = distinct(&mut rng, self.cameras.len(), config.views_per_iteration).into_iter().map(|i| &self.cameras[i]).collect();
+        let frames: Vec<&FramePose> = distinct(&mut rng, self.frames.len(), config.frames_per_iteration)
+            .into_iter()
+            .map(|i| &self.frames[i])
+            .collect();
+        let views: Vec<&(usize, Camera)> = distinct(&mut rng, self.cameras.len(), config.views_per_iteration)
+            .into_iter()
+            .map(|i| &self.cameras[i])
+            .collect();
         let (b, j) = (frames.len(), self.character.joints);
         let device = &self.device;
 
-        let transforms = Tensor::<4>::from_data(TensorData::new(frames.iter().flat_map(|f| f.transforms.iter().copied()).collect::<Vec<f32>>(), [b, j, 3, 4]), device);
-        let poses = Tensor::<2>::from_data(TensorData::new(frames.iter().flat_map(|f| f.normalized.iter().copied()).collect::<Vec<f32>>(), [b, 3 * j]), device);
+        let transforms = Tensor::<4>::from_data(
+            TensorData::new(
+                frames.iter().flat_map(|f| f.transforms.iter().copied()).collect::<Vec<f32>>(),
+                [b, j, 3, 4],
+            ),
+            device,
+        );
+        let poses = Tensor::<2>::from_data(
+            TensorData::new(frames.iter().flat_map(|f| f.normalized.iter().copied()).collect::<Vec<f32>>(), [b, 3 * j]),
+            device,
+        );
         let (mut posed, skin_weights) = model.pose(&self.points, transforms, poses.clone());
         if !stage.trains_skinning() {
             posed = posed.detach();
@@ -159,7 +199,11 @@ impl Trainer<'_> {
 
         let mut record = LossRecord { stage: stage.name().to_string(), iteration, ..LossRecord::default() };
         let mut total = Tensor::<1>::zeros([1], device);
-        let view_data: Vec<_> = frames.iter().flat_map(|f| views.iter().map(move |(c, _)| (f.frame, *c))).map(|(f, c)| self.views.get(f, c)).collect::<Result<_, _>>()?;
+        let view_data: Vec<_> = frames
+            .iter()
+            .flat_map(|f| views.iter().map(move |(c, _)| (f.frame, *c)))
+            .map(|(f, c)| self.views.get(f, c))
+            .collect::<Result<_, _>>()?;
 
         if stage.trains_skinning() {
             if weights.silhouette > 0.0 {
@@ -183,7 +227,9 @@ impl Trainer<'_> {
                 record.geodesic = scalar(&l);
                 total = total + l * weights.geodesic;
             }
-            if let (true, Some(rigid)) = (weights.part > 0.0 && model.spec.variant != Variant::Displacement, &self.rigid) {
+            if let (true, Some(rigid)) =
+                (weights.part > 0.0 && model.spec.variant != Variant::Displacement, &self.rigid)
+            {
                 let l = losses::part_loss(skin_weights.clone(), rigid);
                 record.part = scalar(&l);
                 total = total + l * weights.part;
@@ -196,7 +242,11 @@ impl Trainer<'_> {
             total = total + if stage.trains_skinning() { l * weights.rendering } else { l };
         }
         record.total = scalar(&total);
-        anyhow::ensure!(record.total.is_finite(), "stage {} iteration {iteration}: the loss is not finite ({record:?})", stage.name());
+        anyhow::ensure!(
+            record.total.is_finite(),
+            "stage {} iteration {iteration}: the loss is not finite ({record:?})",
+            stage.name()
+        );
         let mut grads = total.backward();
         let rate = stage.config(config).learning_rate;
         match stage {
@@ -221,7 +271,11 @@ impl Trainer<'_> {
         let values: Vec<f32> = frames
             .iter()
             .flat_map(|f| {
-                let posed = vinecs::lbs::linear_blend_skinning(&self.character.template.positions, &self.character.weights, &f.affines);
+                let posed = vinecs::lbs::linear_blend_skinning(
+                    &self.character.template.positions,
+                    &self.character.weights,
+                    &f.affines,
+                );
                 self.laplacian.apply_host(&posed).into_iter().flat_map(|d| d.to_array())
             })
             .collect();
@@ -232,7 +286,17 @@ impl Trainer<'_> {
     /// points (interpolated, so differentiable in the posed geometry), AlbedoNet times
     /// ShadowNet against the captured colours. Views are pose-major (`b * K + k`).
     #[allow(clippy::too_many_arguments)]
-    fn rendering(&self, model: &CharacterModel, posed: &Tensor<3>, clip: Tensor<3>, raster: Tensor<4>, poses: Tensor<2>, view_data: &[Arc<crate::data::ViewData>], cams: &[&Camera], rng: &mut impl rand::Rng) -> anyhow::Result<Tensor<1>> {
+    fn rendering(
+        &self,
+        model: &CharacterModel,
+        posed: &Tensor<3>,
+        clip: Tensor<3>,
+        raster: Tensor<4>,
+        poses: Tensor<2>,
+        view_data: &[Arc<crate::data::ViewData>],
+        cams: &[&Camera],
+        rng: &mut impl rand::Rng,
+    ) -> anyhow::Result<Tensor<1>> {
         let (h, w, n) = (self.height, self.width, self.character.template.vertex_count());
         let (b, k) = (poses.dims()[0], cams.len());
         let v = b * k;
@@ -242,7 +306,8 @@ impl Trainer<'_> {
         // Host constants per view: posed normals and unit directions from the camera.
         let mut constants = Vec::with_capacity(v * n * 6);
         for pose in 0..b {
-            let points: Vec<Vec3> = posed_values[pose * n * 3..][..n * 3].chunks(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
+            let points: Vec<Vec3> =
+                posed_values[pose * n * 3..][..n * 3].chunks(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
             let normals = self.character.template.vertex_normals_of(&points);
             for cam in cams {
                 let centre = cam.centre();
@@ -259,7 +324,8 @@ impl Trainer<'_> {
         for view in 0..v {
             let data = &view_data[view];
             let ids = &raster_values[view * h * w * 4..][..h * w * 4];
-            let candidates: Vec<usize> = (0..h * w).filter(|&p| ids[p * 4 + 3] > 0.0 && data.is_foreground(p)).collect();
+            let candidates: Vec<usize> =
+                (0..h * w).filter(|&p| ids[p * 4 + 3] > 0.0 && data.is_foreground(p)).collect();
             for i in distinct(rng, candidates.len(), self.config.pixels_per_view) {
                 let p = candidates[i];
                 pixel_index.push((view * h * w + p) as i64);
@@ -272,7 +338,8 @@ impl Trainer<'_> {
             return Ok(Tensor::zeros([1], device));
         }
         let canonical = self.points.positions.clone().reshape([1, n, 3]).repeat_dim(0, v);
-        let attributes = Tensor::cat(vec![canonical, Tensor::from_data(TensorData::new(constants, [v, n, 6]), device)], 2);
+        let attributes =
+            Tensor::cat(vec![canonical, Tensor::from_data(TensorData::new(constants, [v, n, 6]), device)], 2);
         let image = interpolate(attributes, clip, raster, &self.topology).reshape([v * h * w, 9]);
         let pixels = image.select(0, int_tensor(pixel_index, device));
         let x = pixels.clone().narrow(1, 0, 3);

@@ -1,12 +1,13 @@
 //! Character preparation on a capture rendered from CesiumMan.
 
-use vinecs_datasets::default_capture::cesium_man;
-use vinecs_datasets::generator::{generate, GeneratorOptions};
 use vinecs_datasets::Capture;
-use vinecs_train::prepare::{prepare, read_template, PrepareOptions, UNLABELLED};
+use vinecs_datasets::default_capture::cesium_man;
+use vinecs_datasets::generator::{GeneratorOptions, generate};
+use vinecs_train::prepare::{PrepareOptions, UNLABELLED, prepare, read_template};
 
 fn capture(dir: &std::path::Path) -> Capture {
-    let options = GeneratorOptions { views: 6, resolution: 160, train_frames: 2, test_frames: 1, ..GeneratorOptions::default() };
+    let options =
+        GeneratorOptions { views: 6, resolution: 160, train_frames: 2, test_frames: 1, ..GeneratorOptions::default() };
     generate(&cesium_man().unwrap(), &options, dir, false).unwrap();
     Capture::open(dir).unwrap()
 }
@@ -56,7 +57,8 @@ fn prepares_a_decimated_labelled_character() {
     assert!(character.max_geodesic > 0.5 && character.max_geodesic < 3.0, "{}", character.max_geodesic);
     // Colours from the images are close to the template's albedo (shading only darkens).
     let template = capture.template().unwrap().unwrap();
-    let albedo_mean: glam::Vec3 = template.colors.as_ref().unwrap().iter().sum::<glam::Vec3>() / template.vertex_count() as f32;
+    let albedo_mean: glam::Vec3 =
+        template.colors.as_ref().unwrap().iter().sum::<glam::Vec3>() / template.vertex_count() as f32;
     let seen_mean: glam::Vec3 = character.template.colors.as_ref().unwrap().iter().sum::<glam::Vec3>() / n as f32;
     assert!((albedo_mean - seen_mean).abs().max_element() < 0.3, "{albedo_mean} vs {seen_mean}");
     assert!(seen_mean.min_element() > 0.1, "{seen_mean}");
@@ -92,7 +94,9 @@ fn a_capture_without_template_is_a_clear_error() {
     let root = dir.path().join("capture");
     capture(&root);
     std::fs::remove_file(root.join("template/mesh.obj")).unwrap();
-    let Err(err) = prepare(&Capture::open(&root).unwrap(), &PrepareOptions::default()) else { panic!("prepared without a template") };
+    let Err(err) = prepare(&Capture::open(&root).unwrap(), &PrepareOptions::default()) else {
+        panic!("prepared without a template")
+    };
     let err = err.to_string();
     assert!(err.contains("template/mesh.obj") && err.contains("not supported yet"), "{err}");
 }

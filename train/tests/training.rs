@@ -7,20 +7,21 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use vinecs_datasets::default_capture::cesium_man;
-use vinecs_datasets::generator::{generate, GeneratorOptions};
+use vinecs_datasets::generator::{GeneratorOptions, generate};
 use vinecs_datasets::{Capture, KeyOptions};
-use vinecs_models::burn::tensor::{Tensor, TensorData};
 use vinecs_models::ComputeDevice;
+use vinecs_models::burn::tensor::{Tensor, TensorData};
 use vinecs_train::character::TrainingCharacter;
 use vinecs_train::checkpoint::parse_losses_csv;
 use vinecs_train::config::{StageConfig, TrainConfig};
 use vinecs_train::data::frame_poses;
 use vinecs_train::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
-use vinecs_train::run::{run_training, TrainOptions};
-use vinecs_train::run_dir::{read_json, RunDir, TrainSummary};
+use vinecs_train::run::{TrainOptions, run_training};
+use vinecs_train::run_dir::{RunDir, TrainSummary, read_json};
 
 fn small_capture(dir: &Path) -> PathBuf {
-    let options = GeneratorOptions { views: 4, resolution: 128, train_frames: 6, test_frames: 2, ..GeneratorOptions::default() };
+    let options =
+        GeneratorOptions { views: 4, resolution: 128, train_frames: 6, test_frames: 2, ..GeneratorOptions::default() };
     generate(&cesium_man().unwrap(), &options, dir, false).unwrap();
     dir.to_path_buf()
 }
@@ -41,7 +42,19 @@ fn quick_config(iterations: [usize; 4], checkpoint_every: usize) -> TrainConfig 
 }
 
 fn options(data: &Path, out: &Path, config: TrainConfig, device: ComputeDevice, variant: Variant) -> TrainOptions {
-    TrainOptions { data: data.to_path_buf(), out: out.to_path_buf(), config, config_given: true, resume: false, variant, views: None, device, key: KeyOptions::default(), progress: false, cache_bytes: 1 << 28 }
+    TrainOptions {
+        data: data.to_path_buf(),
+        out: out.to_path_buf(),
+        config,
+        config_given: true,
+        resume: false,
+        variant,
+        views: None,
+        device,
+        key: KeyOptions::default(),
+        progress: false,
+        cache_bytes: 1 << 28,
+    }
 }
 
 #[test]
@@ -50,11 +63,26 @@ fn every_stage_runs_on_every_device_and_writes_the_run_directory() {
     let data = small_capture(&dir.path().join("capture"));
     for device in ComputeDevice::compiled() {
         let out = dir.path().join(format!("run-{device}"));
-        let summary = run_training(&options(&data, &out, quick_config([3, 2, 2, 3], 2), device, Variant::Full)).unwrap();
+        let summary =
+            run_training(&options(&data, &out, quick_config([3, 2, 2, 3], 2), device, Variant::Full)).unwrap();
         assert_eq!(summary.backend, device.to_string());
-        assert_eq!(summary.stages.iter().map(|s| (s.name.as_str(), s.iterations)).collect::<Vec<_>>(), [("skinning", 3), ("albedo", 2), ("shadow", 2), ("refinement", 3)]);
+        assert_eq!(
+            summary.stages.iter().map(|s| (s.name.as_str(), s.iterations)).collect::<Vec<_>>(),
+            [("skinning", 3), ("albedo", 2), ("shadow", 2), ("refinement", 3)]
+        );
         let run = RunDir::new(&out);
-        for path in [run.config(), run.model(), run.info(), run.losses_csv(), run.losses_png(), run.summary(), out.join("skinning.bpk"), out.join("albedo_net.bpk"), out.join("shadow_net.bpk"), run.character().join("template.obj")] {
+        for path in [
+            run.config(),
+            run.model(),
+            run.info(),
+            run.losses_csv(),
+            run.losses_png(),
+            run.summary(),
+            out.join("skinning.bpk"),
+            out.join("albedo_net.bpk"),
+            out.join("shadow_net.bpk"),
+            run.character().join("template.obj"),
+        ] {
             assert!(path.exists(), "{device}: {} missing", path.display());
         }
         let losses = parse_losses_csv(&run.losses_csv()).unwrap();
@@ -68,9 +96,18 @@ fn every_stage_runs_on_every_device_and_writes_the_run_directory() {
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(1.0);
         assert!(close(written.total_seconds, summary.total_seconds));
         for (w, s) in written.stages.iter().zip(&summary.stages) {
-            assert!(close(w.seconds, s.seconds) && w.name == s.name && w.iterations == s.iterations && w.final_losses == s.final_losses, "{w:?} vs {s:?}");
+            assert!(
+                close(w.seconds, s.seconds)
+                    && w.name == s.name
+                    && w.iterations == s.iterations
+                    && w.final_losses == s.final_losses,
+                "{w:?} vs {s:?}"
+            );
         }
-        assert_eq!((written.backend, written.variant, written.total_iterations, written.resumed, written.stages.len()), (summary.backend.clone(), summary.variant, summary.total_iterations, summary.resumed, summary.stages.len()));
+        assert_eq!(
+            (written.backend, written.variant, written.total_iterations, written.resumed, written.stages.len()),
+            (summary.backend.clone(), summary.variant, summary.total_iterations, summary.resumed, summary.stages.len())
+        );
     }
 }
 
@@ -80,7 +117,9 @@ fn every_variant_trains() {
     let data = small_capture(&dir.path().join("capture"));
     for variant in [Variant::Static, Variant::NoRend, Variant::AlbedoOnly, Variant::Displacement] {
         let out = dir.path().join(variant.name());
-        let summary = run_training(&options(&data, &out, quick_config([2, 1, 1, 2], 10), ComputeDevice::Ndarray, variant)).unwrap();
+        let summary =
+            run_training(&options(&data, &out, quick_config([2, 1, 1, 2], 10), ComputeDevice::Ndarray, variant))
+                .unwrap();
         let stages: Vec<&str> = summary.stages.iter().map(|s| s.name.as_str()).collect();
         match variant {
             Variant::NoRend => assert_eq!(stages, ["skinning", "refinement"]),
@@ -111,8 +150,13 @@ fn networks_start_from_the_initial_weights() {
             let poses = Tensor::<2>::from_data(TensorData::new(pose.normalized.clone(), [1, 3 * j]), &device);
             let (posed, _) = model.pose(&points, transforms, poses);
             let posed = posed.into_data().try_into_vec::<f32>().unwrap();
-            let reference = vinecs::lbs::linear_blend_skinning(&character.template.positions, &character.weights, &pose.affines);
-            let worst = posed.chunks(3).zip(&reference).map(|(p, r)| (glam::Vec3::new(p[0], p[1], p[2]) - *r).length()).fold(0.0f32, f32::max);
+            let reference =
+                vinecs::lbs::linear_blend_skinning(&character.template.positions, &character.weights, &pose.affines);
+            let worst = posed
+                .chunks(3)
+                .zip(&reference)
+                .map(|(p, r)| (glam::Vec3::new(p[0], p[1], p[2]) - *r).length())
+                .fold(0.0f32, f32::max);
             assert!(worst < 1e-4, "{}: posed mesh differs from the initial weights' by {worst} m", variant.name());
         }
     }
@@ -135,7 +179,8 @@ fn a_killed_run_resumes_from_its_last_checkpoint() {
         }
         command
     };
-    let mut child = args(false).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn().unwrap();
+    let mut child =
+        args(false).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn().unwrap();
     let state = out.join("checkpoint").join("state.json");
     let started = Instant::now();
     let checkpointed = loop {
@@ -152,8 +197,13 @@ fn a_killed_run_resumes_from_its_last_checkpoint() {
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     assert!(!RunDir::new(&out).is_complete());
-    let before = parse_losses_csv(&vinecs_train::checkpoint::latest(&RunDir::new(&out)).unwrap().join("losses.csv")).unwrap();
-    assert!(before.len() as u64 >= checkpointed, "the checkpoint holds {} records for {checkpointed} iterations", before.len());
+    let before =
+        parse_losses_csv(&vinecs_train::checkpoint::latest(&RunDir::new(&out)).unwrap().join("losses.csv")).unwrap();
+    assert!(
+        before.len() as u64 >= checkpointed,
+        "the checkpoint holds {} records for {checkpointed} iterations",
+        before.len()
+    );
 
     // Resume with a shorter first stage, so the test finishes; the configuration must match.
     let status = args(true).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped()).output().unwrap();

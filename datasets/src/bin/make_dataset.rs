@@ -6,8 +6,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use vinecs_datasets::generator::{generate, GeneratorOptions, MotionSource, UP};
-use vinecs_datasets::{default_capture, Capture, Character};
+use vinecs_datasets::generator::{GeneratorOptions, MotionSource, UP, generate};
+use vinecs_datasets::{Capture, Character, default_capture};
 
 #[derive(Parser, Debug)]
 #[command(about = "Render a skinned glTF character into a VINECS capture (images, masks, parsing, template, gt)")]
@@ -64,7 +64,13 @@ fn run(args: &Args) -> anyhow::Result<()> {
         fps: args.fps,
         ..GeneratorOptions::default()
     };
-    tracing::info!("{}: {} vertices, {} triangles, {} joints", character.name, character.mesh.vertex_count(), character.mesh.faces.len(), character.skeleton.len());
+    tracing::info!(
+        "{}: {} vertices, {} triangles, {} joints",
+        character.name,
+        character.mesh.vertex_count(),
+        character.mesh.faces.len(),
+        character.skeleton.len()
+    );
     generate(&character, &options, &args.out, true)?;
     if args.character.is_none() {
         std::fs::write(args.out.join("ATTRIBUTION.txt"), format!("{}\n", default_capture::CESIUM_MAN_ATTRIBUTION))?;

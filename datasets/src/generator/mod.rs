@@ -18,9 +18,9 @@ use vinecs::{Pose, TriMesh};
 use crate::capture::Subject;
 use crate::error::CaptureError;
 use crate::format::frame_file_name;
-use crate::writer::write_metadata;
 use crate::gltf_character::Character;
-use render::{render_view, Appearance, Lighting, PARSING_LABELS};
+use crate::writer::write_metadata;
+use render::{Appearance, Lighting, PARSING_LABELS, render_view};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -47,7 +47,17 @@ pub struct GeneratorOptions {
 
 impl Default for GeneratorOptions {
     fn default() -> Self {
-        GeneratorOptions { views: 8, resolution: 256, train_frames: 120, test_frames: 40, motion: MotionSource::Clip, clip: 0, seed: 1, fps: 24.0, background: [255, 0, 255] }
+        GeneratorOptions {
+            views: 8,
+            resolution: 256,
+            train_frames: 120,
+            test_frames: 40,
+            motion: MotionSource::Clip,
+            clip: 0,
+            seed: 1,
+            fps: 24.0,
+            background: [255, 0, 255],
+        }
     }
 }
 
@@ -61,7 +71,10 @@ pub fn pose_character(character: &Character, pose: &Pose) -> Vec<Vec3> {
     linear_blend_skinning(&character.mesh.positions, &character.weights, &transforms)
 }
 
-fn save_png<P: image::PixelWithColorType>(image: &image::ImageBuffer<P, Vec<P::Subpixel>>, path: &Path) -> Result<(), CaptureError>
+fn save_png<P: image::PixelWithColorType>(
+    image: &image::ImageBuffer<P, Vec<P::Subpixel>>,
+    path: &Path,
+) -> Result<(), CaptureError>
 where
     [P::Subpixel]: image::EncodableLayout,
 {
@@ -70,9 +83,17 @@ where
 
 /// Writes a complete capture of `character` into `out`, which must be empty or absent.
 /// Frames `0..train` are the training split (frame 0 is canonical), the rest the test split.
-pub fn generate(character: &Character, options: &GeneratorOptions, out: &Path, show_progress: bool) -> Result<(), CaptureError> {
+pub fn generate(
+    character: &Character,
+    options: &GeneratorOptions,
+    out: &Path,
+    show_progress: bool,
+) -> Result<(), CaptureError> {
     if out.exists() && std::fs::read_dir(out).map_err(|e| CaptureError::io(out, e))?.next().is_some() {
-        return Err(CaptureError::content(out, "output folder is not empty; choose a new folder so no capture is overwritten"));
+        return Err(CaptureError::content(
+            out,
+            "output folder is not empty; choose a new folder so no capture is overwritten",
+        ));
     }
     if options.views == 0 || options.resolution == 0 || options.train_frames == 0 {
         return Err(CaptureError::content(out, "need at least one view, one pixel and one training frame"));
@@ -81,8 +102,17 @@ pub fn generate(character: &Character, options: &GeneratorOptions, out: &Path, s
     let (train, test) = match options.motion {
         MotionSource::Clip => {
             if options.clip >= character.clips.len() {
-                let names: Vec<String> = character.clips.iter().enumerate().map(|(i, c)| format!("{i}: '{}'", c.name)).collect();
-                return Err(CaptureError::content(out, format!("character '{}' has no clip {} (clips: [{}]); use --motion random for a character without clips", character.name, options.clip, names.join(", "))));
+                let names: Vec<String> =
+                    character.clips.iter().enumerate().map(|(i, c)| format!("{i}: '{}'", c.name)).collect();
+                return Err(CaptureError::content(
+                    out,
+                    format!(
+                        "character '{}' has no clip {} (clips: [{}]); use --motion random for a character without clips",
+                        character.name,
+                        options.clip,
+                        names.join(", ")
+                    ),
+                ));
             }
             let train = character.sample_clip(options.clip, options.fps, options.train_frames, 0.0);
             let test = character.sample_clip(options.clip, options.fps, options.test_frames, 0.5 / options.fps);
@@ -90,7 +120,14 @@ pub fn generate(character: &Character, options: &GeneratorOptions, out: &Path, s
         }
         MotionSource::Random => {
             let train = motion::random_motion(skeleton, UP, options.train_frames, options.fps, options.seed, 1.0);
-            let test = motion::random_motion(skeleton, UP, options.test_frames, options.fps, options.seed.wrapping_add(1_000_003), motion::TEST_RANGE_SCALE);
+            let test = motion::random_motion(
+                skeleton,
+                UP,
+                options.test_frames,
+                options.fps,
+                options.seed.wrapping_add(1_000_003),
+                motion::TEST_RANGE_SCALE,
+            );
             (train, test)
         }
     };
@@ -108,7 +145,11 @@ pub fn generate(character: &Character, options: &GeneratorOptions, out: &Path, s
     let distance = (cameras[0].centre() - centre).length();
     let depth_range = ((distance - 2.0 * radius).max(0.01), distance + 2.0 * radius);
     let side = UP.any_orthonormal_vector();
-    let lighting = Lighting { to_light: (UP + 0.6 * side + 0.3 * UP.cross(side)).normalize(), ambient: 0.35, background: options.background };
+    let lighting = Lighting {
+        to_light: (UP + 0.6 * side + 0.3 * UP.cross(side)).normalize(),
+        ambient: 0.35,
+        background: options.background,
+    };
     let appearance = Appearance::new(character);
 
     for folder in ["images", "masks", "parsing"] {
@@ -118,7 +159,11 @@ pub fn generate(character: &Character, options: &GeneratorOptions, out: &Path, s
         }
     }
     let progress = if show_progress { ProgressBar::new(frame_count as u64) } else { ProgressBar::hidden() };
-    progress.set_style(ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames, {per_sec}, ETA {eta}").unwrap().progress_chars("=> "));
+    progress.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames, {per_sec}, ETA {eta}")
+            .unwrap()
+            .progress_chars("=> "),
+    );
     progress.set_message("rendering");
     (0..frame_count).into_par_iter().try_for_each(|f| {
         let mesh = character.mesh.with_positions(posed[f].clone());

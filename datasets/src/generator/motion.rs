@@ -36,7 +36,8 @@ pub fn random_motion(skeleton: &Skeleton, up: Vec3, frames: usize, fps: f32, see
             let amplitude = Vec3::splat(range) - axis.abs() * range * (1.0 - TWIST_FRACTION);
             let mut draw = || std::array::from_fn(|_| std::array::from_fn(|_| rng.random_range(0.15f32..0.8)));
             let frequency = draw();
-            let phase = std::array::from_fn(|_| std::array::from_fn(|_| rng.random_range(0.0f32..std::f32::consts::TAU)));
+            let phase =
+                std::array::from_fn(|_| std::array::from_fn(|_| rng.random_range(0.0f32..std::f32::consts::TAU)));
             Wave { amplitude, frequency, phase }
         })
         .collect();
@@ -47,7 +48,10 @@ pub fn random_motion(skeleton: &Skeleton, up: Vec3, frames: usize, fps: f32, see
             let mut pose = Pose::rest(skeleton.len());
             for (j, wave) in waves.iter().enumerate() {
                 let r = Vec3::from_array(std::array::from_fn(|axis| {
-                    let s: f32 = (0..3).map(|h| (std::f32::consts::TAU * wave.frequency[axis][h] * t + wave.phase[axis][h]).sin()).sum::<f32>() / 3.0;
+                    let s: f32 = (0..3)
+                        .map(|h| (std::f32::consts::TAU * wave.frequency[axis][h] * t + wave.phase[axis][h]).sin())
+                        .sum::<f32>()
+                        / 3.0;
                     s * wave.amplitude[axis]
                 }));
                 pose.rotations[j] = if j == 0 { r * 0.3 } else { r };

@@ -3,8 +3,8 @@
 
 use glam::{Vec2, Vec3};
 use image::{GrayImage, Luma, Rgb, RgbImage};
-use vinecs::rasterizer::{rasterize, triangle_at};
 use vinecs::Camera;
+use vinecs::rasterizer::{rasterize, triangle_at};
 
 use crate::gltf_character::Character;
 
@@ -51,7 +51,8 @@ impl<'a> Appearance<'a> {
             })
             .collect();
         let used: std::collections::BTreeSet<u32> = character.face_materials.iter().copied().collect();
-        let separates_skin = used.iter().any(|&m| labels[m as usize] == SKIN) && used.iter().any(|&m| labels[m as usize] == CLOTHING);
+        let separates_skin =
+            used.iter().any(|&m| labels[m as usize] == SKIN) && used.iter().any(|&m| labels[m as usize] == CLOTHING);
         Appearance { character, material_labels: separates_skin.then_some(labels) }
     }
 
@@ -60,7 +61,8 @@ impl<'a> Appearance<'a> {
         let c = self.character;
         let material = &c.materials[c.face_materials[face] as usize];
         let corners = c.mesh.faces[face];
-        let factor = Vec3::new(material.base_color[0], material.base_color[1], material.base_color[2]).map(linear_to_srgb);
+        let factor =
+            Vec3::new(material.base_color[0], material.base_color[1], material.base_color[2]).map(linear_to_srgb);
         let interpolate2 = |values: &[Vec2]| corners.iter().zip(b).map(|(&i, w)| values[i as usize] * w).sum::<Vec2>();
         let interpolate3 = |values: &[Vec3]| corners.iter().zip(b).map(|(&i, w)| values[i as usize] * w).sum::<Vec3>();
         let base = match (&material.texture, &c.uvs, &c.mesh.colors) {
@@ -128,7 +130,14 @@ pub struct RenderedView {
 }
 
 /// Renders posed vertices (same topology as the character) into one camera.
-pub fn render_view(appearance: &Appearance, posed: &[Vec3], normals: &[Vec3], camera: &Camera, lighting: &Lighting, depth_range: (f32, f32)) -> RenderedView {
+pub fn render_view(
+    appearance: &Appearance,
+    posed: &[Vec3],
+    normals: &[Vec3],
+    camera: &Camera,
+    lighting: &Lighting,
+    depth_range: (f32, f32),
+) -> RenderedView {
     let (w, h) = (camera.width as usize, camera.height as usize);
     let clip: Vec<[f32; 4]> = posed.iter().map(|&p| camera.clip(p, depth_range.0, depth_range.1)).collect();
     let faces = &appearance.character.mesh.faces;
@@ -143,7 +152,8 @@ pub fn render_view(appearance: &Appearance, posed: &[Vec3], normals: &[Vec3], ca
         let b = [pixel[0], pixel[1], 1.0 - pixel[0] - pixel[1]];
         let corners = faces[face];
         let point: Vec3 = corners.iter().zip(b).map(|(&i, w)| posed[i as usize] * w).sum();
-        let mut normal: Vec3 = corners.iter().zip(b).map(|(&i, w)| normals[i as usize] * w).sum::<Vec3>().normalize_or_zero();
+        let mut normal: Vec3 =
+            corners.iter().zip(b).map(|(&i, w)| normals[i as usize] * w).sum::<Vec3>().normalize_or_zero();
         // Both facings are drawn; shade the side that faces the camera.
         if normal.dot(eye - point) < 0.0 {
             normal = -normal;

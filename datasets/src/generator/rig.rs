@@ -21,7 +21,8 @@ pub fn two_rings(views: usize, resolution: u32, centre: Vec3, radius: f32, up: V
     let first_ring = views.div_ceil(2);
     (0..views)
         .map(|i| {
-            let (ring, index, count) = if i < first_ring { (0, i, first_ring) } else { (1, i - first_ring, views - first_ring) };
+            let (ring, index, count) =
+                if i < first_ring { (0, i, first_ring) } else { (1, i - first_ring, views - first_ring) };
             let elevation: f32 = if ring == 0 { 10f32.to_radians() } else { 35f32.to_radians() };
             let azimuth = std::f32::consts::TAU * (index as f32 + 0.5 * ring as f32) / count as f32;
             let horizontal = front * azimuth.cos() + side * azimuth.sin();

@@ -6,8 +6,8 @@ use burn::tensor::activation::sigmoid;
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
-use super::mlp::Mlp;
 use super::PositionalEncoding;
+use super::mlp::Mlp;
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct AlbedoNetConfig {

@@ -8,8 +8,8 @@ use burn::tensor::activation::softplus;
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
-use super::mlp::Mlp;
 use super::PositionalEncoding;
+use super::mlp::Mlp;
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct ShadowNetConfig {
@@ -28,14 +28,23 @@ impl ShadowNetConfig {
     pub fn init(&self, device: &Device) -> ShadowNet {
         let input = self.encoding.dims() + self.pose_dims + 6;
         // softplus(ln(e - 1)) = 1
-        ShadowNet { body: Mlp::new(input, self.hidden, self.depth, 1, device).with_constant_output((std::f32::consts::E - 1.0).ln()) }
+        ShadowNet {
+            body: Mlp::new(input, self.hidden, self.depth, 1, device)
+                .with_constant_output((std::f32::consts::E - 1.0).ln()),
+        }
     }
 }
 
 impl ShadowNet {
     /// `[M, E]` encoded points, `[M, 3J]` poses, `[M, 3]` normals and `[M, 3]` view
     /// directions -> `[M, 1]` shading.
-    pub fn forward(&self, points: Tensor<2>, poses: Tensor<2>, normals: Tensor<2>, view_directions: Tensor<2>) -> Tensor<2> {
+    pub fn forward(
+        &self,
+        points: Tensor<2>,
+        poses: Tensor<2>,
+        normals: Tensor<2>,
+        view_directions: Tensor<2>,
+    ) -> Tensor<2> {
         softplus(self.body.forward(Tensor::cat(vec![points, poses, normals, view_directions], 1)), 1.0)
     }
 }

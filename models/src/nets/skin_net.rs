@@ -14,8 +14,8 @@ use burn::tensor::activation::{relu, softmax};
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
-use super::mlp::Mlp;
 use super::PositionalEncoding;
+use super::mlp::Mlp;
 
 /// `eps` of the prior logits `log(W_0 + eps)`.
 pub const PRIOR_EPSILON: f32 = 1e-6;
@@ -44,7 +44,8 @@ impl SkinNetConfig {
         SkinNet {
             point_in: LinearConfig::new(self.encoding.dims(), self.hidden).init(device),
             pose_in: LinearConfig::new(self.pose_dims, self.hidden).with_bias(false).init(device),
-            body: Mlp::new(self.hidden, self.hidden, self.depth.saturating_sub(1), self.joints, device).with_constant_output(0.0),
+            body: Mlp::new(self.hidden, self.hidden, self.depth.saturating_sub(1), self.joints, device)
+                .with_constant_output(0.0),
         }
     }
 }

@@ -3,8 +3,8 @@
 //! logits starting at `log(W_0 + eps)`.
 
 use burn::module::{Module, Param};
-use burn::tensor::activation::softmax;
 use burn::tensor::Tensor;
+use burn::tensor::activation::softmax;
 
 use super::skin_net::prior_logits;
 

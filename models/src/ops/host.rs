@@ -33,7 +33,10 @@ impl Floats<'_> {
                 };
             }
         }
-        Floats::Read(burn::backend::read_sync(B::float_into_data(tensor.clone())).expect("reading a tensor back from its device"))
+        Floats::Read(
+            burn::backend::read_sync(B::float_into_data(tensor.clone()))
+                .expect("reading a tensor back from its device"),
+        )
     }
 
     pub(crate) fn slice(&self) -> &[f32] {
@@ -64,7 +67,8 @@ pub struct Topology {
 
 impl Topology {
     pub fn new(faces: Vec<[u32; 3]>) -> Arc<Topology> {
-        let mut by_edge: std::collections::HashMap<(u32, u32), (u32, u32)> = std::collections::HashMap::with_capacity(faces.len() * 3 / 2);
+        let mut by_edge: std::collections::HashMap<(u32, u32), (u32, u32)> =
+            std::collections::HashMap::with_capacity(faces.len() * 3 / 2);
         for (f, tri) in faces.iter().enumerate() {
             for k in 0..3 {
                 let (a, b) = (tri[k], tri[(k + 1) % 3]);

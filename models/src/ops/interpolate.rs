@@ -16,21 +16,26 @@
 
 use std::sync::Arc;
 
+use burn::backend::autodiff::Autodiff;
 use burn::backend::autodiff::checkpoint::{base::Checkpointer, strategy::CheckpointStrategy};
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
-use burn::backend::autodiff::Autodiff;
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{backend_extension, Backend, NdArray, TensorMetadata};
+use burn::backend::{Backend, NdArray, TensorMetadata, backend_extension};
 use burn::tensor::Tensor;
 use rayon::prelude::*;
 
-use super::host::{shape, tensor, Floats, Topology};
+use super::host::{Floats, Topology, shape, tensor};
 
 #[backend_extension(Autodiff, NdArray, Cube: cfg(feature = "wgpu"), Fusion: cfg(feature = "wgpu"))]
 pub trait InterpolateBackend: Backend {
     #[fusion(dtype = clip, shape = super::interpolate::output_shape(attributes, raster))]
-    fn interpolate(attributes: FloatTensor<Self>, clip: FloatTensor<Self>, raster: FloatTensor<Self>, topology: Arc<Topology>) -> FloatTensor<Self> {
+    fn interpolate(
+        attributes: FloatTensor<Self>,
+        clip: FloatTensor<Self>,
+        raster: FloatTensor<Self>,
+        topology: Arc<Topology>,
+    ) -> FloatTensor<Self> {
         let layout = Layout::of(&shape::<Self>(&attributes), &shape::<Self>(&clip), &shape::<Self>(&raster));
         let device = clip.device();
         let (a, c, r) = (Floats::of::<Self>(&attributes), Floats::of::<Self>(&clip), Floats::of::<Self>(&raster));
@@ -64,17 +69,26 @@ impl Layout {
     pub fn of(attributes: &[usize], clip: &[usize], raster: &[usize]) -> Layout {
         assert!(clip.len() == 3 && clip[2] == 4, "interpolate: clip must be [V, N, 4], got {clip:?}");
         let (views, vertices) = (clip[0], clip[1]);
-        assert!(raster.len() == 4 && raster[0] == views && raster[3] == 4, "interpolate: raster must be [{views}, H, W, 4], got {raster:?}");
+        assert!(
+            raster.len() == 4 && raster[0] == views && raster[3] == 4,
+            "interpolate: raster must be [{views}, H, W, 4], got {raster:?}"
+        );
         let (shared, channels) = match attributes {
             [n, a] if *n == vertices => (true, *a),
             [v, n, a] if *v == views && *n == vertices => (false, *a),
-            _ => panic!("interpolate: attributes must be [{vertices}, A] or [{views}, {vertices}, A], got {attributes:?}"),
+            _ => panic!(
+                "interpolate: attributes must be [{vertices}, A] or [{views}, {vertices}, A], got {attributes:?}"
+            ),
         };
         Layout { views, vertices, channels, height: raster[1], width: raster[2], shared }
     }
 
     fn attributes_of_view<'a>(&self, attributes: &'a [f32], view: usize) -> &'a [f32] {
-        if self.shared { attributes } else { &attributes[view * self.vertices * self.channels..][..self.vertices * self.channels] }
+        if self.shared {
+            attributes
+        } else {
+            &attributes[view * self.vertices * self.channels..][..self.vertices * self.channels]
+        }
     }
 }
 
@@ -136,7 +150,14 @@ pub fn forward(attributes: &[f32], clip: &[f32], raster: &[f32], faces: &[[u32; 
 /// Backward on slices for the upstream gradient `g [V, H, W, A]`: returns the gradients of
 /// the attributes (same shape as they came) and of the clip coordinates `[V, N, 4]` (the z
 /// column stays zero: depth only orders triangles).
-pub fn backward(attributes: &[f32], clip: &[f32], raster: &[f32], faces: &[[u32; 3]], grad: &[f32], l: &Layout) -> (Vec<f32>, Vec<f32>) {
+pub fn backward(
+    attributes: &[f32],
+    clip: &[f32],
+    raster: &[f32],
+    faces: &[[u32; 3]],
+    grad: &[f32],
+    l: &Layout,
+) -> (Vec<f32>, Vec<f32>) {
     let (pixels, a, n) = (l.height * l.width, l.channels, l.vertices);
     let per_view: Vec<(Vec<f32>, Vec<f32>)> = (0..l.views)
         .into_par_iter()
@@ -172,7 +193,8 @@ pub fn backward(attributes: &[f32], clip: &[f32], raster: &[f32], faces: &[[u32;
                 let bg = b[0] * g_b[0] + b[1] * g_b[1] + b[2] * g_b[2];
                 let g_q = g_b.map(|x| (x - bg) / s);
                 // dL/dM = -M^-T g_q q^T: row r of M^-T g_q is sum_i inv[i][r] g_q[i].
-                let t: [f32; 3] = std::array::from_fn(|r| -(inv[0][r] * g_q[0] + inv[1][r] * g_q[1] + inv[2][r] * g_q[2]));
+                let t: [f32; 3] =
+                    std::array::from_fn(|r| -(inv[0][r] * g_q[0] + inv[1][r] * g_q[1] + inv[2][r] * g_q[2]));
                 for (i, &corner) in face.iter().enumerate() {
                     let dc = &mut d_clip[corner as usize * 4..][..4];
                     dc[0] += t[0] * q[i];
@@ -208,7 +230,8 @@ impl<B: Backend> Backward<B, 2> for InterpolateBackward {
         let device = grad.device();
         let (attribute_shape, clip_shape) = (shape::<B>(&attributes), shape::<B>(&clip));
         let layout = Layout::of(&attribute_shape, &clip_shape, &shape::<B>(&raster));
-        let (a, c, r, g) = (Floats::of::<B>(&attributes), Floats::of::<B>(&clip), Floats::of::<B>(&raster), Floats::of::<B>(&grad));
+        let (a, c, r, g) =
+            (Floats::of::<B>(&attributes), Floats::of::<B>(&clip), Floats::of::<B>(&raster), Floats::of::<B>(&grad));
         let (d_attr, d_clip) = backward(a.slice(), c.slice(), r.slice(), &topology.faces, g.slice(), &layout);
         if let Some(node) = node_attributes {
             grads.register::<B>(node.id, tensor::<B>(d_attr, attribute_shape, &device));
@@ -220,21 +243,42 @@ impl<B: Backend> Backward<B, 2> for InterpolateBackward {
 }
 
 impl<B: Backend + InterpolateBackend, C: CheckpointStrategy> InterpolateBackend for Autodiff<B, C> {
-    fn interpolate(attributes: FloatTensor<Self>, clip: FloatTensor<Self>, raster: FloatTensor<Self>, topology: Arc<Topology>) -> FloatTensor<Self> {
+    fn interpolate(
+        attributes: FloatTensor<Self>,
+        clip: FloatTensor<Self>,
+        raster: FloatTensor<Self>,
+        topology: Arc<Topology>,
+    ) -> FloatTensor<Self> {
         let raster = raster.into_primitive();
         match InterpolateBackward.prepare::<C>([attributes.node(), clip.node()]).compute_bound().stateful() {
             OpsKind::Tracked(prep) => {
                 let (a, c) = (attributes.into_primitive(), clip.into_primitive());
-                let output = <B as InterpolateBackend>::interpolate(a.clone(), c.clone(), raster.clone(), topology.clone());
+                let output =
+                    <B as InterpolateBackend>::interpolate(a.clone(), c.clone(), raster.clone(), topology.clone());
                 prep.finish((a, c, raster, topology), output)
             }
-            OpsKind::UnTracked(prep) => prep.finish(<B as InterpolateBackend>::interpolate(attributes.into_primitive(), clip.into_primitive(), raster, topology)),
+            OpsKind::UnTracked(prep) => prep.finish(<B as InterpolateBackend>::interpolate(
+                attributes.into_primitive(),
+                clip.into_primitive(),
+                raster,
+                topology,
+            )),
         }
     }
 }
 
 /// Interpolates `[N, A]` or `[V, N, A]` attributes over a raster from [`super::rasterize`];
 /// differentiable in the attributes and in the clip coordinates.
-pub fn interpolate<const D: usize>(attributes: Tensor<D>, clip: Tensor<3>, raster: Tensor<4>, topology: &Arc<Topology>) -> Tensor<4> {
-    Tensor::from_dispatch(<burn::backend::Dispatch as InterpolateBackend>::interpolate(attributes.into_dispatch(), clip.into_dispatch(), raster.into_dispatch(), topology.clone()))
+pub fn interpolate<const D: usize>(
+    attributes: Tensor<D>,
+    clip: Tensor<3>,
+    raster: Tensor<4>,
+    topology: &Arc<Topology>,
+) -> Tensor<4> {
+    Tensor::from_dispatch(<burn::backend::Dispatch as InterpolateBackend>::interpolate(
+        attributes.into_dispatch(),
+        clip.into_dispatch(),
+        raster.into_dispatch(),
+        topology.clone(),
+    ))
 }

@@ -3,12 +3,12 @@
 //! from the clip coordinates, as the host forward does, and blends the corners' attributes.
 //! The backward on this backend is the host one of [`super::interpolate`].
 
+use burn_cubecl::CubeBackend;
 use burn_cubecl::cubecl;
 use burn_cubecl::cubecl::prelude::*;
 use burn_cubecl::kernel::into_contiguous;
 use burn_cubecl::ops::numeric::full_client;
 use burn_cubecl::tensor::CubeTensor;
-use burn_cubecl::CubeBackend;
 
 use std::sync::Arc;
 
@@ -71,14 +71,21 @@ fn interpolate_kernel(
     // shared is 0 or 1: shared attributes start at 0 for every view.
     let attribute_base = view * n * a * (1 - shared as usize);
     for c in 0..a {
-        output[index * a + c] = b0 * attributes[attribute_base + i0 * a + c] + b1 * attributes[attribute_base + i1 * a + c] + b2 * attributes[attribute_base + i2 * a + c];
+        output[index * a + c] = b0 * attributes[attribute_base + i0 * a + c]
+            + b1 * attributes[attribute_base + i1 * a + c]
+            + b2 * attributes[attribute_base + i2 * a + c];
     }
 }
 
 const UNITS_PER_CUBE: u32 = 256;
 
 impl InterpolateBackend for CubeBackend {
-    fn interpolate(attributes: CubeTensor, clip: CubeTensor, raster: CubeTensor, topology: Arc<Topology>) -> CubeTensor {
+    fn interpolate(
+        attributes: CubeTensor,
+        clip: CubeTensor,
+        raster: CubeTensor,
+        topology: Arc<Topology>,
+    ) -> CubeTensor {
         use burn::backend::TensorMetadata;
         let l = Layout::of(&attributes.shape().to_vec(), &clip.shape().to_vec(), &raster.shape().to_vec());
         for t in [&attributes, &clip, &raster] {
@@ -87,8 +94,16 @@ impl InterpolateBackend for CubeBackend {
         let (attributes, clip, raster) = (into_contiguous(attributes), into_contiguous(clip), into_contiguous(raster));
         let (client, device) = (clip.client.clone(), clip.device.clone());
         let face_values: Vec<u32> = topology.faces.iter().flatten().copied().collect();
-        let faces = <CubeBackend as burn::backend::ops::IntTensorOps<CubeBackend>>::int_from_data(burn::tensor::TensorData::new(face_values, [topology.faces.len(), 3]), &device);
-        let output = full_client::<f32>(client.clone(), burn::tensor::Shape::new([l.views, l.height, l.width, l.channels]), device, 0.0);
+        let faces = <CubeBackend as burn::backend::ops::IntTensorOps<CubeBackend>>::int_from_data(
+            burn::tensor::TensorData::new(face_values, [topology.faces.len(), 3]),
+            &device,
+        );
+        let output = full_client::<f32>(
+            client.clone(),
+            burn::tensor::Shape::new([l.views, l.height, l.width, l.channels]),
+            device,
+            0.0,
+        );
         let units = (l.views * l.height * l.width) as u32;
         interpolate_kernel::launch(
             &client,

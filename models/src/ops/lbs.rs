@@ -10,43 +10,67 @@
 // burn 0.22 deprecates ndarray in favour of flex; the product card targets ndarray.
 #![allow(deprecated)]
 
+use burn::backend::autodiff::Autodiff;
 use burn::backend::autodiff::checkpoint::{base::Checkpointer, strategy::CheckpointStrategy};
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
-use burn::backend::autodiff::Autodiff;
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{backend_extension, Backend, NdArray};
+use burn::backend::{Backend, NdArray, backend_extension};
 use burn::tensor::Tensor;
 
 #[cfg(feature = "wgpu")]
 use burn::backend::fusion::custom::TensorSpec;
 
-use super::host::{shape, tensor, Floats};
+use super::host::{Floats, shape, tensor};
 pub use super::lbs_cpu::{lbs_backward_slices, lbs_forward_slices};
 
 #[backend_extension(Autodiff, NdArray, Cube: cfg(feature = "wgpu"), Fusion: cfg(feature = "wgpu"))]
 pub trait LbsBackend: Backend {
     #[fusion(dtype = vertices, shape = super::lbs::output_shape(weights))]
-    fn lbs(vertices: FloatTensor<Self>, weights: FloatTensor<Self>, transforms: FloatTensor<Self>) -> FloatTensor<Self>;
+    fn lbs(vertices: FloatTensor<Self>, weights: FloatTensor<Self>, transforms: FloatTensor<Self>)
+    -> FloatTensor<Self>;
 
     /// The gradients of `lbs` for the upstream gradient `grad [B, N, 3]`, shaped as the
     /// inputs: vertices `[N, 3]`, weights `[B, N, J]`, transforms `[B, J, 3, 4]`. Those not
     /// `wanted` may come back empty (the host loops skip them).
     #[fusion(meta = super::lbs::gradient_specs)]
-    fn lbs_backward(vertices: FloatTensor<Self>, weights: FloatTensor<Self>, transforms: FloatTensor<Self>, grad: FloatTensor<Self>, wanted: [bool; 3]) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>);
+    fn lbs_backward(
+        vertices: FloatTensor<Self>,
+        weights: FloatTensor<Self>,
+        transforms: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+        wanted: [bool; 3],
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>);
 }
 
 /// Shapes of `lbs_backward`'s outputs under burn's Fusion: those of the inputs.
 #[cfg(feature = "wgpu")]
-pub(crate) fn gradient_specs(vertices: &TensorSpec, weights: &TensorSpec, transforms: &TensorSpec, _grad: &TensorSpec, _wanted: &[bool; 3]) -> (TensorSpec, TensorSpec, TensorSpec) {
+pub(crate) fn gradient_specs(
+    vertices: &TensorSpec,
+    weights: &TensorSpec,
+    transforms: &TensorSpec,
+    _grad: &TensorSpec,
+    _wanted: &[bool; 3],
+) -> (TensorSpec, TensorSpec, TensorSpec) {
     (vertices.clone(), weights.clone(), transforms.clone())
 }
 
 /// Shapes `(B, N, J)` of a call, checked.
 pub(crate) fn dims(vertices: &[usize], weights: &[usize], transforms: &[usize]) -> (usize, usize, usize) {
     assert!(vertices.len() == 2 && vertices[1] == 3, "lbs: vertices must be [N, 3], got {vertices:?}");
-    assert!(weights.len() == 3 && weights[1] == vertices[0], "lbs: weights must be [B, N, J] with N = {}, got {weights:?}", vertices[0]);
-    assert!(transforms.len() == 4 && transforms[0] == weights[0] && transforms[1] == weights[2] && transforms[2] == 3 && transforms[3] == 4, "lbs: transforms must be [B, J, 3, 4] matching weights {weights:?}, got {transforms:?}");
+    assert!(
+        weights.len() == 3 && weights[1] == vertices[0],
+        "lbs: weights must be [B, N, J] with N = {}, got {weights:?}",
+        vertices[0]
+    );
+    assert!(
+        transforms.len() == 4
+            && transforms[0] == weights[0]
+            && transforms[1] == weights[2]
+            && transforms[2] == 3
+            && transforms[3] == 4,
+        "lbs: transforms must be [B, J, 3, 4] matching weights {weights:?}, got {transforms:?}"
+    );
     (weights[0], weights[1], weights[2])
 }
 
@@ -58,7 +82,11 @@ pub(crate) fn output_shape(weights: &burn::tensor::Shape) -> burn::tensor::Shape
 }
 
 impl LbsBackend for NdArray {
-    fn lbs(vertices: FloatTensor<Self>, weights: FloatTensor<Self>, transforms: FloatTensor<Self>) -> FloatTensor<Self> {
+    fn lbs(
+        vertices: FloatTensor<Self>,
+        weights: FloatTensor<Self>,
+        transforms: FloatTensor<Self>,
+    ) -> FloatTensor<Self> {
         use burn::backend::TensorMetadata;
         let device = vertices.device();
         let d = dims(&shape::<Self>(&vertices), &shape::<Self>(&weights), &shape::<Self>(&transforms));
@@ -66,14 +94,27 @@ impl LbsBackend for NdArray {
         tensor::<Self>(lbs_forward_slices(v.slice(), w.slice(), t.slice(), d), vec![d.0, d.1, 3], &device)
     }
 
-    fn lbs_backward(vertices: FloatTensor<Self>, weights: FloatTensor<Self>, transforms: FloatTensor<Self>, grad: FloatTensor<Self>, wanted: [bool; 3]) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+    fn lbs_backward(
+        vertices: FloatTensor<Self>,
+        weights: FloatTensor<Self>,
+        transforms: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+        wanted: [bool; 3],
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
         use burn::backend::TensorMetadata;
         let device = grad.device();
         let (vs, ws, ts) = (shape::<Self>(&vertices), shape::<Self>(&weights), shape::<Self>(&transforms));
         let d = dims(&vs, &ws, &ts);
-        let (v, w, t, g) = (Floats::of::<Self>(&vertices), Floats::of::<Self>(&weights), Floats::of::<Self>(&transforms), Floats::of::<Self>(&grad));
+        let (v, w, t, g) = (
+            Floats::of::<Self>(&vertices),
+            Floats::of::<Self>(&weights),
+            Floats::of::<Self>(&transforms),
+            Floats::of::<Self>(&grad),
+        );
         let (dv, dw, dt) = lbs_backward_slices(v.slice(), w.slice(), t.slice(), g.slice(), d, wanted);
-        let make = |values: Vec<f32>, shape: Vec<usize>, wanted: bool| tensor::<Self>(values, if wanted { shape } else { vec![0] }, &device);
+        let make = |values: Vec<f32>, shape: Vec<usize>, wanted: bool| {
+            tensor::<Self>(values, if wanted { shape } else { vec![0] }, &device)
+        };
         (make(dv, vs, wanted[0]), make(dw, ws, wanted[1]), make(dt, ts, wanted[2]))
     }
 }
@@ -99,21 +140,41 @@ impl<B: Backend + LbsBackend> Backward<B, 3> for LbsBackward {
 }
 
 impl<B: Backend + LbsBackend, C: CheckpointStrategy> LbsBackend for Autodiff<B, C> {
-    fn lbs(vertices: FloatTensor<Self>, weights: FloatTensor<Self>, transforms: FloatTensor<Self>) -> FloatTensor<Self> {
-        match LbsBackward.prepare::<C>([vertices.node(), weights.node(), transforms.node()]).compute_bound().stateful() {
+    fn lbs(
+        vertices: FloatTensor<Self>,
+        weights: FloatTensor<Self>,
+        transforms: FloatTensor<Self>,
+    ) -> FloatTensor<Self> {
+        match LbsBackward.prepare::<C>([vertices.node(), weights.node(), transforms.node()]).compute_bound().stateful()
+        {
             OpsKind::Tracked(prep) => {
-                let (v, w, t) = (vertices.primitive().clone(), weights.primitive().clone(), transforms.primitive().clone());
+                let (v, w, t) =
+                    (vertices.primitive().clone(), weights.primitive().clone(), transforms.primitive().clone());
                 let output = B::lbs(v.clone(), w.clone(), t.clone());
                 prep.finish((v, w, t), output)
             }
-            OpsKind::UnTracked(prep) => prep.finish(B::lbs(vertices.into_primitive(), weights.into_primitive(), transforms.into_primitive())),
+            OpsKind::UnTracked(prep) => {
+                prep.finish(B::lbs(vertices.into_primitive(), weights.into_primitive(), transforms.into_primitive()))
+            }
         }
     }
 
     /// Gradients as constants of the graph (no gradients of gradients).
-    fn lbs_backward(vertices: FloatTensor<Self>, weights: FloatTensor<Self>, transforms: FloatTensor<Self>, grad: FloatTensor<Self>, wanted: [bool; 3]) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+    fn lbs_backward(
+        vertices: FloatTensor<Self>,
+        weights: FloatTensor<Self>,
+        transforms: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+        wanted: [bool; 3],
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
         use burn::backend::AutodiffBackend;
-        let (dv, dw, dt) = B::lbs_backward(Self::inner(vertices), Self::inner(weights), Self::inner(transforms), Self::inner(grad), wanted);
+        let (dv, dw, dt) = B::lbs_backward(
+            Self::inner(vertices),
+            Self::inner(weights),
+            Self::inner(transforms),
+            Self::inner(grad),
+            wanted,
+        );
         (Self::from_inner(dv), Self::from_inner(dw), Self::from_inner(dt))
     }
 }
@@ -132,5 +193,9 @@ pub fn lbs_composite(vertices: Tensor<2>, weights: Tensor<3>, transforms: Tensor
 /// Linear blend skinning `[B, N, 3]` on any compiled device: fused loops on ndarray, the
 /// CubeCL kernel on wgpu, with the hand-written backward under autodiff.
 pub fn lbs(vertices: Tensor<2>, weights: Tensor<3>, transforms: Tensor<4>) -> Tensor<3> {
-    Tensor::from_dispatch(<burn::backend::Dispatch as LbsBackend>::lbs(vertices.into_dispatch(), weights.into_dispatch(), transforms.into_dispatch()))
+    Tensor::from_dispatch(<burn::backend::Dispatch as LbsBackend>::lbs(
+        vertices.into_dispatch(),
+        weights.into_dispatch(),
+        transforms.into_dispatch(),
+    ))
 }

@@ -20,11 +20,39 @@ const ROWS: usize = 2048;
 /// `csb`) into row-major `C [m, n]`. `C` may be uninitialised: with beta = 0 the kernels
 /// only write it, which spares a zeroing pass over outputs as large as the weights.
 #[allow(clippy::too_many_arguments)]
-fn gemm(m: usize, k: usize, n: usize, a: &[f32], rsa: isize, csa: isize, b: &[f32], rsb: isize, csb: isize, c: &mut [MaybeUninit<f32>]) {
+fn gemm(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    rsa: isize,
+    csa: isize,
+    b: &[f32],
+    rsb: isize,
+    csb: isize,
+    c: &mut [MaybeUninit<f32>],
+) {
     assert!(c.len() >= m * n);
     // SAFETY: the extents given cover only elements inside `a`, `b` and `c` (checked by the
     // callers' shapes); `c` is exclusively borrowed and, with beta = 0, written, never read.
-    unsafe { matrixmultiply::sgemm(m, k, n, 1.0, a.as_ptr(), rsa, csa, b.as_ptr(), rsb, csb, 0.0, c.as_mut_ptr().cast(), n as isize, 1) }
+    unsafe {
+        matrixmultiply::sgemm(
+            m,
+            k,
+            n,
+            1.0,
+            a.as_ptr(),
+            rsa,
+            csa,
+            b.as_ptr(),
+            rsb,
+            csb,
+            0.0,
+            c.as_mut_ptr().cast(),
+            n as isize,
+            1,
+        )
+    }
 }
 
 /// A vector of `len` values, every one of which `fill` writes, without zeroing it first.
@@ -120,7 +148,8 @@ pub fn lbs_forward_slices(v: &[f32], w: &[f32], t: &[f32], (b, n, j): (usize, us
                 for_each_blended(w_rows, &t[bi * j..][..j], true, |r, m| {
                     let p = &v[(n0 + r) * 3..][..3];
                     for i in 0..3 {
-                        rows_out[r * 3 + i].write(m[4 * i] * p[0] + m[4 * i + 1] * p[1] + m[4 * i + 2] * p[2] + m[4 * i + 3]);
+                        rows_out[r * 3 + i]
+                            .write(m[4 * i] * p[0] + m[4 * i + 1] * p[1] + m[4 * i + 2] * p[2] + m[4 * i + 3]);
                     }
                 });
             });
@@ -134,7 +163,14 @@ pub fn lbs_forward_slices(v: &[f32], w: &[f32], t: &[f32], (b, n, j): (usize, us
 /// their own `dT` and `dV` parts, summed afterwards; nothing of size `[B, N, 3, 4]` is kept.
 /// Only the gradients asked for in `wanted` (vertices, weights, transforms) are computed; the
 /// others come back empty (training never differentiates the template, so it skips `dV`).
-pub fn lbs_backward_slices(v: &[f32], w: &[f32], t: &[f32], g: &[f32], (b, n, j): (usize, usize, usize), wanted: [bool; 3]) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+pub fn lbs_backward_slices(
+    v: &[f32],
+    w: &[f32],
+    t: &[f32],
+    g: &[f32],
+    (b, n, j): (usize, usize, usize),
+    wanted: [bool; 3],
+) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
     let [want_v, want_w, want_t] = wanted;
     let chunk = |bi: usize, n0: usize, dw_rows: &mut [MaybeUninit<f32>]| {
         let rows = ROWS.min(n - n0);
@@ -178,7 +214,9 @@ pub fn lbs_backward_slices(v: &[f32], w: &[f32], t: &[f32], g: &[f32], (b, n, j)
             partials = dw
                 .par_chunks_mut(n * j)
                 .enumerate()
-                .flat_map(|(bi, pose_dw)| pose_dw.par_chunks_mut(ROWS * j).enumerate().map(move |(c, dw_rows)| chunk(bi, c * ROWS, dw_rows)))
+                .flat_map(|(bi, pose_dw)| {
+                    pose_dw.par_chunks_mut(ROWS * j).enumerate().map(move |(c, dw_rows)| chunk(bi, c * ROWS, dw_rows))
+                })
                 .collect();
         })
     } else {

@@ -20,7 +20,14 @@ fn transformed(transforms: &Tensor<f32>, at: usize, x: f32, y: f32, z: f32) -> f
 }
 
 #[cube(launch)]
-fn lbs_kernel(vertices: &Tensor<f32>, weights: &Tensor<f32>, transforms: &Tensor<f32>, output: &mut Tensor<f32>, vertex_count: u32, joint_count: u32) {
+fn lbs_kernel(
+    vertices: &Tensor<f32>,
+    weights: &Tensor<f32>,
+    transforms: &Tensor<f32>,
+    output: &mut Tensor<f32>,
+    vertex_count: u32,
+    joint_count: u32,
+) {
     let index = ABSOLUTE_POS;
     let n = vertex_count as usize;
     let j = joint_count as usize;
@@ -48,7 +55,14 @@ fn lbs_kernel(vertices: &Tensor<f32>, weights: &Tensor<f32>, transforms: &Tensor
 }
 
 #[cube(launch)]
-fn lbs_weights_grad_kernel(vertices: &Tensor<f32>, transforms: &Tensor<f32>, grad: &Tensor<f32>, output: &mut Tensor<f32>, vertex_count: u32, joint_count: u32) {
+fn lbs_weights_grad_kernel(
+    vertices: &Tensor<f32>,
+    transforms: &Tensor<f32>,
+    grad: &Tensor<f32>,
+    output: &mut Tensor<f32>,
+    vertex_count: u32,
+    joint_count: u32,
+) {
     let index = ABSOLUTE_POS;
     let n = vertex_count as usize;
     let j = joint_count as usize;
@@ -65,12 +79,22 @@ fn lbs_weights_grad_kernel(vertices: &Tensor<f32>, transforms: &Tensor<f32>, gra
     let g2 = grad[index * 3 + 2];
     for k in 0..j {
         let t = (pose * j + k) * 12;
-        output[index * j + k] = g0 * transformed(transforms, t, x, y, z) + g1 * transformed(transforms, t + 4, x, y, z) + g2 * transformed(transforms, t + 8, x, y, z);
+        output[index * j + k] = g0 * transformed(transforms, t, x, y, z)
+            + g1 * transformed(transforms, t + 4, x, y, z)
+            + g2 * transformed(transforms, t + 8, x, y, z);
     }
 }
 
 #[cube(launch)]
-fn lbs_vertices_grad_kernel(weights: &Tensor<f32>, transforms: &Tensor<f32>, grad: &Tensor<f32>, output: &mut Tensor<f32>, pose_count: u32, vertex_count: u32, joint_count: u32) {
+fn lbs_vertices_grad_kernel(
+    weights: &Tensor<f32>,
+    transforms: &Tensor<f32>,
+    grad: &Tensor<f32>,
+    output: &mut Tensor<f32>,
+    pose_count: u32,
+    vertex_count: u32,
+    joint_count: u32,
+) {
     let vertex = ABSOLUTE_POS;
     let n = vertex_count as usize;
     let j = joint_count as usize;
@@ -100,7 +124,16 @@ fn lbs_vertices_grad_kernel(weights: &Tensor<f32>, transforms: &Tensor<f32>, gra
 
 /// `partial [C, B, J, 12]`: chunk `c`'s share `sum_{n in c} W_bnj X_bn` of `dT_bj`.
 #[cube(launch)]
-fn lbs_transforms_partial_kernel(vertices: &Tensor<f32>, weights: &Tensor<f32>, grad: &Tensor<f32>, partial: &mut Tensor<f32>, pose_count: u32, vertex_count: u32, joint_count: u32, chunk: u32) {
+fn lbs_transforms_partial_kernel(
+    vertices: &Tensor<f32>,
+    weights: &Tensor<f32>,
+    grad: &Tensor<f32>,
+    partial: &mut Tensor<f32>,
+    pose_count: u32,
+    vertex_count: u32,
+    joint_count: u32,
+    chunk: u32,
+) {
     let index = ABSOLUTE_POS;
     let n = vertex_count as usize;
     let j = joint_count as usize;
@@ -164,13 +197,20 @@ fn cubes(units: usize) -> CubeCount {
 impl LbsBackend for burn_cubecl::CubeBackend {
     fn lbs(vertices: CubeTensor, weights: CubeTensor, transforms: CubeTensor) -> CubeTensor {
         use burn::backend::TensorMetadata;
-        let (b, n, j) = super::lbs::dims(&vertices.shape().to_vec(), &weights.shape().to_vec(), &transforms.shape().to_vec());
+        let (b, n, j) =
+            super::lbs::dims(&vertices.shape().to_vec(), &weights.shape().to_vec(), &transforms.shape().to_vec());
         for t in [&vertices, &weights, &transforms] {
             assert_eq!(t.dtype, burn::tensor::DType::F32, "lbs: the kernel works on f32 tensors");
         }
-        let (vertices, weights, transforms) = (into_contiguous(vertices), into_contiguous(weights), into_contiguous(transforms));
+        let (vertices, weights, transforms) =
+            (into_contiguous(vertices), into_contiguous(weights), into_contiguous(transforms));
         let client = vertices.client.clone();
-        let output = empty_device_dtype(client.clone(), vertices.device.clone(), burn::tensor::Shape::new([b, n, 3]), vertices.dtype);
+        let output = empty_device_dtype(
+            client.clone(),
+            vertices.device.clone(),
+            burn::tensor::Shape::new([b, n, 3]),
+            vertices.dtype,
+        );
         let units = b * n;
         lbs_kernel::launch(
             &client,
@@ -188,13 +228,23 @@ impl LbsBackend for burn_cubecl::CubeBackend {
 
     /// All three gradients, whatever `wanted` says: each is one small kernel here, and the
     /// shapes must be those the Fusion wrapper announced (`super::lbs::gradient_specs`).
-    fn lbs_backward(vertices: CubeTensor, weights: CubeTensor, transforms: CubeTensor, grad: CubeTensor, _wanted: [bool; 3]) -> (CubeTensor, CubeTensor, CubeTensor) {
+    fn lbs_backward(
+        vertices: CubeTensor,
+        weights: CubeTensor,
+        transforms: CubeTensor,
+        grad: CubeTensor,
+        _wanted: [bool; 3],
+    ) -> (CubeTensor, CubeTensor, CubeTensor) {
         use burn::backend::TensorMetadata;
-        let (b, n, j) = super::lbs::dims(&vertices.shape().to_vec(), &weights.shape().to_vec(), &transforms.shape().to_vec());
+        let (b, n, j) =
+            super::lbs::dims(&vertices.shape().to_vec(), &weights.shape().to_vec(), &transforms.shape().to_vec());
         assert_eq!(grad.shape().to_vec(), vec![b, n, 3], "lbs backward: the upstream gradient must be [B, N, 3]");
-        let (vertices, weights, transforms, grad) = (into_contiguous(vertices), into_contiguous(weights), into_contiguous(transforms), into_contiguous(grad));
+        let (vertices, weights, transforms, grad) =
+            (into_contiguous(vertices), into_contiguous(weights), into_contiguous(transforms), into_contiguous(grad));
         let (client, device, dtype) = (vertices.client.clone(), vertices.device.clone(), vertices.dtype);
-        let empty = |dims: Vec<usize>| empty_device_dtype(client.clone(), device.clone(), burn::tensor::Shape::from(dims), dtype);
+        let empty = |dims: Vec<usize>| {
+            empty_device_dtype(client.clone(), device.clone(), burn::tensor::Shape::from(dims), dtype)
+        };
         let dw = empty(vec![b, n, j]);
         lbs_weights_grad_kernel::launch(
             &client,
@@ -236,7 +286,14 @@ impl LbsBackend for burn_cubecl::CubeBackend {
             VERTICES_PER_CHUNK as u32,
         );
         let dt = empty(vec![b, j, 3, 4]);
-        sum_chunks_kernel::launch(&client, cubes(b * j * 12), CubeDim::new_1d(UNITS_PER_CUBE), partial.into_tensor_arg(), dt.clone().into_tensor_arg(), chunks as u32);
+        sum_chunks_kernel::launch(
+            &client,
+            cubes(b * j * 12),
+            CubeDim::new_1d(UNITS_PER_CUBE),
+            partial.into_tensor_arg(),
+            dt.clone().into_tensor_arg(),
+            chunks as u32,
+        );
         (dv, dw, dt)
     }
 }

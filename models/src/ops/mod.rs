@@ -19,4 +19,4 @@ pub use host::Topology;
 pub use interpolate::interpolate;
 pub use lbs::{lbs, lbs_composite};
 pub use rasterize::rasterize;
-pub use silhouette::{silhouette_loss, SilhouetteTarget, SilhouetteTargets};
+pub use silhouette::{SilhouetteTarget, SilhouetteTargets, silhouette_loss};

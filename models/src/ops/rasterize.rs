@@ -10,13 +10,13 @@
 
 use std::sync::Arc;
 
-use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::Autodiff;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{backend_extension, Backend, NdArray, TensorMetadata};
+use burn::backend::{Backend, NdArray, TensorMetadata, backend_extension};
 use burn::tensor::Tensor;
 
-use super::host::{shape, tensor, Floats, Topology};
+use super::host::{Floats, Topology, shape, tensor};
 
 #[backend_extension(Autodiff, NdArray, Cube: cfg(feature = "wgpu"), Fusion: cfg(feature = "wgpu"))]
 pub trait RasterizeBackend: Backend {
@@ -46,5 +46,10 @@ impl<B: Backend + RasterizeBackend, C: CheckpointStrategy> RasterizeBackend for 
 
 /// Rasterises `[V, N, 4]` clip coordinates (see `vinecs::Camera::clip`) into `[V, H, W, 4]`.
 pub fn rasterize(clip: Tensor<3>, topology: &Arc<Topology>, height: usize, width: usize) -> Tensor<4> {
-    Tensor::from_dispatch(<burn::backend::Dispatch as RasterizeBackend>::rasterize(clip.into_dispatch(), topology.clone(), height, width))
+    Tensor::from_dispatch(<burn::backend::Dispatch as RasterizeBackend>::rasterize(
+        clip.into_dispatch(),
+        topology.clone(),
+        height,
+        width,
+    ))
 }

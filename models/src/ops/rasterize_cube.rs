@@ -10,12 +10,12 @@
 //!
 //! Only 32-bit integer atomics exist on this path, hence the key instead of a float minimum.
 
+use burn_cubecl::CubeBackend;
 use burn_cubecl::cubecl;
 use burn_cubecl::cubecl::prelude::*;
 use burn_cubecl::kernel::into_contiguous;
 use burn_cubecl::ops::numeric::full_client;
 use burn_cubecl::tensor::CubeTensor;
-use burn_cubecl::CubeBackend;
 
 use std::sync::Arc;
 
@@ -124,7 +124,12 @@ fn raster_pass(
             let e1 = a1 * px + o1;
             let e2 = a2 * px + o2;
             let z = da * px + depth_offset;
-            if e0 >= f32::new(0.0) && e1 >= f32::new(0.0) && e2 >= f32::new(0.0) && z >= f32::new(-1.0) && z <= f32::new(1.0) {
+            if e0 >= f32::new(0.0)
+                && e1 >= f32::new(0.0)
+                && e2 >= f32::new(0.0)
+                && z >= f32::new(-1.0)
+                && z <= f32::new(1.0)
+            {
                 let k = view * pixels + (y * width + x) as usize;
                 let key = depth_key(z);
                 if pass == 0 {
@@ -160,11 +165,15 @@ impl RasterizeBackend for CubeBackend {
         let clip = into_contiguous(clip);
         let (client, device) = (clip.client.clone(), clip.device.clone());
         let face_values: Vec<u32> = topology.faces.iter().flatten().copied().collect();
-        let faces = <CubeBackend as burn::backend::ops::IntTensorOps<CubeBackend>>::int_from_data(burn::tensor::TensorData::new(face_values, [topology.faces.len(), 3]), &device);
+        let faces = <CubeBackend as burn::backend::ops::IntTensorOps<CubeBackend>>::int_from_data(
+            burn::tensor::TensorData::new(face_values, [topology.faces.len(), 3]),
+            &device,
+        );
         let shape = burn::tensor::Shape::new([views, height, width]);
         let depth = full_client::<u32>(client.clone(), shape.clone(), device.clone(), u32::MAX);
         let ids = full_client::<u32>(client.clone(), shape, device.clone(), u32::MAX);
-        let output = full_client::<f32>(client.clone(), burn::tensor::Shape::new([views, height, width, 4]), device, 0.0);
+        let output =
+            full_client::<f32>(client.clone(), burn::tensor::Shape::new([views, height, width, 4]), device, 0.0);
         let units = (views * topology.faces.len()) as u32;
         for pass in 0..3u32 {
             raster_pass::launch(

@@ -28,17 +28,17 @@
 
 use std::sync::Arc;
 
+use burn::backend::autodiff::Autodiff;
 use burn::backend::autodiff::checkpoint::{base::Checkpointer, strategy::CheckpointStrategy};
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
-use burn::backend::autodiff::Autodiff;
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{backend_extension, Backend, NdArray, TensorMetadata};
+use burn::backend::{Backend, NdArray, TensorMetadata, backend_extension};
 use burn::tensor::Tensor;
 use rayon::prelude::*;
 use vinecs::distance_transform::SilhouetteDistances;
 
-use super::host::{shape, tensor, Floats, Topology};
+use super::host::{Floats, Topology, shape, tensor};
 
 /// One view's target silhouette.
 #[derive(Debug)]
@@ -106,7 +106,12 @@ pub struct SilhouetteTargets {
 #[backend_extension(Autodiff, NdArray, Cube: cfg(feature = "wgpu"), Fusion: cfg(feature = "wgpu"))]
 pub trait SilhouetteBackend: Backend {
     #[fusion(default)]
-    fn silhouette_loss(clip: FloatTensor<Self>, raster: FloatTensor<Self>, topology: Arc<Topology>, targets: Arc<SilhouetteTargets>) -> FloatTensor<Self> {
+    fn silhouette_loss(
+        clip: FloatTensor<Self>,
+        raster: FloatTensor<Self>,
+        topology: Arc<Topology>,
+        targets: Arc<SilhouetteTargets>,
+    ) -> FloatTensor<Self> {
         let (dims, device) = (shape::<Self>(&clip), clip.device());
         let (c, r) = (Floats::of::<Self>(&clip), Floats::of::<Self>(&raster));
         let (loss, _) = loss_and_gradient(c.slice(), &dims, r.slice(), &topology, &targets);
@@ -120,7 +125,14 @@ impl SilhouetteBackend for NdArray {}
 impl SilhouetteBackend for burn::backend::Cube {}
 
 /// Outline vertices of one view with their outward normals (unit, image space).
-fn outline(pixels: &[[f32; 2]], valid: &[bool], raster: &[f32], topology: &Topology, width: usize, height: usize) -> Vec<(usize, [f32; 2])> {
+fn outline(
+    pixels: &[[f32; 2]],
+    valid: &[bool],
+    raster: &[f32],
+    topology: &Topology,
+    width: usize,
+    height: usize,
+) -> Vec<(usize, [f32; 2])> {
     let faces = &topology.faces;
     let orientation: Vec<f32> = faces
         .iter()
@@ -134,7 +146,8 @@ fn outline(pixels: &[[f32; 2]], valid: &[bool], raster: &[f32], topology: &Topol
         .collect();
     let mut normals = vec![[0f32; 2]; pixels.len()];
     for &(a, b, f, g) in &topology.edges {
-        let contour = orientation[f as usize] != 0.0 && (g == u32::MAX || orientation[f as usize] != orientation[g as usize]);
+        let contour =
+            orientation[f as usize] != 0.0 && (g == u32::MAX || orientation[f as usize] != orientation[g as usize]);
         if !contour {
             continue;
         }
@@ -155,7 +168,11 @@ fn outline(pixels: &[[f32; 2]], valid: &[bool], raster: &[f32], topology: &Topol
         (-1..=1).any(|dy| {
             (-1..=1).any(|dx| {
                 let (u, v) = (x + dx, y + dy);
-                u < 0 || v < 0 || u >= width as i64 || v >= height as i64 || raster[(v as usize * width + u as usize) * 4 + 3] <= 0.0
+                u < 0
+                    || v < 0
+                    || u >= width as i64
+                    || v >= height as i64
+                    || raster[(v as usize * width + u as usize) * 4 + 3] <= 0.0
             })
         })
     };
@@ -172,7 +189,14 @@ fn outline(pixels: &[[f32; 2]], valid: &[bool], raster: &[f32], topology: &Topol
 }
 
 /// One view: the loss `L_c` and its gradient with respect to the pixel positions.
-fn view_terms(pixels: &[[f32; 2]], valid: &[bool], raster: &[f32], topology: &Topology, target: &SilhouetteTarget, targets: &SilhouetteTargets) -> (f64, Vec<[f32; 2]>) {
+fn view_terms(
+    pixels: &[[f32; 2]],
+    valid: &[bool],
+    raster: &[f32],
+    topology: &Topology,
+    target: &SilhouetteTarget,
+    targets: &SilhouetteTargets,
+) -> (f64, Vec<[f32; 2]>) {
     let (w, h) = (target.width, target.height);
     let mut grad = vec![[0f32; 2]; pixels.len()];
     let outline = outline(pixels, valid, raster, topology, w, h);
@@ -213,7 +237,13 @@ fn view_terms(pixels: &[[f32; 2]], valid: &[bool], raster: &[f32], topology: &To
 }
 
 /// The loss (in f64, for finite-difference checks) and its gradient `[V, N, 4]` with respect to the clip coordinates.
-pub fn loss_and_gradient(clip: &[f32], dims: &[usize], raster: &[f32], topology: &Topology, targets: &SilhouetteTargets) -> (f64, Vec<f32>) {
+pub fn loss_and_gradient(
+    clip: &[f32],
+    dims: &[usize],
+    raster: &[f32],
+    topology: &Topology,
+    targets: &SilhouetteTargets,
+) -> (f64, Vec<f32>) {
     assert!(dims.len() == 3 && dims[2] == 4, "silhouette_loss: clip must be [V, N, 4], got {dims:?}");
     let (views, n) = (dims[0], dims[1]);
     assert_eq!(targets.views.len(), views, "silhouette_loss: {} targets for {views} views", targets.views.len());
@@ -262,7 +292,12 @@ impl<B: Backend> Backward<B, 1> for SilhouetteBackward {
 }
 
 impl<B: Backend + SilhouetteBackend, C: CheckpointStrategy> SilhouetteBackend for Autodiff<B, C> {
-    fn silhouette_loss(clip: FloatTensor<Self>, raster: FloatTensor<Self>, topology: Arc<Topology>, targets: Arc<SilhouetteTargets>) -> FloatTensor<Self> {
+    fn silhouette_loss(
+        clip: FloatTensor<Self>,
+        raster: FloatTensor<Self>,
+        topology: Arc<Topology>,
+        targets: Arc<SilhouetteTargets>,
+    ) -> FloatTensor<Self> {
         let raster = raster.into_primitive();
         match SilhouetteBackward.prepare::<C>([clip.node()]).compute_bound().stateful() {
             OpsKind::Tracked(prep) => {
@@ -272,12 +307,24 @@ impl<B: Backend + SilhouetteBackend, C: CheckpointStrategy> SilhouetteBackend fo
                 let (loss, grad) = loss_and_gradient(c.slice(), &dims, r.slice(), &topology, &targets);
                 prep.finish(tensor::<B>(grad, dims, &device), tensor::<B>(vec![loss as f32], vec![1], &device))
             }
-            OpsKind::UnTracked(prep) => prep.finish(B::silhouette_loss(clip.into_primitive(), raster, topology, targets)),
+            OpsKind::UnTracked(prep) => {
+                prep.finish(B::silhouette_loss(clip.into_primitive(), raster, topology, targets))
+            }
         }
     }
 }
 
 /// The silhouette loss `[1]` of clip coordinates `[V, N, 4]` against one target per view.
-pub fn silhouette_loss(clip: Tensor<3>, raster: Tensor<4>, topology: &Arc<Topology>, targets: &Arc<SilhouetteTargets>) -> Tensor<1> {
-    Tensor::from_dispatch(<burn::backend::Dispatch as SilhouetteBackend>::silhouette_loss(clip.into_dispatch(), raster.into_dispatch(), topology.clone(), targets.clone()))
+pub fn silhouette_loss(
+    clip: Tensor<3>,
+    raster: Tensor<4>,
+    topology: &Arc<Topology>,
+    targets: &Arc<SilhouetteTargets>,
+) -> Tensor<1> {
+    Tensor::from_dispatch(<burn::backend::Dispatch as SilhouetteBackend>::silhouette_loss(
+        clip.into_dispatch(),
+        raster.into_dispatch(),
+        topology.clone(),
+        targets.clone(),
+    ))
 }

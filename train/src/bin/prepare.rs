@@ -7,9 +7,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use vinecs_datasets::{default_capture, Capture};
+use vinecs_datasets::{Capture, default_capture};
 use vinecs_train::figures::{paint_weights, turntable};
-use vinecs_train::prepare::{prepare, PrepareOptions};
+use vinecs_train::prepare::{PrepareOptions, prepare};
 
 #[derive(Parser, Debug)]
 #[command(about = "Prepare the canonical character of a capture: template, initial skinning, labels, geodesics")]
