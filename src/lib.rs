@@ -7,6 +7,7 @@ pub mod camera;
 pub mod closest_point;
 pub mod decimate;
 pub mod distance_transform;
+pub mod dual_quaternion_skinning;
 pub mod geodesic;
 pub mod laplacian;
 pub mod lbs;
@@ -17,6 +18,7 @@ pub mod raycast;
 pub mod skeleton;
 pub mod topology;
 pub mod visibility;
+pub mod weight_transfer;
 
 pub use camera::Camera;
 pub use mesh::TriMesh;

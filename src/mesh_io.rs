@@ -32,7 +32,9 @@ pub fn read_mesh(path: &Path) -> Result<TriMesh, MeshIoError> {
     let mesh = match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
         Some("obj") => read_obj(path)?,
         Some("ply") => read_ply(path)?,
-        _ => return Err(MeshIoError::Extension { path: path.to_path_buf() }),
+        _ => {
+            return Err(MeshIoError::Extension { path: path.to_path_buf() });
+        }
     };
     mesh.validate().map_err(|e| MeshIoError::Invalid { path: path.to_path_buf(), message: e.to_string() })?;
     Ok(mesh)
@@ -59,7 +61,9 @@ pub fn read_obj(path: &Path) -> Result<TriMesh, MeshIoError> {
         let line = line.map_err(io_err(path))?;
         let parse = |message: String| MeshIoError::Parse { path: path.to_path_buf(), line: number + 1, message };
         let mut tokens = line.split_whitespace();
-        let Some(keyword) = tokens.next() else { continue };
+        let Some(keyword) = tokens.next() else {
+            continue;
+        };
         let rest: Vec<&str> = tokens.collect();
         let floats = |rest: &[&str]| -> Result<Vec<f32>, MeshIoError> {
             rest.iter().map(|t| t.parse::<f32>().map_err(|_| parse(format!("'{t}' is not a number")))).collect()
@@ -70,7 +74,9 @@ pub fn read_obj(path: &Path) -> Result<TriMesh, MeshIoError> {
                 match values.len() {
                     3 | 4 => {}
                     6 => colors.push(Vec3::new(values[3], values[4], values[5])),
-                    n => return Err(parse(format!("vertex has {n} numbers, expected 'v x y z' or 'v x y z r g b'"))),
+                    n => {
+                        return Err(parse(format!("vertex has {n} numbers, expected 'v x y z' or 'v x y z r g b'")));
+                    }
                 }
                 if values.len() != 6 && !colors.is_empty() {
                     return Err(parse("vertex without colour in a file whose other vertices have colours".into()));

@@ -173,7 +173,9 @@ fn rasterize_into(
             let t = setups[id as usize].as_ref().unwrap();
             let (y0, y1) = (t.y_range.0.max(row0), t.y_range.1.min(row0 + rows));
             for y in y0..y1 {
-                let Some((x0, x1, offsets, depth_offset)) = row_span(t, y as f32 + 0.5) else { continue };
+                let Some((x0, x1, offsets, depth_offset)) = row_span(t, y as f32 + 0.5) else {
+                    continue;
+                };
                 let row = (y - row0) * width;
                 for x in x0..x1 {
                     let px = x as f32 + 0.5 - t.origin[0];

@@ -32,7 +32,9 @@ fn inside_fraction(capture: &Capture) -> (f64, f64) {
             let cam = &capture.cameras[camera];
             for &p in &gt.positions {
                 total += 1;
-                let Some((pixel, _)) = cam.project(p) else { continue };
+                let Some((pixel, _)) = cam.project(p) else {
+                    continue;
+                };
                 let (x, y) = (pixel.x.floor() as i64, pixel.y.floor() as i64);
                 exact += at(x, y) as usize;
                 near += (-1..=1).any(|dy| (-1..=1).any(|dx| at(x + dx, y + dy))) as usize;
@@ -110,5 +112,52 @@ fn distance_transforms_are_cached_and_reused() {
     for (k, &m) in mask.data.iter().enumerate() {
         assert_eq!(m, first.outside[k] == 0.0);
         assert_eq!(!m, first.inside[k] == 0.0);
+    }
+}
+
+#[test]
+fn dual_quaternion_ground_truth_needs_pose_dependent_weights() {
+    use vinecs_datasets::generator::{Deformation, GroundTruthFrames, TEMPLATE_WEIGHTS, read_weights};
+    let dir = tempfile::tempdir().unwrap();
+    let character = cesium_man().unwrap();
+    let mut captures = Vec::new();
+    for deform in [Deformation::Lbs, Deformation::Dqs] {
+        let out = dir.path().join(format!("{deform:?}"));
+        let options = GeneratorOptions {
+            train_frames: 3,
+            test_frames: 3,
+            views: 2,
+            resolution: 64,
+            motion: MotionSource::Random,
+            deform,
+            gt_frames: GroundTruthFrames::All,
+            ..GeneratorOptions::default()
+        };
+        generate(&character, &options, &out, false).unwrap();
+        captures.push(Capture::open(&out).unwrap());
+    }
+    let j = character.skeleton.len();
+    // The true weights are written in the template's vertex order.
+    let template = captures[0].template().unwrap().unwrap();
+    assert_eq!(
+        read_weights(&captures[0].root.join(TEMPLATE_WEIGHTS), template.vertex_count(), j).unwrap(),
+        character.weights
+    );
+    // Every frame has a surface with --gt-frames all; DQS moves blended regions away from LBS
+    // (random poses bend joints far enough for millimetres), rigid regions not at all.
+    for frame in 0..6u32 {
+        let (lbs, dqs) = (captures[0].gt(frame).unwrap().unwrap(), captures[1].gt(frame).unwrap().unwrap());
+        let distances: Vec<f32> = lbs.positions.iter().zip(&dqs.positions).map(|(a, b)| a.distance(*b)).collect();
+        let largest = distances.iter().copied().fold(0.0, f32::max);
+        let median = {
+            let mut d = distances.clone();
+            d.sort_by(f32::total_cmp);
+            d[d.len() / 2]
+        };
+        assert!(largest > 2e-3, "frame {frame}: DQS within {largest} m of LBS everywhere");
+        assert!(
+            median < largest / 4.0,
+            "frame {frame}: DQS moved most of the body (median {median} m, largest {largest} m)"
+        );
     }
 }

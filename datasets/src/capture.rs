@@ -419,7 +419,9 @@ fn read_skeleton(file: &Path) -> Result<Skeleton, CaptureError> {
         }
         let parent = match (i, j.parent) {
             (0, -1) => None,
-            (0, p) => return Err(CaptureError::field(file, field("parent"), "-1 (the first joint is the root)", p)),
+            (0, p) => {
+                return Err(CaptureError::field(file, field("parent"), "-1 (the first joint is the root)", p));
+            }
             (_, p) if p >= 0 && (p as usize) < i => Some(p as usize),
             (_, p) => {
                 return Err(CaptureError::field(

@@ -13,7 +13,7 @@ pub const CESIUM_MAN_ATTRIBUTION: &str =
     "\"CesiumMan\" by Cesium, from the Khronos Group glTF Sample Models, licensed under CC-BY 4.0";
 
 /// Bump when the generator's output for the default options changes, so caches refresh.
-const DEFAULT_CAPTURE_VERSION: u32 = 1;
+const DEFAULT_CAPTURE_VERSION: u32 = 2;
 const COMPLETE_MARKER: &str = "generator.json";
 
 pub fn cesium_man() -> Result<Character, CharacterError> {

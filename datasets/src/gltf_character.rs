@@ -430,7 +430,9 @@ fn read_clip(animation: &gltf::Animation, buffers: &[gltf::buffer::Data]) -> Cli
     let (mut start, mut end) = (f32::INFINITY, f32::NEG_INFINITY);
     for channel in animation.channels() {
         let reader = channel.reader(|b| Some(&buffers[b.index()]));
-        let (Some(inputs), Some(outputs)) = (reader.read_inputs(), reader.read_outputs()) else { continue };
+        let (Some(inputs), Some(outputs)) = (reader.read_inputs(), reader.read_outputs()) else {
+            continue;
+        };
         let times: Vec<f32> = inputs.collect();
         if times.is_empty() {
             continue;

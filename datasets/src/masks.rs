@@ -59,7 +59,9 @@ impl Mask {
                     let (pos, len) = if horizontal { (x, w) } else { (y, h) };
                     let lo = pos.saturating_sub(radius);
                     let hi = (pos + radius).min(len - 1);
-                    let at = |k: usize| if horizontal { src[y * w + k] } else { src[k * w + x] };
+                    let at = |k: usize| {
+                        if horizontal { src[y * w + k] } else { src[k * w + x] }
+                    };
                     out[y * w + x] = if erode { (lo..=hi).all(at) } else { (lo..=hi).any(at) };
                 }
             }

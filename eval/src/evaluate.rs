@@ -151,8 +151,40 @@ pub fn ground_truth(capture: &Capture, frame: u32) -> anyhow::Result<GroundTruth
     Ok(GroundTruth { mesh, samples, query })
 }
 
-/// Evaluates `runs` (the first also gives the `initial` baseline) on every test frame.
-pub fn evaluate(capture: &Capture, runs: &[LoadedRun], progress: bool) -> anyhow::Result<Evaluation> {
+/// Fixed weights at the first run's template vertices, evaluated as a reference row (LBS
+/// with, for example, a generated character's own weights).
+pub struct ReferenceWeights {
+    pub name: String,
+    /// `[N, J]` at the first run's template vertices.
+    pub weights: Vec<f32>,
+}
+
+impl ReferenceWeights {
+    /// Weights `[V, J]` on the capture template's vertices (`.npy`), carried to `run`'s
+    /// prepared template by closest surface point.
+    pub fn read(path: &Path, capture: &Capture, run: &LoadedRun) -> anyhow::Result<ReferenceWeights> {
+        let template = capture.template()?.ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: --weights needs the capture's template, whose vertices the weights belong to",
+                capture.template_path().display()
+            )
+        })?;
+        let j = run.character.joints;
+        let given = vinecs_datasets::generator::read_weights(path, template.vertex_count(), j)?;
+        let weights =
+            vinecs::weight_transfer::transfer_weights(&template, &given, j, &run.character.template.positions)?;
+        Ok(ReferenceWeights { name: "LBS, given weights".to_string(), weights })
+    }
+}
+
+/// Evaluates `runs` (the first also gives the `initial` baseline) and the `reference`
+/// weights, if any (last row), on every test frame.
+pub fn evaluate(
+    capture: &Capture,
+    runs: &[LoadedRun],
+    reference: Option<&ReferenceWeights>,
+    progress: bool,
+) -> anyhow::Result<Evaluation> {
     let frames = capture.subject.test.clone();
     anyhow::ensure!(!frames.is_empty(), "{}: the test split is empty", capture.root.join("subject.json").display());
     let mut methods = vec!["initial".to_string()];
@@ -162,6 +194,9 @@ pub fn evaluate(capture: &Capture, runs: &[LoadedRun], progress: bool) -> anyhow
             name = format!("{name} ({})", run.dir.display());
         }
         methods.push(name);
+    }
+    if let Some(reference) = reference {
+        methods.push(reference.name.clone());
     }
     let bar = if progress { ProgressBar::new(frames.len() as u64) } else { ProgressBar::hidden() };
     bar.set_style(
@@ -180,6 +215,17 @@ pub fn evaluate(capture: &Capture, runs: &[LoadedRun], progress: bool) -> anyhow
             vec![(methods[0].clone(), runs[0].character.template.with_positions(runs[0].pose_initial(&pose)))];
         for (run, name) in runs.iter().zip(&methods[1..]) {
             posed.push((name.clone(), run.character.template.with_positions(run.pose(&pose))));
+        }
+        if let Some(reference) = reference {
+            let template = &runs[0].character.template;
+            posed.push((
+                reference.name.clone(),
+                template.with_positions(vinecs::lbs::linear_blend_skinning(
+                    &template.positions,
+                    &reference.weights,
+                    &pose.affines,
+                )),
+            ));
         }
         for (name, mesh) in &posed {
             let samples = sample_surface(mesh, SAMPLES_PER_SQUARE_METRE, 1_000_000 + frame as u64);

@@ -9,7 +9,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use vinecs_datasets::Capture;
-use vinecs_eval::evaluate::{LoadedRun, evaluate};
+use vinecs_eval::evaluate::{LoadedRun, ReferenceWeights, evaluate};
 use vinecs_eval::report::write_report;
 use vinecs_eval::{figures, resolution};
 use vinecs_train::run_dir::{RunDir, RunInfo, read_json};
@@ -33,6 +33,11 @@ struct Args {
     /// Skip the other resolutions.
     #[arg(long)]
     no_resolutions: bool,
+    /// Also evaluate LBS with these weights as a reference row: [V, J] float32 .npy on the
+    /// vertices of the capture's template/mesh.obj (a generated capture's own weights are in
+    /// template/weights.npy).
+    #[arg(long)]
+    weights: Option<PathBuf>,
 }
 
 /// Fig. 3-5 of the first run, on up to three test frames spread over the split.
@@ -88,7 +93,8 @@ fn run(args: Args) -> anyhow::Result<()> {
     for other in &args.compare {
         runs.push(LoadedRun::open(other, &capture)?);
     }
-    let evaluation = evaluate(&capture, &runs, true)?;
+    let reference = args.weights.as_deref().map(|path| ReferenceWeights::read(path, &capture, &runs[0])).transpose()?;
+    let evaluation = evaluate(&capture, &runs, reference.as_ref(), true)?;
     let out = args.run.join("eval");
     let metrics = write_report(&evaluation, &out, &capture.subject.name)?;
     write_figures(&capture, &runs[0], &evaluation, &out)?;

@@ -6,7 +6,6 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use vinecs::TriMesh;
-use vinecs::closest_point::SurfaceQuery;
 use vinecs::decimate::{decimate, weld};
 use vinecs_datasets::Capture;
 use vinecs_train::data::frame_pose;
@@ -24,19 +23,6 @@ pub struct ResolutionResult {
     pub run: SurfaceMetrics,
 }
 
-/// Barycentric coordinates of `p` (on or near the triangle) with respect to `(a, b, c)`.
-fn barycentric(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> [f32; 3] {
-    let (v0, v1, v2) = (b - a, c - a, p - a);
-    let (d00, d01, d11, d20, d21) = (v0.dot(v0), v0.dot(v1), v1.dot(v1), v2.dot(v0), v2.dot(v1));
-    let denom = d00 * d11 - d01 * d01;
-    if denom.abs() < 1e-20 {
-        return [1.0, 0.0, 0.0];
-    }
-    let v = (d11 * d20 - d01 * d21) / denom;
-    let w = (d00 * d21 - d01 * d20) / denom;
-    [1.0 - v - w, v, w]
-}
-
 /// The capture's template at about `target` vertices.
 pub fn template_at(capture: &Capture, target: usize) -> anyhow::Result<TriMesh> {
     let raw = capture
@@ -51,24 +37,12 @@ pub fn template_at(capture: &Capture, target: usize) -> anyhow::Result<TriMesh> 
 
 /// Initial weights `[M, J]` at `points`, interpolated on the run's template.
 pub fn transfer_weights(run: &LoadedRun, points: &[Vec3]) -> anyhow::Result<Vec<f32>> {
-    let template = &run.character.template;
-    let j = run.character.joints;
-    let query = SurfaceQuery::new(template)?;
-    let mut weights = Vec::with_capacity(points.len() * j);
-    for &p in points {
-        let hit = query.closest(p);
-        let face = template.faces[hit.triangle as usize];
-        let [a, b, c] = face.map(|i| template.positions[i as usize]);
-        let bary = barycentric(hit.point, a, b, c);
-        let row: Vec<f32> = (0..j)
-            .map(|k| {
-                face.iter().zip(bary).map(|(&i, w)| w * run.character.weights[i as usize * j + k]).sum::<f32>().max(0.0)
-            })
-            .collect();
-        let sum: f32 = row.iter().sum();
-        weights.extend(row.iter().map(|w| w / sum.max(1e-12)));
-    }
-    Ok(weights)
+    Ok(vinecs::weight_transfer::transfer_weights(
+        &run.character.template,
+        &run.character.weights,
+        run.character.joints,
+        points,
+    )?)
 }
 
 /// Metrics of the run's skinning at `factor` times its template's vertex count, over all test

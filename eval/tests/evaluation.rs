@@ -27,6 +27,7 @@ fn train(data: &Path, out: &Path, config: TrainConfig) {
         key: KeyOptions::default(),
         progress: false,
         cache_bytes: 1 << 30,
+        initial_weights: None,
     };
     run_training(&options).unwrap();
 }
@@ -46,7 +47,7 @@ fn skinning_only(iterations: usize) -> TrainConfig {
 fn chamfer_of(data: &Path, run: &Path) -> (f64, f64) {
     let capture = Capture::open(data).unwrap();
     let runs = vec![LoadedRun::open(run, &capture).unwrap()];
-    let evaluation = evaluate(&capture, &runs, false).unwrap();
+    let evaluation = evaluate(&capture, &runs, None, false).unwrap();
     let metrics = write_report(&evaluation, &run.join("eval"), &capture.subject.name).unwrap();
     assert_eq!(metrics.order, ["initial", "ours"]);
     assert_eq!(metrics.frames, capture.subject.test.len());
@@ -101,7 +102,7 @@ fn copy_dir(from: &Path, to: &Path) {
 fn open_error(data: &Path, run: &Path) -> String {
     let capture = Capture::open(data).unwrap();
     match LoadedRun::open(run, &capture) {
-        Ok(loaded) => evaluate(&capture, &[loaded], false).err().map(|e| format!("{e:#}")).unwrap_or_default(),
+        Ok(loaded) => evaluate(&capture, &[loaded], None, false).err().map(|e| format!("{e:#}")).unwrap_or_default(),
         Err(e) => format!("{e:#}"),
     }
 }

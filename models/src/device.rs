@@ -53,7 +53,8 @@ impl ComputeDevice {
     pub fn burn_device(self) -> Result<Device, DeviceError> {
         match self {
             #[cfg(feature = "ndarray")]
-            #[allow(deprecated)] // burn 0.22 deprecates ndarray for flex; the product targets ndarray.
+            #[allow(deprecated)]
+            // burn 0.22 deprecates ndarray for flex; the product targets ndarray.
             ComputeDevice::Ndarray => Ok(Device::ndarray()),
             #[cfg(feature = "wgpu")]
             ComputeDevice::Wgpu => Ok(Device::wgpu(burn::tensor::DeviceKind::DefaultDevice)),

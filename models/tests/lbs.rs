@@ -173,7 +173,9 @@ fn gradients_equal_the_composite_across_chunks_poses_and_subsets() {
                     wanted[input],
                     "{compute}, {wanted:?}: gradient {input} present exactly when asked for"
                 );
-                let (Some(a), Some(c)) = (&fused[input], &composite[input]) else { continue };
+                let (Some(a), Some(c)) = (&fused[input], &composite[input]) else {
+                    continue;
+                };
                 assert_eq!(a.len(), c.len(), "{compute}, {wanted:?}: gradient {input}");
                 let scale = c.iter().fold(1f32, |m, x| m.max(x.abs()));
                 for (k, (x, y)) in a.iter().zip(c).enumerate() {

@@ -25,6 +25,8 @@ impl Default for StageConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct LossWeights {
     pub silhouette: f32,
+    /// Scan supervision (used instead of the silhouette with `supervision = "scans"`).
+    pub scan: f32,
     pub rendering: f32,
     pub laplacian: f32,
     pub geodesic: f32,
@@ -33,8 +35,29 @@ pub struct LossWeights {
 
 impl Default for LossWeights {
     fn default() -> Self {
-        LossWeights { silhouette: 1.0, rendering: 0.1, laplacian: 1.0, geodesic: 0.01, part: 1.0 }
+        LossWeights { silhouette: 1.0, scan: 1.0, rendering: 0.1, laplacian: 1.0, geodesic: 0.01, part: 1.0 }
     }
+}
+
+/// What supervises the skinning.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Supervision {
+    /// Silhouettes and colours of the images (the paper's method).
+    Images,
+    /// Ground-truth surfaces of the training frames (the upper bound; no appearance stages).
+    Scans,
+}
+
+/// What the Laplacian term (Eq. 6) measures the posed mesh against.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum LaplacianReference {
+    /// Plain smoothness of the posed mesh, as in the paper.
+    None,
+    /// The same pose skinned with the initial weights (keeps their local detail, but also
+    /// pulls the weights back towards them).
+    Initial,
 }
 
 /// Width, depth and positional-encoding frequencies of one network.
@@ -51,6 +74,8 @@ pub struct NetworkConfig {
 pub struct TrainConfig {
     /// Seeds network initialisation and the choice of frames, views and pixels.
     pub seed: u64,
+    /// What supervises the skinning: the images, or scans of the training frames.
+    pub supervision: Supervision,
     /// Template vertex count N of the prepared character.
     pub vertices: usize,
     /// Training frames (poses) per iteration.
@@ -75,6 +100,8 @@ pub struct TrainConfig {
     /// Stage 4: SkinNet refined with every loss.
     pub refinement: StageConfig,
     pub losses: LossWeights,
+    /// What the Laplacian term compares the posed mesh with.
+    pub laplacian_reference: LaplacianReference,
     pub skin_net: NetworkConfig,
     pub albedo_net: NetworkConfig,
     pub shadow_net: NetworkConfig,
@@ -86,6 +113,7 @@ impl Default for TrainConfig {
     fn default() -> Self {
         TrainConfig {
             seed: 1,
+            supervision: Supervision::Images,
             vertices: 5000,
             frames_per_iteration: 2,
             views_per_iteration: 4,
@@ -98,6 +126,7 @@ impl Default for TrainConfig {
             shadow: StageConfig { iterations: 100, learning_rate: 1e-3 },
             refinement: StageConfig { iterations: 150, learning_rate: 2e-4 },
             losses: LossWeights::default(),
+            laplacian_reference: LaplacianReference::None,
             skin_net: NetworkConfig { hidden: 128, depth: 4, frequencies: 6 },
             albedo_net: NetworkConfig { hidden: 128, depth: 4, frequencies: 8 },
             shadow_net: NetworkConfig { hidden: 64, depth: 3, frequencies: 4 },
@@ -163,6 +192,7 @@ impl TrainConfig {
         let w = &self.losses;
         for (field, value) in [
             ("silhouette", w.silhouette),
+            ("scan", w.scan),
             ("rendering", w.rendering),
             ("laplacian", w.laplacian),
             ("geodesic", w.geodesic),

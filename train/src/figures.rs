@@ -44,7 +44,9 @@ pub fn render_colors(mesh: &TriMesh, colors: &[Vec3], camera: &Camera) -> RgbIma
     let normals = mesh.vertex_normals_of(&mesh.positions);
     let mut image = RgbImage::from_pixel(camera.width, camera.height, Rgb([255, 255, 255]));
     for (k, pixel) in raster.iter().enumerate() {
-        let Some(face) = triangle_at(pixel) else { continue };
+        let Some(face) = triangle_at(pixel) else {
+            continue;
+        };
         let f = mesh.faces[face as usize];
         let b = [pixel[0], pixel[1], 1.0 - pixel[0] - pixel[1]];
         let color: Vec3 = f.iter().zip(b).map(|(&i, w)| colors[i as usize] * w).sum();
@@ -68,19 +70,23 @@ pub fn turntable(mesh: &TriMesh, colors: &[Vec3], up: Vec3, views: usize, size: 
     sheet
 }
 
-/// `losses.png`: each loss term against the iteration (log scale), one panel per term that
-/// was ever non-zero, the four stages one after another on the x axis.
+/// `losses.png`: each loss term, the stepped network's gradient norm and its relative update
+/// against the iteration (log scale), one panel per series that was ever non-zero, the four
+/// stages one after another on the x axis.
 pub fn plot_losses(records: &[crate::trainer::LossRecord], path: &std::path::Path) -> anyhow::Result<()> {
     use plotters::prelude::*;
     crate::labels::ensure_font();
     type Term = fn(&crate::trainer::LossRecord) -> f32;
-    let terms: [(&str, Term); 6] = [
+    let terms: [(&str, Term); 9] = [
         ("silhouette", |r| r.silhouette),
+        ("scan", |r| r.scan),
         ("rendering", |r| r.rendering),
         ("laplacian", |r| r.laplacian),
         ("geodesic", |r| r.geodesic),
         ("part", |r| r.part),
         ("total", |r| r.total),
+        ("gradient norm of the stepped network", |r| r.gradient_norm),
+        ("update / parameter norm", |r| r.update_ratio),
     ];
     let shown: Vec<_> = terms.iter().filter(|(_, f)| records.iter().any(|r| f(r) > 0.0)).collect();
     let (width, height) = (900u32, 220 * shown.len().max(1) as u32);

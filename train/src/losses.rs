@@ -72,13 +72,21 @@ impl UniformLaplacian {
     }
 }
 
-/// Eq. 6: the Laplacian coordinates of the posed meshes `[B, N, 3]` against those of the
-/// same poses skinned with the initial weights (`reference_deltas`, `[B, N, 3]`), so that the
-/// learned skinning keeps the local surface detail that the initial skinning gives:
-/// `L_lap = 1 / (B N) sum_b sum_i |delta_i(V_b) - delta_i(V^0_b)|^2 / l^2`, `l` the mean
-/// template edge length.
-pub fn laplacian_loss(posed: Tensor<3>, reference_deltas: Tensor<3>, laplacian: &UniformLaplacian) -> Tensor<1> {
-    let difference = (laplacian.apply(posed) - reference_deltas) / laplacian.edge_length;
+/// Eq. 6: smoothness of the posed meshes `[B, N, 3]` through their uniform Laplacian
+/// coordinates, in units of the mean template edge length `l`. With `reference_deltas`
+/// (`[B, N, 3]`, the same poses skinned with the initial weights) it penalises the change of
+/// the coordinates from those instead of the coordinates themselves:
+/// `L_lap = 1 / (B N) sum_b sum_i |delta_i(V_b) - delta_i(V^0_b)|^2 / l^2` (or without `V^0`).
+pub fn laplacian_loss(
+    posed: Tensor<3>,
+    reference_deltas: Option<Tensor<3>>,
+    laplacian: &UniformLaplacian,
+) -> Tensor<1> {
+    let deltas = laplacian.apply(posed);
+    let difference = match reference_deltas {
+        Some(reference) => deltas - reference,
+        None => deltas,
+    } / laplacian.edge_length;
     (difference.clone() * difference).sum_dim(2).mean()
 }
 

@@ -12,7 +12,7 @@ use std::process::ExitCode;
 use clap::Parser;
 use vinecs_datasets::{KeyOptions, default_capture};
 use vinecs_models::ComputeDevice;
-use vinecs_train::config::TrainConfig;
+use vinecs_train::config::{Supervision, TrainConfig};
 use vinecs_train::model::Variant;
 use vinecs_train::run::{TrainOptions, run_training};
 
@@ -54,6 +54,15 @@ struct Args {
     /// Memory for cached silhouettes and images, in MiB.
     #[arg(long, default_value_t = 2048)]
     cache_mib: usize,
+    /// Initial weights [V, J] (float32 .npy) on the vertices of the capture's template/mesh.obj,
+    /// instead of bone heat (an artist's rig, another tool's skinning).
+    #[arg(long)]
+    initial_weights: Option<PathBuf>,
+    /// What supervises the skinning: the images (the method), or ground-truth scans of the
+    /// training frames (the upper bound; the capture needs gt/ for every training frame).
+    /// Overrides the configuration's `supervision`.
+    #[arg(long, value_enum)]
+    supervision: Option<Supervision>,
 }
 
 fn main() -> ExitCode {
@@ -78,15 +87,18 @@ fn run(args: Args) -> anyhow::Result<()> {
             if variant == Variant::Full { String::new() } else { format!("-{}", variant.name()) }
         ))
     });
-    let config = match &args.config {
+    let mut config = match &args.config {
         Some(path) => TrainConfig::read(path)?,
         None => TrainConfig::default(),
     };
+    if let Some(supervision) = args.supervision {
+        config.supervision = supervision;
+    }
     let options = TrainOptions {
         data,
         out: out.clone(),
         config,
-        config_given: args.config.is_some(),
+        config_given: args.config.is_some() || args.supervision.is_some(),
         resume: args.resume,
         variant,
         views: args.views,
@@ -94,6 +106,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         key: KeyOptions { tolerance: args.key_tolerance, ..KeyOptions::default() },
         progress: true,
         cache_bytes: args.cache_mib << 20,
+        initial_weights: args.initial_weights.clone(),
     };
     let summary = run_training(&options)?;
     println!(

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use burn::module::Module;
-use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::optim::ModuleOptimizer;
 use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 use vinecs_models::burn;
@@ -17,6 +17,8 @@ use vinecs_models::nets::{
 use vinecs_models::ops::lbs;
 
 use crate::config::TrainConfig;
+use crate::trainer::step_module;
+use crate::update_stats::UpdateStats;
 
 /// The variants of Tab. 2 (`full` is the paper's method).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -229,20 +231,22 @@ impl CharacterModel {
         optimizer: &mut ModuleOptimizer,
         learning_rate: f64,
         grads: &mut burn::tensor::Gradients,
-    ) {
-        self.skinning = match self.skinning.clone() {
+    ) -> UpdateStats {
+        let (skinning, stats) = match self.skinning.clone() {
             Skinning::Net(m) => {
-                let g = GradientsParams::from_module(grads, &m);
-                Skinning::Net(optimizer.step(learning_rate, m, g))
+                let (m, stats) = step_module(optimizer, learning_rate, m, grads);
+                (Skinning::Net(m), stats)
             }
             Skinning::Static(m) => {
-                let g = GradientsParams::from_module(grads, &m);
-                Skinning::Static(optimizer.step(learning_rate, m, g))
+                let (m, stats) = step_module(optimizer, learning_rate, m, grads);
+                (Skinning::Static(m), stats)
             }
             Skinning::Displacement(m) => {
-                let g = GradientsParams::from_module(grads, &m);
-                Skinning::Displacement(optimizer.step(learning_rate, m, g))
+                let (m, stats) = step_module(optimizer, learning_rate, m, grads);
+                (Skinning::Displacement(m), stats)
             }
         };
+        self.skinning = skinning;
+        stats
     }
 }

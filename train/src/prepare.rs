@@ -25,11 +25,16 @@ pub struct PrepareOptions {
     /// Vertex count of the decimated template (N).
     pub vertices: usize,
     pub bone_heat: BoneHeatOptions,
+    /// Initial weights `[V, J]` (float32 `.npy`) on the vertices of the capture's
+    /// `template/mesh.obj`, carried to the prepared template by closest surface point instead
+    /// of bone heat: an artist's rig, or another tool's skinning.
+    #[serde(default)]
+    pub initial_weights: Option<PathBuf>,
 }
 
 impl Default for PrepareOptions {
     fn default() -> Self {
-        PrepareOptions { vertices: 5000, bone_heat: BoneHeatOptions::default() }
+        PrepareOptions { vertices: 5000, bone_heat: BoneHeatOptions::default(), initial_weights: None }
     }
 }
 
@@ -110,13 +115,29 @@ pub fn prepare(capture: &Capture, options: &PrepareOptions) -> Result<PreparedCh
     let skeleton = &capture.skeleton;
     let joints = skeleton.joint_positions(capture.canonical_pose());
     let scene = RayScene::new(&template)?;
-    let (weights, bone_heat) = bone_heat_weights(&template, &scene, skeleton, &joints, &options.bone_heat)?;
-    tracing::info!(
-        "bone heat: {} heated, {} diffused, {} transferred from the nearest body surface",
-        bone_heat.heated,
-        bone_heat.diffused,
-        bone_heat.transferred
-    );
+    let (weights, bone_heat) = match &options.initial_weights {
+        Some(path) => {
+            let given = vinecs_datasets::generator::read_weights(path, raw.vertex_count(), skeleton.len())?;
+            tracing::info!(
+                "initial weights from {} (on the capture's template), carried to the {n} prepared vertices",
+                path.display()
+            );
+            (
+                vinecs::weight_transfer::transfer_weights(&raw, &given, skeleton.len(), &template.positions)?,
+                BoneHeatReport::default(),
+            )
+        }
+        None => {
+            let (weights, report) = bone_heat_weights(&template, &scene, skeleton, &joints, &options.bone_heat)?;
+            tracing::info!(
+                "bone heat: {} heated, {} diffused, {} transferred from the nearest body surface",
+                report.heated,
+                report.diffused,
+                report.transferred
+            );
+            (weights, report)
+        }
+    };
 
     let normals = template.normals.clone().expect("computed above");
     let visibility = visibility_masks(&template.positions, &normals, &scene, &capture.cameras);
@@ -184,7 +205,9 @@ fn vertex_colors(
         let image = capture.image(c, frame)?;
         let eye = camera.centre();
         for v in (0..n).filter(|&v| visibility[c][v]) {
-            let Some((pixel, _)) = camera.project(mesh.positions[v]) else { continue };
+            let Some((pixel, _)) = camera.project(mesh.positions[v]) else {
+                continue;
+            };
             let cosine = normals[v].dot((eye - mesh.positions[v]).normalize()).max(0.0);
             sum[v] += bilinear(&image, pixel) * cosine;
             weight[v] += cosine;
@@ -216,9 +239,13 @@ fn parsing_labels(
     let label_count = capture.subject.parsing_labels.as_ref().map_or(0, Vec::len);
     let mut votes = vec![vec![0u32; label_count]; n];
     for (c, camera) in capture.cameras.iter().enumerate() {
-        let Some(map) = capture.parsing(c, frame)? else { continue };
+        let Some(map) = capture.parsing(c, frame)? else {
+            continue;
+        };
         for v in (0..n).filter(|&v| visibility[c][v]) {
-            let Some((pixel, _)) = camera.project(mesh.positions[v]) else { continue };
+            let Some((pixel, _)) = camera.project(mesh.positions[v]) else {
+                continue;
+            };
             let (x, y) = (pixel.x.floor() as u32, pixel.y.floor() as u32);
             if x < map.width() && y < map.height() {
                 votes[v][map.get_pixel(x, y).0[0] as usize] += 1;

@@ -7,14 +7,12 @@ use std::time::Instant;
 use indicatif::{ProgressBar, ProgressStyle};
 use vinecs_datasets::{Capture, KeyOptions};
 use vinecs_models::ComputeDevice;
-use vinecs_models::ops::Topology;
 
 use crate::character::TrainingCharacter;
 use crate::checkpoint::{self, CheckpointState};
-use crate::config::TrainConfig;
-use crate::data::{ViewCache, frame_poses};
-use crate::losses::{RigidSet, UniformLaplacian, geodesic_penalty};
-use crate::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
+use crate::config::{Supervision, TrainConfig};
+use crate::data::ViewCache;
+use crate::model::{CharacterModel, ModelSpec, Variant};
 use crate::prepare::{PrepareOptions, prepare};
 use crate::run_dir::{
     RunDir, RunInfo, StageSummary, TrainSummary, capture_fingerprint, check_same_capture, read_json, write_atomically,
@@ -37,6 +35,8 @@ pub struct TrainOptions {
     pub progress: bool,
     /// Memory for cached views (silhouette targets and images), bytes.
     pub cache_bytes: usize,
+    /// Initial weights on the capture template's vertices instead of bone heat.
+    pub initial_weights: Option<PathBuf>,
 }
 
 /// `count` of `total` camera indices, evenly spread.
@@ -107,13 +107,13 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
         write_atomically(&run.config(), options.config.to_toml().as_bytes())?;
         write_json(&run.info(), &info)?;
         tracing::info!("preparing the character ({} vertices)", options.config.vertices);
-        let prepared =
-            prepare(&capture, &PrepareOptions { vertices: options.config.vertices, ..PrepareOptions::default() })?;
-        prepared.write(
-            &run.character(),
-            &capture,
-            &PrepareOptions { vertices: options.config.vertices, ..PrepareOptions::default() },
-        )?;
+        let prepare_options = PrepareOptions {
+            vertices: options.config.vertices,
+            initial_weights: options.initial_weights.clone(),
+            ..PrepareOptions::default()
+        };
+        let prepared = prepare(&capture, &prepare_options)?;
+        prepared.write(&run.character(), &capture, &prepare_options)?;
         (options.config.clone(), info)
     };
     let character = TrainingCharacter::read(&run.character(), j)?;
@@ -147,24 +147,15 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
     device.seed(config.seed);
     let spec = ModelSpec::new(&config, options.variant, &character.template, j);
     write_json(&run.model(), &spec)?;
-    let positions: Vec<[f32; 3]> = character.template.positions.iter().map(|p| p.to_array()).collect();
-    let points = QueryPoints::new(&positions, &character.weights, j, &spec.skin_net.encoding, &device);
     let views = ViewCache::new(&capture, options.key, options.cache_bytes);
-    let trainer = Trainer {
-        config: &config,
-        device: device.clone(),
-        character: &character,
-        points: points.clone(),
-        topology: Topology::new(character.template.faces.clone()),
-        laplacian: UniformLaplacian::new(&character.template, &device),
-        geodesic_penalty: geodesic_penalty(&character.geodesic, character.max_geodesic, &device),
-        rigid: RigidSet::new(&character.rigid, &character.weights, j, &device),
-        frames: frame_poses(&capture, &capture.subject.train),
-        cameras,
-        views: &views,
-        height,
-        width,
-    };
+    let mut trainer =
+        Trainer::new(&config, device.clone(), &character, &capture, cameras, &views, &spec.skin_net.encoding);
+    if config.supervision == Supervision::Scans {
+        let scans = crate::scans::Scans::load(&capture, &capture.subject.train)?;
+        tracing::info!("scan supervision: {} training scans", scans.len());
+        trainer.scans = Some(scans);
+    }
+    let points = trainer.points.clone();
 
     let mut model = CharacterModel::new(spec, &points, &device);
     let mut optimizer = new_optimizer();
@@ -191,7 +182,7 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
             optimizer = new_optimizer();
             state = CheckpointState { stage, next_iteration: 0, ..state };
         }
-        if !stage.runs_for(options.variant) || first >= iterations {
+        if !stage.runs_for(options.variant, config.supervision) || first >= iterations {
             continue;
         }
         let bar = if options.progress { ProgressBar::new(iterations as u64) } else { ProgressBar::hidden() };
@@ -236,7 +227,7 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
     crate::figures::plot_losses(&losses, &run.losses_png())?;
     let stages: Vec<StageSummary> = STAGES
         .iter()
-        .filter(|s| s.runs_for(options.variant))
+        .filter(|s| s.runs_for(options.variant, config.supervision))
         .map(|s| StageSummary {
             name: s.name().to_string(),
             iterations: losses.iter().filter(|r| r.stage == s.name()).count(),

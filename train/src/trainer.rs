@@ -8,6 +8,7 @@
 
 use std::sync::Arc;
 
+use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use glam::Vec3;
@@ -18,11 +19,12 @@ use vinecs_models::ops::{SilhouetteTargets, Topology, interpolate, rasterize, si
 use vinecs_models::projection::CameraTensors;
 
 use crate::character::TrainingCharacter;
-use crate::config::{StageConfig, TrainConfig};
+use crate::config::{LaplacianReference, StageConfig, Supervision, TrainConfig};
 use crate::data::{FramePose, ViewCache};
 use crate::losses::{self, RigidSet, UniformLaplacian};
 use crate::model::{CharacterModel, QueryPoints, Variant};
 use crate::sampling::{distinct, iteration_rng};
+use crate::update_stats::{ParameterSnapshot, UpdateStats, gradient_norm};
 
 /// Near and far planes of the rasteriser's depth.
 pub const NEAR: f32 = 0.05;
@@ -62,8 +64,11 @@ impl Stage {
         }
     }
 
-    /// Whether `variant` runs this stage at all.
-    pub fn runs_for(self, variant: Variant) -> bool {
+    /// Whether `variant` runs this stage at all (with scan supervision no stage renders).
+    pub fn runs_for(self, variant: Variant, supervision: Supervision) -> bool {
+        if supervision == Supervision::Scans && !self.trains_skinning() {
+            return false;
+        }
         match self {
             Stage::Albedo => variant != Variant::NoRend,
             Stage::Shadow => variant != Variant::NoRend && variant != Variant::AlbedoOnly,
@@ -75,7 +80,10 @@ impl Stage {
         matches!(self, Stage::Skinning | Stage::Refinement)
     }
 
-    fn uses_rendering(self, variant: Variant) -> bool {
+    fn uses_rendering(self, variant: Variant, supervision: Supervision) -> bool {
+        if supervision == Supervision::Scans {
+            return false;
+        }
         match self {
             Stage::Skinning => false,
             Stage::Refinement => variant != Variant::NoRend,
@@ -90,33 +98,43 @@ pub struct LossRecord {
     pub stage: String,
     pub iteration: usize,
     pub silhouette: f32,
+    /// Scan supervision (`--supervision scans`), cm^2.
+    pub scan: f32,
     pub rendering: f32,
     pub laplacian: f32,
     pub geodesic: f32,
     pub part: f32,
     pub total: f32,
+    /// Norm of the stepped network's gradient of `total`.
+    pub gradient_norm: f32,
+    /// `|theta_after - theta_before| / |theta_before|` of the stepped network.
+    pub update_ratio: f32,
 }
 
 impl LossRecord {
-    pub const CSV_HEADER: &'static str = "stage,iteration,silhouette,rendering,laplacian,geodesic,part,total";
+    pub const CSV_HEADER: &'static str =
+        "stage,iteration,silhouette,scan,rendering,laplacian,geodesic,part,total,gradient_norm,update_ratio";
 
     pub fn csv_row(&self) -> String {
         format!(
-            "{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
+            "{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
             self.stage,
             self.iteration,
             self.silhouette,
+            self.scan,
             self.rendering,
             self.laplacian,
             self.geodesic,
             self.part,
-            self.total
+            self.total,
+            self.gradient_norm,
+            self.update_ratio
         )
     }
 
     pub fn parse_csv_row(line: &str) -> Option<LossRecord> {
         let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 8 {
+        if f.len() != 11 {
             return None;
         }
         let n = |i: usize| f[i].parse::<f32>().ok();
@@ -124,11 +142,14 @@ impl LossRecord {
             stage: f[0].to_string(),
             iteration: f[1].parse().ok()?,
             silhouette: n(2)?,
-            rendering: n(3)?,
-            laplacian: n(4)?,
-            geodesic: n(5)?,
-            part: n(6)?,
-            total: n(7)?,
+            scan: n(3)?,
+            rendering: n(4)?,
+            laplacian: n(5)?,
+            geodesic: n(6)?,
+            part: n(7)?,
+            total: n(8)?,
+            gradient_norm: n(9)?,
+            update_ratio: n(10)?,
         })
     }
 }
@@ -146,17 +167,70 @@ pub struct Trainer<'a> {
     pub frames: Vec<FramePose>,
     pub cameras: Vec<(usize, Camera)>,
     pub views: &'a ViewCache<'a>,
+    /// Scans of the training frames, when they supervise instead of the images.
+    pub scans: Option<crate::scans::Scans>,
     pub height: usize,
     pub width: usize,
 }
 
+/// Adam's epsilon: PyTorch's default, as in the paper. burn's default of 1e-5 is larger than
+/// many of the gradients that occur here and turns Adam into plain, tiny gradient steps.
+pub const ADAM_EPSILON: f32 = 1e-8;
+
 pub fn new_optimizer() -> ModuleOptimizer {
-    AdamConfig::new().init()
+    AdamConfig::new().with_epsilon(ADAM_EPSILON).init()
 }
 
-impl Trainer<'_> {
+/// One Adam step of `module` with its gradient norm and relative update.
+pub fn step_module<M: Module>(
+    optimizer: &mut ModuleOptimizer,
+    rate: f64,
+    module: M,
+    grads: &mut burn::tensor::Gradients,
+) -> (M, UpdateStats) {
+    let g = GradientsParams::from_module(grads, &module);
+    let gradient_norm = gradient_norm(&module, &g);
+    let before = ParameterSnapshot::of(&module);
+    let module = optimizer.step(rate, module, g);
+    let update_ratio = before.relative_change(&ParameterSnapshot::of(&module));
+    (module, UpdateStats { gradient_norm, update_ratio })
+}
+
+impl<'a> Trainer<'a> {
+    /// The constants of training `character` on `capture` with `cameras` (all of one size).
+    pub fn new(
+        config: &'a TrainConfig,
+        device: Device,
+        character: &'a TrainingCharacter,
+        capture: &vinecs_datasets::Capture,
+        cameras: Vec<(usize, Camera)>,
+        views: &'a ViewCache<'a>,
+        encoding: &vinecs_models::nets::PositionalEncoding,
+    ) -> Trainer<'a> {
+        let j = character.joints;
+        let (width, height) = (cameras[0].1.width as usize, cameras[0].1.height as usize);
+        let positions: Vec<[f32; 3]> = character.template.positions.iter().map(|p| p.to_array()).collect();
+        Trainer {
+            config,
+            points: QueryPoints::new(&positions, &character.weights, j, encoding, &device),
+            topology: Topology::new(character.template.faces.clone()),
+            laplacian: UniformLaplacian::new(&character.template, &device),
+            geodesic_penalty: losses::geodesic_penalty(&character.geodesic, character.max_geodesic, &device),
+            rigid: RigidSet::new(&character.rigid, &character.weights, j, &device),
+            frames: crate::data::frame_poses(capture, &capture.subject.train),
+            device,
+            character,
+            cameras,
+            views,
+            scans: None,
+            height,
+            width,
+        }
+    }
+
     /// One iteration of `stage`: draws frames, views and pixels, evaluates the stage's losses,
-    /// steps the stage's network and returns the loss terms.
+    /// steps the stage's network and returns the loss terms with the step's gradient norm and
+    /// relative update size.
     pub fn step(
         &self,
         model: &mut CharacterModel,
@@ -165,7 +239,6 @@ impl Trainer<'_> {
         iteration: usize,
     ) -> anyhow::Result<LossRecord> {
         let config = self.config;
-        let weights = &config.losses;
         let mut rng = iteration_rng(config.seed, stage.index(), iteration);
         let frames: Vec<&FramePose> = distinct(&mut rng, self.frames.len(), config.frames_per_iteration)
             .into_iter()
@@ -175,6 +248,48 @@ impl Trainer<'_> {
             .into_iter()
             .map(|i| &self.cameras[i])
             .collect();
+        let (total, mut record) = self.losses(model, stage, &frames, &views, &mut rng)?;
+        record.iteration = iteration;
+        anyhow::ensure!(
+            record.total.is_finite(),
+            "stage {} iteration {iteration}: the loss is not finite ({record:?})",
+            stage.name()
+        );
+        let mut grads = total.backward();
+        let rate = stage.config(config).learning_rate;
+        let stats = match stage {
+            Stage::Skinning | Stage::Refinement => model.step_skinning(optimizer, rate, &mut grads),
+            Stage::Albedo => {
+                let (albedo, stats) = step_module(optimizer, rate, model.albedo.clone(), &mut grads);
+                model.albedo = albedo;
+                stats
+            }
+            Stage::Shadow => match model.shadow.take() {
+                Some(shadow) => {
+                    let (shadow, stats) = step_module(optimizer, rate, shadow, &mut grads);
+                    model.shadow = Some(shadow);
+                    stats
+                }
+                None => UpdateStats::default(),
+            },
+        };
+        record.gradient_norm = stats.gradient_norm;
+        record.update_ratio = stats.update_ratio;
+        Ok(record)
+    }
+
+    /// The loss terms of `stage` on `frames` seen from `views` (pixels for the rendering loss
+    /// drawn from `rng`): the weighted total to differentiate and the unweighted terms.
+    pub fn losses(
+        &self,
+        model: &CharacterModel,
+        stage: Stage,
+        frames: &[&FramePose],
+        views: &[&(usize, Camera)],
+        rng: &mut impl rand::Rng,
+    ) -> anyhow::Result<(Tensor<1>, LossRecord)> {
+        let config = self.config;
+        let weights = &config.losses;
         let (b, j) = (frames.len(), self.character.joints);
         let device = &self.device;
 
@@ -197,7 +312,7 @@ impl Trainer<'_> {
         let clip = CameraTensors::new(&cams, NEAR, FAR, device).clip(posed.clone());
         let raster = rasterize(clip.clone(), &self.topology, self.height, self.width);
 
-        let mut record = LossRecord { stage: stage.name().to_string(), iteration, ..LossRecord::default() };
+        let mut record = LossRecord { stage: stage.name().to_string(), ..LossRecord::default() };
         let mut total = Tensor::<1>::zeros([1], device);
         let view_data: Vec<_> = frames
             .iter()
@@ -206,7 +321,12 @@ impl Trainer<'_> {
             .collect::<Result<_, _>>()?;
 
         if stage.trains_skinning() {
-            if weights.silhouette > 0.0 {
+            if let Some(scans) = &self.scans {
+                let frame_ids: Vec<u32> = frames.iter().map(|f| f.frame).collect();
+                let l = crate::scans::scan_loss(posed.clone(), &frame_ids, scans, device)?;
+                record.scan = scalar(&l);
+                total = total + l * weights.scan;
+            } else if weights.silhouette > 0.0 {
                 let targets = Arc::new(SilhouetteTargets {
                     views: view_data.iter().map(|v| v.target.clone()).collect(),
                     radius: config.silhouette_radius * self.height as f32,
@@ -217,7 +337,10 @@ impl Trainer<'_> {
                 total = total + l * weights.silhouette;
             }
             if weights.laplacian > 0.0 {
-                let reference = self.reference_deltas(&frames);
+                let reference = match config.laplacian_reference {
+                    LaplacianReference::Initial => Some(self.reference_deltas(frames)),
+                    LaplacianReference::None => None,
+                };
                 let l = losses::laplacian_loss(posed.clone(), reference, &self.laplacian);
                 record.laplacian = scalar(&l);
                 total = total + l * weights.laplacian;
@@ -235,38 +358,18 @@ impl Trainer<'_> {
                 total = total + l * weights.part;
             }
         }
-        if stage.uses_rendering(model.spec.variant) && weights.rendering > 0.0 {
-            let l = self.rendering(model, &posed, clip, raster, poses, &view_data, &cams, &mut rng)?;
+        if stage.uses_rendering(model.spec.variant, config.supervision) && weights.rendering > 0.0 {
+            let l = self.rendering(model, &posed, clip, raster, poses, &view_data, &cams, rng)?;
             record.rendering = scalar(&l);
             // The appearance stages optimise the rendering loss alone, at unit weight.
             total = total + if stage.trains_skinning() { l * weights.rendering } else { l };
         }
         record.total = scalar(&total);
-        anyhow::ensure!(
-            record.total.is_finite(),
-            "stage {} iteration {iteration}: the loss is not finite ({record:?})",
-            stage.name()
-        );
-        let mut grads = total.backward();
-        let rate = stage.config(config).learning_rate;
-        match stage {
-            Stage::Skinning | Stage::Refinement => model.step_skinning(optimizer, rate, &mut grads),
-            Stage::Albedo => {
-                let g = GradientsParams::from_module(&mut grads, &model.albedo);
-                model.albedo = optimizer.step(rate, model.albedo.clone(), g);
-            }
-            Stage::Shadow => {
-                if let Some(shadow) = model.shadow.take() {
-                    let g = GradientsParams::from_module(&mut grads, &shadow);
-                    model.shadow = Some(optimizer.step(rate, shadow, g));
-                }
-            }
-        }
-        Ok(record)
+        Ok((total, record))
     }
 
     /// Laplacian coordinates `[B, N, 3]` of the frames skinned with the initial weights.
-    fn reference_deltas(&self, frames: &[&FramePose]) -> Tensor<3> {
+    pub fn reference_deltas(&self, frames: &[&FramePose]) -> Tensor<3> {
         let n = self.character.template.vertex_count();
         let values: Vec<f32> = frames
             .iter()

@@ -54,6 +54,7 @@ fn options(data: &Path, out: &Path, config: TrainConfig, device: ComputeDevice, 
         key: KeyOptions::default(),
         progress: false,
         cache_bytes: 1 << 28,
+        initial_weights: None,
     }
 }
 

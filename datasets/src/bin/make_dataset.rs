@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use vinecs_datasets::generator::{GeneratorOptions, MotionSource, UP, generate};
+use vinecs_datasets::generator::{Deformation, GeneratorOptions, GroundTruthFrames, MotionSource, UP, generate};
 use vinecs_datasets::{Capture, Character, default_capture};
 
 #[derive(Parser, Debug)]
@@ -38,6 +38,13 @@ struct Args {
     seed: u64,
     #[arg(long, default_value_t = 24.0)]
     fps: f32,
+    /// How the images and ground truth are posed: linear or dual quaternion skinning of the
+    /// character's weights (no static LBS weights reproduce dqs).
+    #[arg(long, value_enum, default_value_t = Deformation::Lbs)]
+    deform: Deformation,
+    /// Which frames get a ground-truth surface in gt/ (train frames serve `train --supervision scans`).
+    #[arg(long, value_enum, default_value_t = GroundTruthFrames::Test)]
+    gt_frames: GroundTruthFrames,
 }
 
 fn main() -> ExitCode {
@@ -62,6 +69,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
         clip: args.clip,
         seed: args.seed,
         fps: args.fps,
+        deform: args.deform,
+        gt_frames: args.gt_frames,
         ..GeneratorOptions::default()
     };
     tracing::info!(
@@ -78,12 +87,13 @@ fn run(args: &Args) -> anyhow::Result<()> {
     // Read back what was written: the generator must satisfy the reader's contract.
     let capture = Capture::open(&args.out)?;
     println!(
-        "wrote {}: {} cameras, {} train and {} test frames, template and {} gt meshes",
+        "wrote {}: {} cameras, {} train and {} test frames, template with its true weights ({}), {} gt meshes",
         args.out.display(),
         capture.cameras.len(),
         capture.subject.train.len(),
         capture.subject.test.len(),
-        capture.subject.test.len()
+        vinecs_datasets::generator::TEMPLATE_WEIGHTS,
+        std::fs::read_dir(args.out.join("gt")).map(|d| d.count()).unwrap_or(0)
     );
     Ok(())
 }

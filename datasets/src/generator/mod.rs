@@ -11,6 +11,7 @@ use std::path::Path;
 use glam::Vec3;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
+use vinecs::dual_quaternion_skinning::dual_quaternion_skinning;
 use vinecs::lbs::linear_blend_skinning;
 use vinecs::mesh_io::write_mesh;
 use vinecs::{Pose, TriMesh};
@@ -31,6 +32,25 @@ pub enum MotionSource {
     Random,
 }
 
+/// How the ground truth (and so the images) is posed from the character's rest mesh.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Deformation {
+    /// Linear blend skinning with the character's weights.
+    Lbs,
+    /// Dual quaternion skinning with the same weights: no static LBS weights reproduce it.
+    Dqs,
+}
+
+/// Which frames get a ground-truth surface in `gt/`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GroundTruthFrames {
+    Train,
+    Test,
+    All,
+}
+
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
 pub struct GeneratorOptions {
     pub views: usize,
@@ -43,6 +63,8 @@ pub struct GeneratorOptions {
     pub seed: u64,
     pub fps: f32,
     pub background: [u8; 3],
+    pub deform: Deformation,
+    pub gt_frames: GroundTruthFrames,
 }
 
 impl Default for GeneratorOptions {
@@ -57,6 +79,8 @@ impl Default for GeneratorOptions {
             seed: 1,
             fps: 24.0,
             background: [255, 0, 255],
+            deform: Deformation::Lbs,
+            gt_frames: GroundTruthFrames::Test,
         }
     }
 }
@@ -66,10 +90,24 @@ pub const UP: Vec3 = Vec3::Z;
 
 /// The surface of `character` in `pose` (LBS from its rest pose with its own weights).
 pub fn pose_character(character: &Character, pose: &Pose) -> Vec<Vec3> {
+    pose_character_with(character, pose, Deformation::Lbs)
+}
+
+/// The surface of `character` in `pose`, skinned from its rest pose by `deform` with its own
+/// weights.
+pub fn pose_character_with(character: &Character, pose: &Pose, deform: Deformation) -> Vec<Vec3> {
     let rest = Pose::rest(character.skeleton.len());
     let transforms = character.skeleton.skinning_transforms(&rest, pose);
-    linear_blend_skinning(&character.mesh.positions, &character.weights, &transforms)
+    match deform {
+        Deformation::Lbs => linear_blend_skinning(&character.mesh.positions, &character.weights, &transforms),
+        Deformation::Dqs => dual_quaternion_skinning(&character.mesh.positions, &character.weights, &transforms),
+    }
 }
+
+/// Where the generator writes the character's own skinning weights, `[N, J]` float32 in the
+/// vertex order of `template/mesh.obj`: not part of the capture format, a reference for
+/// `eval --weights` and for tests whose truth must be known.
+pub const TEMPLATE_WEIGHTS: &str = "template/weights.npy";
 
 fn save_png<P: image::PixelWithColorType>(
     image: &image::ImageBuffer<P, Vec<P::Subpixel>>,
@@ -79,6 +117,54 @@ where
     [P::Subpixel]: image::EncodableLayout,
 {
     image.save(path).map_err(|e| CaptureError::content(path, format!("cannot write PNG: {e}")))
+}
+
+/// Writes skinning weights `[N, J]` as a float32 `.npy` file.
+pub fn write_weights(path: &Path, weights: &[f32], joints: usize) -> Result<(), CaptureError> {
+    use npyz::WriterBuilder;
+    let rows = (weights.len() / joints.max(1)) as u64;
+    let mut bytes = Vec::new();
+    let mut writer = npyz::WriteOptions::new()
+        .default_dtype()
+        .shape(&[rows, joints as u64])
+        .writer(&mut bytes)
+        .begin_nd()
+        .map_err(|e| CaptureError::content(path, format!("cannot encode .npy: {e}")))?;
+    writer
+        .extend(weights.iter().copied())
+        .map_err(|e| CaptureError::content(path, format!("cannot encode .npy: {e}")))?;
+    writer.finish().map_err(|e| CaptureError::content(path, format!("cannot encode .npy: {e}")))?;
+    std::fs::write(path, bytes).map_err(|e| CaptureError::io(path, e))
+}
+
+/// Reads skinning weights `[N, J]` from a float32 `.npy` file, checking the shape.
+pub fn read_weights(path: &Path, rows: usize, joints: usize) -> Result<Vec<f32>, CaptureError> {
+    let bytes = std::fs::read(path).map_err(|e| CaptureError::io(path, e))?;
+    let file =
+        npyz::NpyFile::new(&bytes[..]).map_err(|e| CaptureError::content(path, format!("not a .npy file: {e}")))?;
+    if file.shape() != [rows as u64, joints as u64] {
+        return Err(CaptureError::content(
+            path,
+            format!(
+                "expected weights of shape [{rows}, {joints}] (template vertices, skeleton joints), found {:?}",
+                file.shape()
+            ),
+        ));
+    }
+    let weights: Vec<f32> =
+        file.into_vec::<f32>().map_err(|e| CaptureError::content(path, format!("expected float32 weights: {e}")))?;
+    if let Some(i) = weights.iter().position(|w| !w.is_finite() || *w < 0.0) {
+        return Err(CaptureError::content(
+            path,
+            format!(
+                "row {}, joint {}: weight {} is not a finite non-negative number",
+                i / joints.max(1),
+                i % joints.max(1),
+                weights[i]
+            ),
+        ));
+    }
+    Ok(weights)
 }
 
 /// Writes a complete capture of `character` into `out`, which must be empty or absent.
@@ -136,7 +222,7 @@ pub fn generate(
     let train_frames: Vec<u32> = (0..options.train_frames as u32).collect();
     let test_frames: Vec<u32> = (options.train_frames as u32..frame_count as u32).collect();
 
-    let posed: Vec<Vec<Vec3>> = poses.par_iter().map(|p| pose_character(character, p)).collect();
+    let posed: Vec<Vec<Vec3>> = poses.par_iter().map(|p| pose_character_with(character, p, options.deform)).collect();
     let all: Vec<Vec3> = posed.iter().flatten().copied().collect();
     let (lo, hi) = vinecs::mesh::bounds_of(&all);
     let centre = (lo + hi) / 2.0;
@@ -187,9 +273,15 @@ pub fn generate(
     let template_path = out.join("template").join("mesh.obj");
     std::fs::create_dir_all(template_path.parent().unwrap()).map_err(|e| CaptureError::io(&template_path, e))?;
     write_mesh(&template_path, &template).map_err(|e| CaptureError::content(&template_path, e.to_string()))?;
+    write_weights(&out.join(TEMPLATE_WEIGHTS), &character.weights, character.skeleton.len())?;
     let gt_dir = out.join("gt");
     std::fs::create_dir_all(&gt_dir).map_err(|e| CaptureError::io(&gt_dir, e))?;
-    test_frames.par_iter().try_for_each(|&f| {
+    let gt_frames: Vec<u32> = match options.gt_frames {
+        GroundTruthFrames::Train => train_frames.clone(),
+        GroundTruthFrames::Test => test_frames.clone(),
+        GroundTruthFrames::All => train_frames.iter().chain(&test_frames).copied().collect(),
+    };
+    gt_frames.par_iter().try_for_each(|&f| {
         let path = gt_dir.join(format!("{f:06}.ply"));
         let gt = TriMesh::new(posed[f as usize].clone(), character.mesh.faces.clone());
         write_mesh(&path, &gt).map_err(|e| CaptureError::content(&path, e.to_string()))

@@ -147,7 +147,9 @@ pub fn render_view(
     let mut parsing = GrayImage::new(camera.width, camera.height);
     let eye = camera.centre();
     for (k, pixel) in raster.iter().enumerate() {
-        let Some(face) = triangle_at(pixel) else { continue };
+        let Some(face) = triangle_at(pixel) else {
+            continue;
+        };
         let face = face as usize;
         let b = [pixel[0], pixel[1], 1.0 - pixel[0] - pixel[1]];
         let corners = faces[face];

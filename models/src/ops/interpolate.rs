@@ -135,7 +135,9 @@ pub fn forward(attributes: &[f32], clip: &[f32], raster: &[f32], faces: &[[u32; 
                 continue;
             }
             let face = faces[id as usize - 1];
-            let Some(inv) = inverse(&corner_matrix(clip, face)) else { continue };
+            let Some(inv) = inverse(&corner_matrix(clip, face)) else {
+                continue;
+            };
             let (_, b) = barycentrics(&inv, pixel_centre(k, l.width));
             for (corner, w) in face.iter().zip(b) {
                 for (o, x) in value.iter_mut().zip(&attributes[*corner as usize * a..][..a]) {

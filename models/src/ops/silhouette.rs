@@ -9,20 +9,23 @@
 //! model's raster next to them), `n_i` their projected outward normal and `E_c` the mask's
 //! boundary points (midpoints between foreground and background pixel centres):
 //!
-//! `L_c = 1/|B_c| sum_{i in B_c} rho_ci s_c(p_i)^2 / H^2
-//!      + lambda_d2m / |E_c| sum_{q in E_c, |p_n(q) - q| < r} |p_n(q) - q|^2 / H^2`,
+//! `L_c = 1/|B_c| sum_{i in B_c} rho_ci s_c(p_i)^2
+//!      + lambda_d2m / |E_c| sum_{q in E_c, |p(q) - q| < r} |p(q) - q|^2`,
 //!
-//! `rho_ci = 1 if n_i . grad s_c(p_i) >= 0 else 0`, `n(q)` the outline vertex nearest to `q`,
-//! `p_i` the pixel of vertex `i`, `H` the image height, and `L = mean_c L_c`.
+//! in pixels squared, `rho_ci = 1 if n_i . grad s_c(p_i) >= 0 else 0`, `p(q)` the point of the
+//! projected outline closest to `q` (on the contour edges at the outline vertex nearest to
+//! `q`), `p_i` the pixel of vertex `i`, and `L = mean_c L_c`.
 //!
 //! The first term (model to data) pulls every outline vertex along `-s grad s` onto the mask
 //! edge from either side; `rho` drops a vertex whose outline faces the other way than the
 //! mask edge it is nearest to, since that edge is not its match (DDC flips its gradient there;
 //! with a signed distance the pull already has the right sign on both sides of the edge, and a
 //! flipped pull would push such vertices away from every edge). The second term (data to
-//! model) pulls the nearest outline vertex onto every mask edge point within `r` pixels, so
-//! that parts the model misses are reached too. Gradients are exact for fixed `B_c`, `rho`
-//! and `n(q)`, which change only when the outline does.
+//! model) pulls the closest point of the outline (its two edge vertices, by their shares) onto
+//! every mask edge point within `r` pixels, so that parts the model misses are reached too.
+//! Both terms are in pixels squared, so a model one pixel off scores about one whatever the
+//! image size. Gradients are exact for fixed `B_c`, `rho` and the edge of `p(q)`, which change
+//! only when the outline does.
 
 #![allow(deprecated)] // burn 0.22 deprecates ndarray in favour of flex; the product card targets ndarray.
 
@@ -124,7 +127,13 @@ impl SilhouetteBackend for NdArray {}
 #[cfg(feature = "wgpu")]
 impl SilhouetteBackend for burn::backend::Cube {}
 
-/// Outline vertices of one view with their outward normals (unit, image space).
+/// The model's outline in one view: its vertices with their outward normals (unit, image
+/// space) and the contour edges between two outline vertices.
+struct Outline {
+    vertices: Vec<(usize, [f32; 2])>,
+    edges: Vec<(u32, u32)>,
+}
+
 fn outline(
     pixels: &[[f32; 2]],
     valid: &[bool],
@@ -132,7 +141,7 @@ fn outline(
     topology: &Topology,
     width: usize,
     height: usize,
-) -> Vec<(usize, [f32; 2])> {
+) -> Outline {
     let faces = &topology.faces;
     let orientation: Vec<f32> = faces
         .iter()
@@ -145,12 +154,14 @@ fn outline(
         })
         .collect();
     let mut normals = vec![[0f32; 2]; pixels.len()];
+    let mut contour_edges = Vec::new();
     for &(a, b, f, g) in &topology.edges {
         let contour =
             orientation[f as usize] != 0.0 && (g == u32::MAX || orientation[f as usize] != orientation[g as usize]);
         if !contour {
             continue;
         }
+        contour_edges.push((a, b));
         let (pa, pb) = (pixels[a as usize], pixels[b as usize]);
         let third = faces[f as usize].into_iter().find(|&i| i != a && i != b).unwrap();
         let pt = pixels[third as usize];
@@ -176,7 +187,7 @@ fn outline(
             })
         })
     };
-    normals
+    let vertices: Vec<(usize, [f32; 2])> = normals
         .iter()
         .enumerate()
         .filter_map(|(i, n)| {
@@ -185,10 +196,27 @@ fn outline(
             let inside = p[0] >= 0.0 && p[1] >= 0.0 && p[0] < width as f32 && p[1] < height as f32;
             (len > 0.0 && inside && empty_near(p)).then(|| (i, [n[0] / len, n[1] / len]))
         })
-        .collect()
+        .collect();
+    let mut on_outline = vec![false; pixels.len()];
+    for &(i, _) in &vertices {
+        on_outline[i] = true;
+    }
+    contour_edges.retain(|&(a, b)| on_outline[a as usize] && on_outline[b as usize]);
+    Outline { vertices, edges: contour_edges }
 }
 
-/// One view: the loss `L_c` and its gradient with respect to the pixel positions.
+/// The point of segment `a b` closest to `q`, as the parameter `t` of `a + t (b - a)`.
+fn closest_on_segment(a: [f32; 2], b: [f32; 2], q: [f32; 2]) -> f32 {
+    let ab = [b[0] - a[0], b[1] - a[1]];
+    let length2 = ab[0] * ab[0] + ab[1] * ab[1];
+    if length2 <= 0.0 {
+        return 0.0;
+    }
+    (((q[0] - a[0]) * ab[0] + (q[1] - a[1]) * ab[1]) / length2).clamp(0.0, 1.0)
+}
+
+/// One view: the loss `L_c` (pixels squared) and its gradient with respect to the pixel
+/// positions.
 fn view_terms(
     pixels: &[[f32; 2]],
     valid: &[bool],
@@ -200,14 +228,13 @@ fn view_terms(
     let (w, h) = (target.width, target.height);
     let mut grad = vec![[0f32; 2]; pixels.len()];
     let outline = outline(pixels, valid, raster, topology, w, h);
-    if outline.is_empty() {
+    if outline.vertices.is_empty() {
         return (0.0, grad);
     }
-    let norm = 1.0 / (h as f32 * h as f32);
     // Accumulated in f64: the sums run over thousands of small terms.
     let mut loss = 0.0f64;
-    let per_vertex = norm / outline.len() as f32;
-    for &(i, n) in &outline {
+    let per_vertex = 1.0 / outline.vertices.len() as f32;
+    for &(i, n) in &outline.vertices {
         let (s, ds) = target.sample(pixels[i]);
         if n[0] * ds[0] + n[1] * ds[1] >= 0.0 {
             loss += (per_vertex * s * s) as f64;
@@ -216,20 +243,48 @@ fn view_terms(
         }
     }
     if targets.data_to_model_weight > 0.0 && !target.edge_points.is_empty() {
-        let mut tree: kiddo::KdTree<f32, 2> = kiddo::KdTree::with_capacity(outline.len());
-        for (k, &(i, _)) in outline.iter().enumerate() {
+        // The nearest outline vertex finds the outline near `q`; the closest point is then
+        // taken on the contour edges at that vertex, so that a model lying exactly on the
+        // mask edge scores zero rather than the distance to its nearest vertex.
+        let mut tree: kiddo::KdTree<f32, 2> = kiddo::KdTree::with_capacity(outline.vertices.len());
+        let mut incident: std::collections::HashMap<usize, Vec<usize>> = std::collections::HashMap::new();
+        for (k, &(i, _)) in outline.vertices.iter().enumerate() {
             tree.add(&pixels[i], k as u64);
         }
-        let per_point = targets.data_to_model_weight * norm / target.edge_points.len() as f32;
+        for (e, &(a, b)) in outline.edges.iter().enumerate() {
+            incident.entry(a as usize).or_default().push(e);
+            incident.entry(b as usize).or_default().push(e);
+        }
+        let per_point = targets.data_to_model_weight / target.edge_points.len() as f32;
         let radius2 = targets.radius * targets.radius;
         for q in &target.edge_points {
             let nearest = tree.nearest_one::<kiddo::SquaredEuclidean>(q);
-            if nearest.distance < radius2 {
-                let i = outline[nearest.item as usize].0;
-                let d = [pixels[i][0] - q[0], pixels[i][1] - q[1]];
-                loss += (per_point * (d[0] * d[0] + d[1] * d[1])) as f64;
-                grad[i][0] += per_point * 2.0 * d[0];
-                grad[i][1] += per_point * 2.0 * d[1];
+            if nearest.distance >= radius2 {
+                continue;
+            }
+            let i = outline.vertices[nearest.item as usize].0;
+            // (a, b, t, squared distance) of the closest point found so far.
+            let mut best = (i, i, 0.0f32, nearest.distance);
+            for &e in incident.get(&i).map(Vec::as_slice).unwrap_or(&[]) {
+                let (a, b) = (outline.edges[e].0 as usize, outline.edges[e].1 as usize);
+                let t = closest_on_segment(pixels[a], pixels[b], *q);
+                let p = [
+                    pixels[a][0] + t * (pixels[b][0] - pixels[a][0]),
+                    pixels[a][1] + t * (pixels[b][1] - pixels[a][1]),
+                ];
+                let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2);
+                if d2 < best.3 {
+                    best = (a, b, t, d2);
+                }
+            }
+            let (a, b, t, d2) = best;
+            let p =
+                [pixels[a][0] + t * (pixels[b][0] - pixels[a][0]), pixels[a][1] + t * (pixels[b][1] - pixels[a][1])];
+            let d = [p[0] - q[0], p[1] - q[1]];
+            loss += (per_point * d2) as f64;
+            for (v, share) in [(a, 1.0 - t), (b, t)] {
+                grad[v][0] += per_point * 2.0 * d[0] * share;
+                grad[v][1] += per_point * 2.0 * d[1] * share;
             }
         }
     }

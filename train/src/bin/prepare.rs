@@ -26,6 +26,10 @@ struct Args {
     /// Pinocchio's rule: no bones for leaf joints (their parents take the body part).
     #[arg(long)]
     no_leaf_bones: bool,
+    /// Initial weights [V, J] (float32 .npy) on the vertices of the capture's template/mesh.obj,
+    /// used instead of bone heat.
+    #[arg(long)]
+    initial_weights: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -38,7 +42,11 @@ fn run(args: Args) -> anyhow::Result<()> {
         None => default_capture::ensure_default_capture(true)?,
     };
     let capture = Capture::open(&data)?;
-    let mut options = PrepareOptions { vertices: args.vertices, ..PrepareOptions::default() };
+    let mut options = PrepareOptions {
+        vertices: args.vertices,
+        initial_weights: args.initial_weights.clone(),
+        ..PrepareOptions::default()
+    };
     options.bone_heat.leaf_bones = !args.no_leaf_bones;
     let character = prepare(&capture, &options)?;
     let summary = character.write(&args.out, &capture, &options)?;
