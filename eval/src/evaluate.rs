@@ -75,6 +75,10 @@ impl LoadedRun {
             .load(dir)
             .map_err(|e| anyhow::anyhow!("{}: cannot read the networks: {e}", dir.display()))?;
         let mut name = method_name(spec.variant);
+        let config = vinecs_train::config::TrainConfig::read(&run.config())?;
+        if config.supervision == vinecs_train::config::Supervision::Scans {
+            name = format!("{name} from scans");
+        }
         if info.cameras.len() != capture.cameras.len() {
             name = format!("{name}, {} views", info.cameras.len());
         }

@@ -34,9 +34,9 @@ fn train(data: &Path, out: &Path, config: TrainConfig) {
 
 /// The skinning stage alone (the appearance stages need no check here).
 fn skinning_only(iterations: usize) -> TrainConfig {
-    let none = StageConfig { iterations: 0, learning_rate: 1e-3 };
+    let none = StageConfig::new(0, 1e-3);
     TrainConfig {
-        skinning: StageConfig { iterations, learning_rate: 2e-3 },
+        skinning: StageConfig::new(iterations, 2e-3),
         albedo: none.clone(),
         shadow: none.clone(),
         refinement: none,

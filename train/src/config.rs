@@ -10,13 +10,29 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields, default)]
 pub struct StageConfig {
     pub iterations: usize,
-    /// Adam learning rate.
+    /// Adam learning rate at the stage's first iteration.
     pub learning_rate: f64,
+    /// The last iteration's rate as a fraction of the first; the rate decays geometrically
+    /// in between (1 keeps it constant). Steps drawn from a few frames and views are noisy,
+    /// and a decaying rate lets them settle.
+    pub decay: f64,
 }
 
 impl Default for StageConfig {
     fn default() -> Self {
-        StageConfig { iterations: 200, learning_rate: 1e-3 }
+        StageConfig { iterations: 200, learning_rate: 1e-3, decay: 1.0 }
+    }
+}
+
+impl StageConfig {
+    pub fn new(iterations: usize, learning_rate: f64) -> StageConfig {
+        StageConfig { iterations, learning_rate, decay: 1.0 }
+    }
+
+    /// The rate at `iteration` for a stage whose first rate is `base`.
+    pub fn rate_at(&self, iteration: usize, base: f64) -> f64 {
+        let progress = if self.iterations > 1 { iteration as f64 / (self.iterations - 1) as f64 } else { 0.0 };
+        base * self.decay.powf(progress.min(1.0))
     }
 }
 
@@ -105,6 +121,10 @@ pub struct TrainConfig {
     pub skin_net: NetworkConfig,
     pub albedo_net: NetworkConfig,
     pub shadow_net: NetworkConfig,
+    /// The `static` ablation's per-vertex logits step at this multiple of each skinning
+    /// stage's learning rate: free logits need far larger steps than a network's weights
+    /// (tuned on a generated capture like the networks' rates).
+    pub static_learning_rate_scale: f64,
     /// Output scale (metres) of the `displacement` ablation's network.
     pub displacement_scale: f32,
 }
@@ -121,15 +141,16 @@ impl Default for TrainConfig {
             checkpoint_every: 50,
             silhouette_radius: 0.05,
             silhouette_data_to_model: 1.0,
-            skinning: StageConfig { iterations: 300, learning_rate: 5e-4 },
-            albedo: StageConfig { iterations: 150, learning_rate: 2e-3 },
-            shadow: StageConfig { iterations: 100, learning_rate: 1e-3 },
-            refinement: StageConfig { iterations: 150, learning_rate: 2e-4 },
+            skinning: StageConfig { iterations: 600, learning_rate: 1e-3, decay: 0.05 },
+            albedo: StageConfig::new(150, 2e-3),
+            shadow: StageConfig::new(100, 1e-3),
+            refinement: StageConfig::new(150, 2e-4),
             losses: LossWeights::default(),
             laplacian_reference: LaplacianReference::None,
             skin_net: NetworkConfig { hidden: 128, depth: 4, frequencies: 6 },
             albedo_net: NetworkConfig { hidden: 128, depth: 4, frequencies: 8 },
             shadow_net: NetworkConfig { hidden: 64, depth: 3, frequencies: 4 },
+            static_learning_rate_scale: 20.0,
             displacement_scale: 0.05,
         }
     }
@@ -150,15 +171,33 @@ impl TrainConfig {
         let name = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: name.clone(), source })?;
         let invalid = |message: String| ConfigError::Invalid { path: name.clone(), message };
-        let config: TrainConfig = if path.extension().is_some_and(|e| e == "json") {
-            let mut de = serde_json::Deserializer::from_str(&text);
-            serde_path_to_error::deserialize(&mut de)
-                .map_err(|e| invalid(format!("field `{}`: {}", e.path(), e.inner())))?
+        let given: serde_json::Value = if path.extension().is_some_and(|e| e == "json") {
+            serde_json::from_str(&text).map_err(|e| invalid(e.to_string()))?
         } else {
             toml::from_str(&text).map_err(|e| invalid(e.to_string()))?
         };
+        let config = TrainConfig::from_partial(given).map_err(invalid)?;
         config.validate().map_err(invalid)?;
         Ok(config)
+    }
+
+    /// The defaults with every field that `given` sets replaced, at any depth: a `[skinning]`
+    /// table that sets only `learning_rate` keeps the skinning stage's default iteration count.
+    /// Unknown fields are errors naming their path.
+    pub fn from_partial(given: serde_json::Value) -> Result<TrainConfig, String> {
+        fn overlay(base: &mut serde_json::Value, given: serde_json::Value) {
+            match (base, given) {
+                (serde_json::Value::Object(base), serde_json::Value::Object(given)) => {
+                    for (key, value) in given {
+                        overlay(base.entry(key).or_insert(serde_json::Value::Null), value);
+                    }
+                }
+                (base, given) => *base = given,
+            }
+        }
+        let mut merged = serde_json::to_value(TrainConfig::default()).expect("the configuration serialises");
+        overlay(&mut merged, given);
+        serde_path_to_error::deserialize(merged).map_err(|e| format!("field `{}`: {}", e.path(), e.inner()))
     }
 
     pub fn validate(&self) -> Result<(), String> {
@@ -179,14 +218,25 @@ impl TrainConfig {
                 return Err(format!("field `{field}` must be at least 1"));
             }
         }
+        for (field, rate) in [
+            ("skinning.learning_rate", self.skinning.learning_rate),
+            ("albedo.learning_rate", self.albedo.learning_rate),
+            ("shadow.learning_rate", self.shadow.learning_rate),
+            ("refinement.learning_rate", self.refinement.learning_rate),
+            ("static_learning_rate_scale", self.static_learning_rate_scale),
+        ] {
+            if !(rate > 0.0 && rate.is_finite()) {
+                return Err(format!("field `{field}` must be positive, got {rate}"));
+            }
+        }
         for (field, stage) in [
             ("skinning", &self.skinning),
             ("albedo", &self.albedo),
             ("shadow", &self.shadow),
             ("refinement", &self.refinement),
         ] {
-            if !(stage.learning_rate > 0.0 && stage.learning_rate.is_finite()) {
-                return Err(format!("field `{field}.learning_rate` must be positive, got {}", stage.learning_rate));
+            if !(stage.decay > 0.0 && stage.decay <= 1.0) {
+                return Err(format!("field `{field}.decay` must be in (0, 1], got {}", stage.decay));
             }
         }
         let w = &self.losses;
@@ -224,10 +274,13 @@ mod tests {
     fn defaults_round_trip_and_partial_files_keep_defaults() {
         let config = TrainConfig::default();
         assert_eq!(toml::from_str::<TrainConfig>(&config.to_toml()).unwrap(), config);
-        let partial: TrainConfig = toml::from_str("seed = 7\n[skinning]\niterations = 3\n").unwrap();
+        let partial =
+            TrainConfig::from_partial(toml::from_str("seed = 7\n[skinning]\nlearning_rate = 3e-3\n").unwrap()).unwrap();
         assert_eq!(partial.seed, 7);
-        assert_eq!(partial.skinning.iterations, 3);
-        assert_eq!(partial.skinning.learning_rate, StageConfig::default().learning_rate);
+        assert_eq!(partial.skinning.learning_rate, 3e-3);
+        // A stage table that sets one field keeps the stage's other defaults, not the generic ones.
+        assert_eq!(partial.skinning.iterations, config.skinning.iterations);
+        assert_ne!(config.skinning.iterations, StageConfig::default().iterations);
         assert_eq!(partial.albedo, config.albedo);
     }
 

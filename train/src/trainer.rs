@@ -22,7 +22,7 @@ use crate::character::TrainingCharacter;
 use crate::config::{LaplacianReference, StageConfig, Supervision, TrainConfig};
 use crate::data::{FramePose, ViewCache};
 use crate::losses::{self, RigidSet, UniformLaplacian};
-use crate::model::{CharacterModel, QueryPoints, Variant};
+use crate::model::{CharacterModel, QueryPoints, Skinning, Variant};
 use crate::sampling::{distinct, iteration_rng};
 use crate::update_stats::{ParameterSnapshot, UpdateStats, gradient_norm};
 
@@ -256,7 +256,13 @@ impl<'a> Trainer<'a> {
             stage.name()
         );
         let mut grads = total.backward();
-        let rate = stage.config(config).learning_rate;
+        let schedule = stage.config(config);
+        let base = match (&model.skinning, stage.trains_skinning()) {
+            // Free per-vertex logits need far larger steps than a network's weights.
+            (Skinning::Static(_), true) => schedule.learning_rate * config.static_learning_rate_scale,
+            _ => schedule.learning_rate,
+        };
+        let rate = schedule.rate_at(iteration, base);
         let stats = match stage {
             Stage::Skinning | Stage::Refinement => model.step_skinning(optimizer, rate, &mut grads),
             Stage::Albedo => {

@@ -96,7 +96,7 @@ fn options(data: &Path, out: &Path, config: TrainConfig) -> TrainOptions {
 fn scans_supervise_the_skinning_stages_alone() {
     let dir = tempfile::tempdir().unwrap();
     let data = capture(&dir.path().join("capture"), Deformation::Dqs, GroundTruthFrames::All);
-    let stage = |iterations| StageConfig { iterations, learning_rate: 1e-3 };
+    let stage = |iterations| StageConfig::new(iterations, 1e-3);
     let config = TrainConfig {
         vertices: 1200,
         supervision: Supervision::Scans,

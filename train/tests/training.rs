@@ -27,7 +27,7 @@ fn small_capture(dir: &Path) -> PathBuf {
 }
 
 fn quick_config(iterations: [usize; 4], checkpoint_every: usize) -> TrainConfig {
-    let stage = |iterations| StageConfig { iterations, learning_rate: 1e-3 };
+    let stage = |iterations| StageConfig::new(iterations, 1e-3);
     TrainConfig {
         vertices: 1200,
         views_per_iteration: 2,

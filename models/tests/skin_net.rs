@@ -1,0 +1,53 @@
+//! SkinNet's parameterisation, `softmax(log(W_0 + eps) + f)`: it starts at the initial
+//! weights, yet Adam at the shipped skinning learning rate moves weight onto a joint whose
+//! initial weight is zero (`f` must reach about `log(0.5 / eps)`, 13.8) within a few hundred
+//! steps, and the correction can depend on the pose.
+
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::{Tensor, TensorData};
+use vinecs_models::ComputeDevice;
+use vinecs_models::burn;
+use vinecs_models::nets::skin_net::prior_logits;
+use vinecs_models::nets::{PositionalEncoding, SkinNetConfig};
+
+#[test]
+fn skin_net_moves_weight_onto_a_joint_with_zero_initial_weight() {
+    let device = ComputeDevice::Ndarray.burn_device().unwrap().autodiff();
+    device.seed(3);
+    let (n, j) = (64usize, 4usize);
+    let points: Vec<[f32; 3]> = (0..n).map(|i| [i as f32 / n as f32, (i % 7) as f32 / 7.0, 0.5]).collect();
+    let encoding = PositionalEncoding::for_bounds([0.0; 3], [1.0; 3], 6);
+    let encoded = encoding.encode(&points, &device);
+    // Initial weights: all on joint 0. Target: half on joint 1 for pose A, all on joint 0 for
+    // pose B (a pose-dependent change of support).
+    let initial: Vec<f32> = (0..n).flat_map(|_| [1.0, 0.0, 0.0, 0.0]).collect();
+    let prior = prior_logits(Tensor::from_data(TensorData::new(initial, [n, j]), &device));
+    let pose_dims = 3 * j;
+    let poses = Tensor::<2>::from_data(
+        TensorData::new([vec![0.8f32; pose_dims], vec![-0.8f32; pose_dims]].concat(), [2, pose_dims]),
+        &device,
+    );
+    let target_a: Vec<f32> = (0..n).flat_map(|_| [0.5, 0.5, 0.0, 0.0]).collect();
+    let target_b: Vec<f32> = (0..n).flat_map(|_| [1.0, 0.0, 0.0, 0.0]).collect();
+    let target = Tensor::<3>::from_data(TensorData::new([target_a, target_b].concat(), [2, n, j]), &device);
+    let mut net = SkinNetConfig { encoding, joints: j, pose_dims, hidden: 128, depth: 4 }.init(&device);
+    let first = net.forward(encoded.clone(), poses.clone(), prior.clone());
+    let start = (first - target.clone()).abs().max().into_scalar::<f32>();
+    assert!(start > 0.49, "SkinNet does not start at the initial weights: error {start}");
+    let mut optimizer = AdamConfig::new().with_epsilon(1e-8).init();
+    for _ in 0..400 {
+        let weights = net.forward(encoded.clone(), poses.clone(), prior.clone());
+        let difference = weights - target.clone();
+        let loss = (difference.clone() * difference).mean();
+        let grads = GradientsParams::from_grads(loss.backward(), &net);
+        net = optimizer.step(5e-4, net, grads);
+    }
+    let weights = net.forward(encoded, poses, prior).into_data().try_into_vec::<f32>().unwrap();
+    let (on_joint_1_a, on_joint_1_b): (f32, f32) = (
+        (0..n).map(|i| weights[i * j + 1]).sum::<f32>() / n as f32,
+        (0..n).map(|i| weights[(n + i) * j + 1]).sum::<f32>() / n as f32,
+    );
+    println!("mean weight on joint 1: pose A {on_joint_1_a:.3} (target 0.5), pose B {on_joint_1_b:.3} (target 0)");
+    assert!(on_joint_1_a > 0.4, "pose A: only {on_joint_1_a} moved onto joint 1");
+    assert!(on_joint_1_b < 0.1, "pose B: {on_joint_1_b} on joint 1");
+}
