@@ -1,5 +1,5 @@
-//! `eval` end to end: trained skinning poses held-out frames closer to the ground truth than
-//! the initial weights (default capture and a random-motion capture), the report files, and
+//! `eval` end to end: trained skinning poses held-out frames much closer to the ground truth
+//! than the initial weights (default capture and a random-motion capture), the report files, and
 //! precise errors for runs and captures that do not belong together.
 
 use std::path::{Path, PathBuf};
@@ -32,11 +32,12 @@ fn train(data: &Path, out: &Path, config: TrainConfig) {
     run_training(&options).unwrap();
 }
 
-/// The skinning stage alone (the appearance stages need no check here).
+/// The shipped skinning stage alone, over `iterations` (the appearance stages need no check
+/// here).
 fn skinning_only(iterations: usize) -> TrainConfig {
     let none = StageConfig::new(0, 1e-3);
     TrainConfig {
-        skinning: StageConfig::new(iterations, 2e-3),
+        skinning: StageConfig { iterations, ..TrainConfig::default().skinning },
         albedo: none.clone(),
         shadow: none.clone(),
         refinement: none,
@@ -72,10 +73,12 @@ fn trained_skinning_beats_the_initial_weights() {
     generate(&cesium_man().unwrap(), &options, &random, false).unwrap();
     for (name, data) in [("default", default), ("random", random)] {
         let run = dir.path().join(format!("run-{name}"));
-        train(&data, &run, skinning_only(300));
+        train(&data, &run, skinning_only(TrainConfig::default().skinning.iterations));
         let (initial, ours) = chamfer_of(&data, &run);
         println!("{name}: chamfer initial {initial:.4} cm, ours {ours:.4} cm");
-        assert!(ours < initial, "{name}: ours {ours} cm is not below initial {initial} cm");
+        // The shipped skinning stage alone removes more than 30% of the initial error on
+        // both (measured on the default capture: 56%).
+        assert!(ours < 0.7 * initial, "{name}: ours {ours} cm is not 30% below initial {initial} cm");
     }
 }
 

@@ -329,7 +329,7 @@ impl<'a> Trainer<'a> {
         if stage.trains_skinning() {
             if let Some(scans) = &self.scans {
                 let frame_ids: Vec<u32> = frames.iter().map(|f| f.frame).collect();
-                let l = crate::scans::scan_loss(posed.clone(), &frame_ids, scans, device)?;
+                let l = crate::scans::scan_loss(posed.clone(), &frame_ids, scans, &self.character.template, device)?;
                 record.scan = scalar(&l);
                 total = total + l * weights.scan;
             } else if weights.silhouette > 0.0 {
