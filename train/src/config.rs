@@ -51,7 +51,7 @@ pub struct LossWeights {
 
 impl Default for LossWeights {
     fn default() -> Self {
-        LossWeights { silhouette: 1.0, scan: 1.0, rendering: 10.0, laplacian: 1.0, geodesic: 0.01, part: 1.0 }
+        LossWeights { silhouette: 1.0, scan: 1.0, rendering: 0.1, laplacian: 1.0, geodesic: 0.01, part: 1.0 }
     }
 }
 
