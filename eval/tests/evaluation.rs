@@ -6,29 +6,14 @@ use std::path::{Path, PathBuf};
 
 use vinecs_datasets::default_capture::{cesium_man, ensure_default_capture};
 use vinecs_datasets::generator::{GeneratorOptions, MotionSource, generate};
-use vinecs_datasets::{Capture, KeyOptions};
+use vinecs_datasets::Capture;
 use vinecs_eval::evaluate::{LoadedRun, evaluate};
 use vinecs_eval::report::write_report;
-use vinecs_models::ComputeDevice;
 use vinecs_train::config::{StageConfig, TrainConfig};
-use vinecs_train::model::Variant;
 use vinecs_train::run::{TrainOptions, run_training};
 
 fn train(data: &Path, out: &Path, config: TrainConfig) {
-    let options = TrainOptions {
-        data: data.to_path_buf(),
-        out: out.to_path_buf(),
-        config,
-        config_given: true,
-        resume: false,
-        variant: Variant::Full,
-        views: None,
-        device: ComputeDevice::Ndarray,
-        key: KeyOptions::default(),
-        progress: false,
-        cache_bytes: 1 << 30,
-        initial_weights: None,
-    };
+    let options = TrainOptions::new(data, out, config);
     run_training(&options).unwrap();
 }
 

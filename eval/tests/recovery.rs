@@ -8,9 +8,8 @@ use std::path::Path;
 use glam::Vec3;
 use vinecs_datasets::default_capture::cesium_man;
 use vinecs_datasets::generator::{GeneratorOptions, TEMPLATE_WEIGHTS, generate, read_weights, write_weights};
-use vinecs_datasets::{Capture, KeyOptions};
+use vinecs_datasets::Capture;
 use vinecs_eval::evaluate::{LoadedRun, ReferenceWeights, evaluate};
-use vinecs_models::ComputeDevice;
 use vinecs_train::checkpoint::parse_losses_csv;
 use vinecs_train::config::TrainConfig;
 use vinecs_train::model::Variant;
@@ -85,20 +84,10 @@ fn training_removes_half_of_a_known_initial_error() {
     write_weights(&wrong_path, &wrong, j).unwrap();
 
     let run = dir.path().join("run");
-    let config = TrainConfig::default();
     let options = TrainOptions {
-        data: data.clone(),
-        out: run.clone(),
-        config,
-        config_given: true,
-        resume: false,
         variant: Variant::NoRend,
-        views: None,
-        device: ComputeDevice::Ndarray,
-        key: KeyOptions::default(),
-        progress: false,
-        cache_bytes: 1 << 30,
         initial_weights: Some(wrong_path),
+        ..TrainOptions::new(&data, &run, TrainConfig::default())
     };
     let summary = run_training(&options).unwrap();
     // The optimiser moved SkinNet in every iteration.

@@ -39,6 +39,28 @@ pub struct TrainOptions {
     pub initial_weights: Option<PathBuf>,
 }
 
+impl TrainOptions {
+    /// A new run of the full method from `data` into `out` with `config` (given by the
+    /// caller, so a resumed run must match it), on ndarray, bone-heat initial weights, no
+    /// progress bars and a 1 GiB view cache: the defaults of library callers and tests.
+    pub fn new(data: &Path, out: &Path, config: TrainConfig) -> TrainOptions {
+        TrainOptions {
+            data: data.to_path_buf(),
+            out: out.to_path_buf(),
+            config,
+            config_given: true,
+            resume: false,
+            variant: Variant::Full,
+            views: None,
+            device: ComputeDevice::Ndarray,
+            key: KeyOptions::default(),
+            progress: false,
+            cache_bytes: 1 << 30,
+            initial_weights: None,
+        }
+    }
+}
+
 /// `count` of `total` camera indices, evenly spread.
 pub fn spread_cameras(total: usize, count: usize) -> Vec<usize> {
     let count = count.clamp(1, total);

@@ -76,20 +76,7 @@ fn the_true_weights_score_better_on_the_data_term() {
 }
 
 fn options(data: &Path, out: &Path, config: TrainConfig) -> TrainOptions {
-    TrainOptions {
-        data: data.to_path_buf(),
-        out: out.to_path_buf(),
-        config,
-        config_given: true,
-        resume: false,
-        variant: Variant::Full,
-        views: None,
-        device: ComputeDevice::Ndarray,
-        key: KeyOptions::default(),
-        progress: false,
-        cache_bytes: 1 << 28,
-        initial_weights: None,
-    }
+    TrainOptions { cache_bytes: 1 << 28, ..TrainOptions::new(data, out, config) }
 }
 
 #[test]
