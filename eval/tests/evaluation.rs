@@ -4,9 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
+use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::{cesium_man, ensure_default_capture};
 use vinecs_datasets::generator::{GeneratorOptions, MotionSource, generate};
-use vinecs_datasets::Capture;
 use vinecs_eval::evaluate::{LoadedRun, evaluate};
 use vinecs_eval::report::write_report;
 use vinecs_train::config::{StageConfig, TrainConfig};

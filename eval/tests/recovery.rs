@@ -6,9 +6,9 @@
 use std::path::Path;
 
 use glam::Vec3;
+use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::cesium_man;
 use vinecs_datasets::generator::{GeneratorOptions, TEMPLATE_WEIGHTS, generate, read_weights, write_weights};
-use vinecs_datasets::Capture;
 use vinecs_eval::evaluate::{LoadedRun, ReferenceWeights, evaluate};
 use vinecs_train::checkpoint::parse_losses_csv;
 use vinecs_train::config::TrainConfig;
