@@ -117,7 +117,7 @@ fn distance_transforms_are_cached_and_reused() {
 
 #[test]
 fn dual_quaternion_ground_truth_needs_pose_dependent_weights() {
-    use vinecs_datasets::generator::{Deformation, GroundTruthFrames, TEMPLATE_WEIGHTS, read_weights};
+    use vinecs_datasets::generator::{Deformation, GroundTruthFrames, TEMPLATE_WEIGHTS};
     let dir = tempfile::tempdir().unwrap();
     let character = cesium_man().unwrap();
     let mut captures = Vec::new();
@@ -140,7 +140,12 @@ fn dual_quaternion_ground_truth_needs_pose_dependent_weights() {
     // The true weights are written in the template's vertex order.
     let template = captures[0].template().unwrap().unwrap();
     assert_eq!(
-        read_weights(&captures[0].root.join(TEMPLATE_WEIGHTS), template.vertex_count(), j).unwrap(),
+        vinecs_datasets::weights_file::read_weights(
+            &captures[0].root.join(TEMPLATE_WEIGHTS),
+            template.vertex_count(),
+            j
+        )
+        .unwrap(),
         character.weights
     );
     // Every frame has a surface with --gt-frames all; DQS moves blended regions away from LBS

@@ -1,7 +1,7 @@
 //! The embedded default subject (CesiumMan, CC-BY 4.0 by Cesium) and the default capture
 //! rendered from it on first use into a cache folder.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use crate::error::{CaptureError, write_json};
 use crate::generator::{GeneratorOptions, UP, generate};
@@ -36,6 +36,14 @@ pub fn cache_root() -> PathBuf {
 
 pub fn default_capture_dir() -> PathBuf {
     cache_root().join(format!("cesiumman-v{DEFAULT_CAPTURE_VERSION}"))
+}
+
+/// `data`, or the default capture (rendered first if needed) when the user named none.
+pub fn data_or_default(data: Option<&Path>, show_progress: bool) -> Result<PathBuf, CaptureError> {
+    match data {
+        Some(dir) => Ok(dir.to_path_buf()),
+        None => ensure_default_capture(show_progress),
+    }
 }
 
 /// The default capture's folder, rendering it first if it is not there yet. Rendering goes

@@ -174,9 +174,8 @@ impl ReferenceWeights {
             )
         })?;
         let j = run.character.joints;
-        let given = vinecs_datasets::generator::read_weights(path, template.vertex_count(), j)?;
         let weights =
-            vinecs::weight_transfer::transfer_weights(&template, &given, j, &run.character.template.positions)?;
+            vinecs_datasets::weights_file::read_weights_onto(path, &template, j, &run.character.template.positions)?;
         Ok(ReferenceWeights { name: "LBS, given weights".to_string(), weights })
     }
 }

@@ -8,7 +8,7 @@ use std::path::Path;
 use glam::Vec3;
 use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::cesium_man;
-use vinecs_datasets::generator::{GeneratorOptions, TEMPLATE_WEIGHTS, generate, read_weights, write_weights};
+use vinecs_datasets::generator::{GeneratorOptions, TEMPLATE_WEIGHTS, generate};
 use vinecs_eval::evaluate::{LoadedRun, ReferenceWeights, evaluate};
 use vinecs_train::checkpoint::parse_losses_csv;
 use vinecs_train::config::TrainConfig;
@@ -79,9 +79,14 @@ fn training_removes_half_of_a_known_initial_error() {
     let template = capture.template().unwrap().unwrap();
     let j = capture.skeleton.len();
     let truth = data.join(TEMPLATE_WEIGHTS);
-    let wrong = diffuse(&template, &read_weights(&truth, template.vertex_count(), j).unwrap(), j, 40);
+    let wrong = diffuse(
+        &template,
+        &vinecs_datasets::weights_file::read_weights(&truth, template.vertex_count(), j).unwrap(),
+        j,
+        40,
+    );
     let wrong_path = dir.path().join("diffused.npy");
-    write_weights(&wrong_path, &wrong, j).unwrap();
+    vinecs_datasets::weights_file::write_weights(&wrong_path, &wrong, j).unwrap();
 
     let run = dir.path().join("run");
     let options = TrainOptions {

@@ -70,10 +70,7 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let data = match args.data {
-        Some(dir) => dir,
-        None => default_capture::ensure_default_capture(true)?,
-    };
+    let data = default_capture::data_or_default(args.data.as_deref(), true)?;
     let variant = match args.ablation {
         None => Variant::Full,
         Some(Ablation::Static) => Variant::Static,

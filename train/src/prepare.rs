@@ -14,6 +14,7 @@ use vinecs::mesh_io::{read_mesh, write_mesh};
 use vinecs::raycast::RayScene;
 use vinecs::visibility::visibility_masks;
 use vinecs_datasets::Capture;
+use vinecs_datasets::weights_file::read_weights_onto;
 
 /// Label stored for vertices no parsing map could label.
 pub const UNLABELLED: u8 = u8::MAX;
@@ -117,15 +118,12 @@ pub fn prepare(capture: &Capture, options: &PrepareOptions) -> Result<PreparedCh
     let scene = RayScene::new(&template)?;
     let (weights, bone_heat) = match &options.initial_weights {
         Some(path) => {
-            let given = vinecs_datasets::generator::read_weights(path, raw.vertex_count(), skeleton.len())?;
+            let weights = read_weights_onto(path, &raw, skeleton.len(), &template.positions)?;
             tracing::info!(
                 "initial weights from {} (on the capture's template), carried to the {n} prepared vertices",
                 path.display()
             );
-            (
-                vinecs::weight_transfer::transfer_weights(&raw, &given, skeleton.len(), &template.positions)?,
-                BoneHeatReport::default(),
-            )
+            (weights, BoneHeatReport::default())
         }
         None => {
             let (weights, report) = bone_heat_weights(&template, &scene, skeleton, &joints, &options.bone_heat)?;

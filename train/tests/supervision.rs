@@ -5,9 +5,7 @@
 use std::path::Path;
 
 use vinecs_datasets::default_capture::cesium_man;
-use vinecs_datasets::generator::{
-    Deformation, GeneratorOptions, GroundTruthFrames, TEMPLATE_WEIGHTS, generate, read_weights,
-};
+use vinecs_datasets::generator::{Deformation, GeneratorOptions, GroundTruthFrames, TEMPLATE_WEIGHTS, generate};
 use vinecs_datasets::{Capture, KeyOptions};
 use vinecs_models::ComputeDevice;
 use vinecs_train::character::TrainingCharacter;
@@ -47,9 +45,13 @@ fn the_true_weights_score_better_on_the_data_term() {
         let character = TrainingCharacter::read(&prepared_dir, capture.skeleton.len()).unwrap();
         let template = capture.template().unwrap().unwrap();
         let j = character.joints;
-        let truth = read_weights(&data.join(TEMPLATE_WEIGHTS), template.vertex_count(), j).unwrap();
-        let truth =
-            vinecs::weight_transfer::transfer_weights(&template, &truth, j, &character.template.positions).unwrap();
+        let truth = vinecs_datasets::weights_file::read_weights_onto(
+            &data.join(TEMPLATE_WEIGHTS),
+            &template,
+            j,
+            &character.template.positions,
+        )
+        .unwrap();
         let device = ComputeDevice::Ndarray.burn_device().unwrap();
         let views = ViewCache::new(&capture, KeyOptions::default(), 1 << 28);
         let cameras: Vec<(usize, vinecs::Camera)> = capture.cameras.iter().cloned().enumerate().collect();

@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
+use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::cesium_man;
 use vinecs_datasets::generator::{GeneratorOptions, generate};
-use vinecs_datasets::{Capture, KeyOptions};
 use vinecs_models::ComputeDevice;
 use vinecs_models::burn::tensor::{Tensor, TensorData};
 use vinecs_train::character::TrainingCharacter;
@@ -42,20 +42,7 @@ fn quick_config(iterations: [usize; 4], checkpoint_every: usize) -> TrainConfig 
 }
 
 fn options(data: &Path, out: &Path, config: TrainConfig, device: ComputeDevice, variant: Variant) -> TrainOptions {
-    TrainOptions {
-        data: data.to_path_buf(),
-        out: out.to_path_buf(),
-        config,
-        config_given: true,
-        resume: false,
-        variant,
-        views: None,
-        device,
-        key: KeyOptions::default(),
-        progress: false,
-        cache_bytes: 1 << 28,
-        initial_weights: None,
-    }
+    TrainOptions { variant, device, cache_bytes: 1 << 28, ..TrainOptions::new(data, out, config) }
 }
 
 #[test]

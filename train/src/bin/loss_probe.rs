@@ -9,6 +9,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
+use vinecs_datasets::weights_file::read_weights_onto;
 use vinecs_datasets::{Capture, KeyOptions, default_capture};
 use vinecs_models::ComputeDevice;
 use vinecs_train::character::TrainingCharacter;
@@ -42,10 +43,7 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let data = match &args.data {
-        Some(dir) => dir.clone(),
-        None => default_capture::ensure_default_capture(true)?,
-    };
+    let data = default_capture::data_or_default(args.data.as_deref(), true)?;
     let capture = Capture::open(&data)?;
     let config = match &args.config {
         Some(path) => TrainConfig::read(path)?,
@@ -62,9 +60,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     prepare(&capture, &options)?.write(dir.path(), &capture, &options)?;
     let character = TrainingCharacter::read(dir.path(), capture.skeleton.len())?;
     let template = capture.template()?.expect("prepare needs the template");
-    let given = vinecs_datasets::generator::read_weights(&weights_path, template.vertex_count(), character.joints)?;
-    let given =
-        vinecs::weight_transfer::transfer_weights(&template, &given, character.joints, &character.template.positions)?;
+    let given = read_weights_onto(&weights_path, &template, character.joints, &character.template.positions)?;
 
     let device = ComputeDevice::Ndarray.burn_device()?;
     let cameras: Vec<(usize, vinecs::Camera)> = capture.cameras.iter().cloned().enumerate().collect();

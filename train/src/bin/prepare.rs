@@ -37,10 +37,7 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let data = match &args.data {
-        Some(dir) => dir.clone(),
-        None => default_capture::ensure_default_capture(true)?,
-    };
+    let data = default_capture::data_or_default(args.data.as_deref(), true)?;
     let capture = Capture::open(&data)?;
     let mut options = PrepareOptions {
         vertices: args.vertices,

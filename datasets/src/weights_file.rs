@@ -1,0 +1,71 @@
+//! Skinning weights as files: float32 `.npy` arrays `[V, J]` in the vertex order of a capture's
+//! `template/mesh.obj` and the joint order of its skeleton (the generator's true weights,
+//! `train --initial-weights`, `eval --weights`), and their carrying onto another mesh.
+
+use std::path::Path;
+
+use glam::Vec3;
+use vinecs::TriMesh;
+
+use crate::error::CaptureError;
+
+/// Writes skinning weights `[N, J]` as a float32 `.npy` file.
+pub fn write_weights(path: &Path, weights: &[f32], joints: usize) -> Result<(), CaptureError> {
+    use npyz::WriterBuilder;
+    let rows = (weights.len() / joints.max(1)) as u64;
+    let mut bytes = Vec::new();
+    let mut writer = npyz::WriteOptions::new()
+        .default_dtype()
+        .shape(&[rows, joints as u64])
+        .writer(&mut bytes)
+        .begin_nd()
+        .map_err(|e| CaptureError::content(path, format!("cannot encode .npy: {e}")))?;
+    writer
+        .extend(weights.iter().copied())
+        .map_err(|e| CaptureError::content(path, format!("cannot encode .npy: {e}")))?;
+    writer.finish().map_err(|e| CaptureError::content(path, format!("cannot encode .npy: {e}")))?;
+    std::fs::write(path, bytes).map_err(|e| CaptureError::io(path, e))
+}
+
+/// Reads skinning weights `[N, J]` from a float32 `.npy` file, checking the shape.
+pub fn read_weights(path: &Path, rows: usize, joints: usize) -> Result<Vec<f32>, CaptureError> {
+    let bytes = std::fs::read(path).map_err(|e| CaptureError::io(path, e))?;
+    let file =
+        npyz::NpyFile::new(&bytes[..]).map_err(|e| CaptureError::content(path, format!("not a .npy file: {e}")))?;
+    if file.shape() != [rows as u64, joints as u64] {
+        return Err(CaptureError::content(
+            path,
+            format!(
+                "expected weights of shape [{rows}, {joints}] (template vertices, skeleton joints), found {:?}",
+                file.shape()
+            ),
+        ));
+    }
+    let weights: Vec<f32> =
+        file.into_vec::<f32>().map_err(|e| CaptureError::content(path, format!("expected float32 weights: {e}")))?;
+    if let Some(i) = weights.iter().position(|w| !w.is_finite() || *w < 0.0) {
+        return Err(CaptureError::content(
+            path,
+            format!(
+                "row {}, joint {}: weight {} is not a finite non-negative number",
+                i / joints.max(1),
+                i % joints.max(1),
+                weights[i]
+            ),
+        ));
+    }
+    Ok(weights)
+}
+
+/// Weights from `path` on the vertices of `source` (checked against its vertex count and
+/// `joints`), carried to `points` near its surface by closest surface point.
+pub fn read_weights_onto(
+    path: &Path,
+    source: &TriMesh,
+    joints: usize,
+    points: &[Vec3],
+) -> Result<Vec<f32>, CaptureError> {
+    let weights = read_weights(path, source.vertex_count(), joints)?;
+    vinecs::weight_transfer::transfer_weights(source, &weights, joints, points)
+        .map_err(|e| CaptureError::content(path, format!("cannot carry the weights onto the template: {e}")))
+}
