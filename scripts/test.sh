@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# The test command: installs what the tests need (system packages, and trimesh in a virtual
+# environment for the surface-distance cross-check), then runs the whole suite in the
+# release profile. `.ci/run` calls exactly this.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/install-system-packages.sh
+# wgpu's Vulkan loader warns on every device start without a runtime directory.
+export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
+if [ ! -x target/cross-check-venv/bin/python ]; then
+  python3 -m venv target/cross-check-venv
+fi
+target/cross-check-venv/bin/pip install -q -r scripts/requirements-cross-check.txt
+export VINECS_PYTHON="$PWD/target/cross-check-venv/bin/python"
+# Formatting is part of the build (rustfmt.toml); a diff fails before the long build.
+if cargo fmt --version > /dev/null 2>&1; then
+  cargo fmt --all -- --check
+else
+  echo "rustfmt is not installed (rustup component add rustfmt); formatting not checked"
+fi
+cargo test --release --workspace 2>&1
