@@ -5,6 +5,7 @@
 pub mod albedo_net;
 pub mod displacement_net;
 pub mod encoding;
+pub mod export;
 pub mod mlp;
 pub mod shadow_net;
 pub mod skin_net;

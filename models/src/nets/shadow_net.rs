@@ -9,6 +9,7 @@ use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
 use super::PositionalEncoding;
+use super::export::softplus_stable;
 use super::mlp::Mlp;
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -46,5 +47,16 @@ impl ShadowNet {
         view_directions: Tensor<2>,
     ) -> Tensor<2> {
         softplus(self.body.forward(Tensor::cat(vec![points, poses, normals, view_directions], 1)), 1.0)
+    }
+
+    /// [`ShadowNet::forward`] in ops ONNX exporters lower (softplus spelled out).
+    pub fn forward_exportable(
+        &self,
+        points: Tensor<2>,
+        poses: Tensor<2>,
+        normals: Tensor<2>,
+        view_directions: Tensor<2>,
+    ) -> Tensor<2> {
+        softplus_stable(self.body.forward(Tensor::cat(vec![points, poses, normals, view_directions], 1)))
     }
 }

@@ -11,6 +11,8 @@
 use burn::module::Module;
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation::{relu, softmax};
+
+use super::export::softmax_last_axis;
 use burn::tensor::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
@@ -68,5 +70,13 @@ impl SkinNet {
         let correction = self.body.forward(x);
         let j = correction.dims()[2];
         softmax(correction + prior.reshape([1, n, j]), 2)
+    }
+
+    /// Weights `[N, J]` for one normalised pose `[1, 3J]`: [`SkinNet::forward`] with `B = 1`,
+    /// written in ops ONNX exporters lower (no reshape of the point axis, which stays dynamic,
+    /// and the softmax spelled out).
+    pub fn forward_one_pose(&self, points: Tensor<2>, pose: Tensor<2>, prior: Tensor<2>) -> Tensor<2> {
+        let x = relu(self.point_in.forward(points) + self.pose_in.forward(pose));
+        softmax_last_axis(self.body.forward(x) + prior)
     }
 }

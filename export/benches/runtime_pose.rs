@@ -1,0 +1,157 @@
+//! Milliseconds per pose through vinecs-runtime (tract: SkinNet graph + LBS) against burn's
+//! ndarray forward of the same networks on the same points (SkinNet + the fused `lbs` op), in
+//! one process, on the CesiumMan template of a short run and on that template subdivided and
+//! decimated to 10 000 vertices. Prints the GFLOP/s of SkinNet's matmuls in both and the
+//! machine's single-thread and all-thread f32 matmul throughput (matrixmultiply's sgemm, the
+//! kernel burn's ndarray backend uses, at 1024^3), the limit to compare with.
+//!
+//! cargo bench --workspace --bench runtime_pose
+
+use std::time::Instant;
+
+use vinecs_datasets::Capture;
+use vinecs_datasets::default_capture::ensure_default_capture;
+use vinecs_eval::evaluate::LoadedRun;
+use vinecs_eval::resolution::{template_at, transfer_weights};
+use vinecs_runtime::Character;
+use vinecs_train::config::{StageConfig, TrainConfig};
+use vinecs_train::data::frame_poses;
+use vinecs_train::model::QueryPoints;
+use vinecs_train::run::{TrainOptions, run_training};
+
+const REPEATS: usize = 7;
+
+fn median_ms(mut run: impl FnMut()) -> f64 {
+    run();
+    let mut times: Vec<f64> = (0..REPEATS)
+        .map(|_| {
+            let start = Instant::now();
+            run();
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times[REPEATS / 2]
+}
+
+/// GFLOP/s of f32 matmuls 1024^3 on `threads` threads, each computing its own rows of C.
+fn sgemm_gflops(threads: usize) -> f64 {
+    let n = 1024;
+    let a = vec![1.0f32; n * n];
+    let b = vec![0.5f32; n * n];
+    let mut c = vec![0.0f32; n * n];
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let rows = n / threads;
+    let ms = median_ms(|| {
+        pool.install(|| {
+            rayon::scope(|s| {
+                for (k, chunk) in c.chunks_mut(rows * n).enumerate() {
+                    let (a, b) = (&a[k * rows * n..], &b);
+                    s.spawn(move |_| unsafe {
+                        // SAFETY: the slices hold rows x n, n x n and rows x n values, row-major.
+                        matrixmultiply::sgemm(
+                            rows,
+                            n,
+                            n,
+                            1.0,
+                            a.as_ptr(),
+                            n as isize,
+                            1,
+                            b.as_ptr(),
+                            n as isize,
+                            1,
+                            0.0,
+                            chunk.as_mut_ptr(),
+                            n as isize,
+                            1,
+                        )
+                    });
+                }
+            });
+        })
+    });
+    2.0 * (n * n * n) as f64 / (ms * 1e-3) / 1e9
+}
+
+/// 2 x the multiply-adds of SkinNet's linear layers on `n` points.
+fn skin_net_flops(run: &LoadedRun, n: usize) -> f64 {
+    let c = &run.model.spec.skin_net;
+    let per_point = c.encoding.dims() * c.hidden + (c.depth - 1) * c.hidden * c.hidden + c.hidden * c.joints;
+    2.0 * (n * per_point) as f64
+}
+
+fn main() {
+    let data = ensure_default_capture(true).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let few = StageConfig::new(2, 1e-3);
+    let config = TrainConfig {
+        skinning: few.clone(),
+        albedo: few.clone(),
+        shadow: few.clone(),
+        refinement: few,
+        ..TrainConfig::default()
+    };
+    let run_dir = dir.path().join("run");
+    run_training(&TrainOptions::new(&data, &run_dir, config)).unwrap();
+    let capture = Capture::open(&data).unwrap();
+    let base = LoadedRun::open(&run_dir, &capture).unwrap();
+    let poses = frame_poses(&capture, &capture.subject.test[..8]);
+
+    let mut large = LoadedRun::open(&run_dir, &capture).unwrap();
+    let mesh = template_at(&capture, 10_000).unwrap();
+    let weights = transfer_weights(&base, &mesh.positions).unwrap();
+    let positions: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.to_array()).collect();
+    large.points = QueryPoints::new(
+        &positions,
+        &weights,
+        large.character.joints,
+        &large.model.spec.skin_net.encoding,
+        &large.device,
+    );
+    large.character.template = mesh;
+    large.character.weights = weights;
+
+    let threads = rayon::current_num_threads();
+    let single = sgemm_gflops(1);
+    let all = sgemm_gflops(threads);
+    println!("f32 matmul (sgemm 1024^3): {single:.1} GFLOP/s on one thread, {all:.1} GFLOP/s on {threads} threads");
+    println!("median of {REPEATS} runs of 8 test poses each");
+    println!(
+        "| template | vertices | burn ndarray (ms/pose) | tract runtime (ms/pose) | speed-up | burn GFLOP/s | tract GFLOP/s | tract / 1-thread sgemm |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
+    for (name, run) in [("CesiumMan", &base), ("subdivided", &large)] {
+        let export = dir.path().join(format!("export-{name}"));
+        vinecs_export::export_run(run, &capture, &export).unwrap();
+        let character = Character::open(&export).unwrap();
+        let runtime_poses: Vec<vinecs_runtime::Pose> = poses
+            .iter()
+            .map(|p| {
+                let source = capture.pose(p.frame).unwrap();
+                let rotations: Vec<[f32; 3]> = source.rotations.iter().map(|r| r.to_array()).collect();
+                character.checked_pose(&rotations, source.root_translation.to_array()).unwrap()
+            })
+            .collect();
+        // On a thread of rayon's pool, as the binaries run burn.
+        let burn_ms = rayon::scope(|_| {
+            median_ms(|| {
+                for pose in &poses {
+                    std::hint::black_box(run.pose(pose));
+                }
+            })
+        }) / poses.len() as f64;
+        let tract_ms = median_ms(|| {
+            for pose in &runtime_poses {
+                std::hint::black_box(character.pose(pose).unwrap());
+            }
+        }) / poses.len() as f64;
+        let n = character.vertex_count();
+        let flops = skin_net_flops(run, n);
+        let (burn_gflops, tract_gflops) = (flops / (burn_ms * 1e-3) / 1e9, flops / (tract_ms * 1e-3) / 1e9);
+        println!(
+            "| {name} | {n} | {burn_ms:.2} | {tract_ms:.2} | {:.2}x | {burn_gflops:.1} | {tract_gflops:.1} | {:.0}% |",
+            burn_ms / tract_ms,
+            100.0 * tract_gflops / single
+        );
+    }
+}

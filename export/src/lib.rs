@@ -1,0 +1,7 @@
+//! Exports a trained VINECS run for use outside burn: ONNX graphs of the networks with a
+//! `character.json` that vinecs-runtime (or any ONNX runtime and a few lines of code) reads.
+
+pub mod graph_names;
+pub mod onnx_export;
+
+pub use onnx_export::{ExportSummary, export_run};

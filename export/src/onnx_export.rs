@@ -1,0 +1,278 @@
+//! `export --format onnx`: a trained run as ONNX graphs (burn-onnx's exporter, opset 18,
+//! weights embedded, a dynamic point axis), `character.json` (vinecs-runtime's manifest), the
+//! template as PLY with AlbedoNet's colours, and its initial weights. A reader needs nothing
+//! else: not the run, not the capture.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use burn_onnx::export::{AxisSpec, InputSpec, OnnxExporter};
+use vinecs_datasets::Capture;
+use vinecs_datasets::weights_file::write_weights;
+use vinecs_eval::evaluate::LoadedRun;
+use vinecs_models::burn::tensor::{Device, Tensor};
+use vinecs_models::nets::skin_net::PRIOR_EPSILON;
+use vinecs_models::nets::{AlbedoNet, PositionalEncoding, ShadowNet, SkinNet};
+use vinecs_runtime::manifest::{
+    Dimension, EncodingSpec, FORMAT, FORMAT_VERSION, GraphSpec, JointEntry, Manifest, NormalizedPoseSpec, PoseEntry,
+    SkinningSpec, TemplateSpec, TensorSpec,
+};
+use vinecs_train::model::Skinning;
+
+use crate::graph_names::{GraphNames, name_graph};
+
+pub const SKIN_NET_FILE: &str = "skin_net.onnx";
+pub const ALBEDO_NET_FILE: &str = "albedo_net.onnx";
+pub const SHADOW_NET_FILE: &str = "shadow_net.onnx";
+pub const TEMPLATE_FILE: &str = "template.ply";
+pub const INITIAL_WEIGHTS_FILE: &str = "initial_weights.npy";
+pub const FIXED_WEIGHTS_FILE: &str = "weights.npy";
+/// The symbol of the dynamic point axis in every graph.
+pub const POINTS_AXIS: &str = "points";
+
+/// What an export wrote.
+pub struct ExportSummary {
+    pub dir: PathBuf,
+    pub files: Vec<String>,
+}
+
+fn spec(name: &str, shape: Vec<Dimension>, description: &str) -> TensorSpec {
+    TensorSpec { name: name.into(), shape, dtype: "float32".into(), description: description.into() }
+}
+
+fn points() -> Dimension {
+    Dimension::Dynamic(POINTS_AXIS.into())
+}
+
+fn encoding_spec(encoding: &PositionalEncoding) -> EncodingSpec {
+    EncodingSpec { centre: encoding.centre, half_extent: encoding.half_extent, frequencies: encoding.frequencies }
+}
+
+/// Two point counts for the exporter's paired traces: distinct odd numbers that equal no
+/// static size of the graph, so only the point axis differs between the traces.
+fn trace_sizes(static_sizes: &[usize]) -> (usize, usize) {
+    let mut free = (7..).step_by(2).filter(|n| !static_sizes.contains(n));
+    (free.next().expect("infinite"), free.next().expect("infinite"))
+}
+
+fn dynamic_rows() -> InputSpec {
+    InputSpec::new([AxisSpec::dynamic(POINTS_AXIS), AxisSpec::Static])
+}
+
+fn write_graph(dir: &Path, file: &str, bytes: Vec<u8>, names: &GraphNames) -> anyhow::Result<()> {
+    let named = name_graph(&bytes, names).with_context(|| format!("{file}: naming the exported graph"))?;
+    let path = dir.join(file);
+    std::fs::write(&path, named).with_context(|| format!("{}: cannot write", path.display()))
+}
+
+/// SkinNet for one pose: `encoded_points [P, E]`, `pose [1, 3J]`, `prior_logits [P, J]` ->
+/// `weights [P, J]`.
+pub fn export_skin_net(
+    net: &SkinNet,
+    encoding: &PositionalEncoding,
+    joints: usize,
+    dir: &Path,
+) -> anyhow::Result<GraphSpec> {
+    let e = encoding.dims();
+    let device = Device::default();
+    let (a, b) = trace_sizes(&[e, 3 * joints, joints]);
+    let inputs = |n: usize| {
+        (
+            Tensor::<2>::zeros([n, e], &device),
+            Tensor::<2>::zeros([1, 3 * joints], &device),
+            Tensor::<2>::zeros([n, joints], &device),
+        )
+    };
+    let specs = [dynamic_rows(), InputSpec::new([AxisSpec::Static, AxisSpec::Static]), dynamic_rows()];
+    let model = OnnxExporter::new()
+        .export_dynamic(net, inputs(a), inputs(b), &specs, |net, (p, q, r)| net.forward_one_pose(p, q, r))
+        .map_err(|e| anyhow::anyhow!("SkinNet cannot be exported: {e}"))?;
+    let inputs = vec![
+        spec(
+            "encoded_points",
+            vec![points(), Dimension::Fixed(e)],
+            "positional encoding of canonical points (see encoding)",
+        ),
+        spec("pose", vec![Dimension::Fixed(1), Dimension::Fixed(3 * joints)], "normalised pose (see normalized_pose)"),
+        spec(
+            "prior_logits",
+            vec![points(), Dimension::Fixed(joints)],
+            "log(W_0 + prior_epsilon) of the initial weights W_0 at the points",
+        ),
+    ];
+    let outputs = vec![spec("weights", vec![points(), Dimension::Fixed(joints)], "skinning weights, rows sum to 1")];
+    write_graph(dir, SKIN_NET_FILE, model.into_bytes(), &graph_names(&inputs, &outputs, "VINECS SkinNet (Sec. 3.2)"))?;
+    Ok(GraphSpec { file: SKIN_NET_FILE.into(), encoding: encoding_spec(encoding), inputs, outputs })
+}
+
+/// AlbedoNet: `encoded_points [P, E]` -> `albedo [P, 3]`.
+pub fn export_albedo_net(net: &AlbedoNet, encoding: &PositionalEncoding, dir: &Path) -> anyhow::Result<GraphSpec> {
+    let e = encoding.dims();
+    let device = Device::default();
+    let (a, b) = trace_sizes(&[e, 3]);
+    let input = |n: usize| Tensor::<2>::zeros([n, e], &device);
+    let model = OnnxExporter::new()
+        .export_dynamic(net, input(a), input(b), &[dynamic_rows()], |net, p| net.forward(p))
+        .map_err(|e| anyhow::anyhow!("AlbedoNet cannot be exported: {e}"))?;
+    let inputs =
+        vec![spec("encoded_points", vec![points(), Dimension::Fixed(e)], "positional encoding of canonical points")];
+    let outputs =
+        vec![spec("albedo", vec![points(), Dimension::Fixed(3)], "RGB in [0, 1], the capture images' colour space")];
+    write_graph(
+        dir,
+        ALBEDO_NET_FILE,
+        model.into_bytes(),
+        &graph_names(&inputs, &outputs, "VINECS AlbedoNet (Sec. 3.3)"),
+    )?;
+    Ok(GraphSpec { file: ALBEDO_NET_FILE.into(), encoding: encoding_spec(encoding), inputs, outputs })
+}
+
+/// ShadowNet: `encoded_points [P, E]`, `poses [P, 3J]`, `normals [P, 3]`, `view_directions
+/// [P, 3]` -> `shading [P, 1]`.
+pub fn export_shadow_net(
+    net: &ShadowNet,
+    encoding: &PositionalEncoding,
+    joints: usize,
+    dir: &Path,
+) -> anyhow::Result<GraphSpec> {
+    let e = encoding.dims();
+    let device = Device::default();
+    let (a, b) = trace_sizes(&[e, 3 * joints, 3, 1]);
+    let inputs = |n: usize| {
+        (
+            Tensor::<2>::zeros([n, e], &device),
+            Tensor::<2>::zeros([n, 3 * joints], &device),
+            Tensor::<2>::zeros([n, 3], &device),
+            Tensor::<2>::zeros([n, 3], &device),
+        )
+    };
+    let specs = [dynamic_rows(), dynamic_rows(), dynamic_rows(), dynamic_rows()];
+    let model = OnnxExporter::new()
+        .export_dynamic(net, inputs(a), inputs(b), &specs, |net, (p, q, n, v)| net.forward_exportable(p, q, n, v))
+        .map_err(|e| anyhow::anyhow!("ShadowNet cannot be exported: {e}"))?;
+    let inputs = vec![
+        spec("encoded_points", vec![points(), Dimension::Fixed(e)], "positional encoding of canonical points"),
+        spec("poses", vec![points(), Dimension::Fixed(3 * joints)], "normalised pose of each point's frame"),
+        spec("normals", vec![points(), Dimension::Fixed(3)], "unit normals of the posed surface, world space"),
+        spec("view_directions", vec![points(), Dimension::Fixed(3)], "unit directions from the camera to the points"),
+    ];
+    let outputs = vec![spec(
+        "shading",
+        vec![points(), Dimension::Fixed(1)],
+        "positive factor; colour = albedo * shading (Eq. 4)",
+    )];
+    write_graph(
+        dir,
+        SHADOW_NET_FILE,
+        model.into_bytes(),
+        &graph_names(&inputs, &outputs, "VINECS ShadowNet (Sec. 3.3)"),
+    )?;
+    Ok(GraphSpec { file: SHADOW_NET_FILE.into(), encoding: encoding_spec(encoding), inputs, outputs })
+}
+
+fn graph_names(inputs: &[TensorSpec], outputs: &[TensorSpec], doc: &str) -> GraphNames {
+    GraphNames::from_specs(inputs, outputs, doc)
+}
+
+/// The template's colours from AlbedoNet, `[N]` RGB in `[0, 1]`.
+fn albedo_colours(run: &LoadedRun) -> Vec<glam::Vec3> {
+    let positions: Vec<[f32; 3]> = run.character.template.positions.iter().map(|p| p.to_array()).collect();
+    let encoded = run.model.spec.albedo_net.encoding.encode(&positions, &run.device);
+    let albedo = run.model.albedo.forward(encoded);
+    albedo
+        .into_data()
+        .try_into_vec::<f32>()
+        .expect("f32 tensor")
+        .chunks(3)
+        .map(|c| glam::Vec3::new(c[0], c[1], c[2]))
+        .collect()
+}
+
+fn skeleton_entries(capture: &Capture) -> Vec<JointEntry> {
+    capture
+        .skeleton
+        .joints
+        .iter()
+        .map(|j| JointEntry {
+            name: j.name.clone(),
+            parent: j.parent.map_or(-1, |p| p as i64),
+            offset: j.offset.to_array(),
+            rotation: j.rest_rotation.to_array(),
+        })
+        .collect()
+}
+
+/// Writes the export of `run` (trained on `capture`) into `dir`, which is created.
+pub fn export_run(run: &LoadedRun, capture: &Capture, dir: &Path) -> anyhow::Result<ExportSummary> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the export directory", dir.display()))?;
+    let spec = &run.model.spec;
+    let joints = spec.joints;
+    let mut files = Vec::new();
+    let skinning = match &run.model.skinning {
+        Skinning::Net(net) => {
+            files.push(SKIN_NET_FILE.to_string());
+            SkinningSpec::SkinNet {
+                graph: export_skin_net(net, &spec.skin_net.encoding, joints, dir)?,
+                prior_epsilon: PRIOR_EPSILON,
+            }
+        }
+        Skinning::Static(weights) => {
+            let values = weights.forward(1).into_data().try_into_vec::<f32>().expect("f32 tensor");
+            let path = dir.join(FIXED_WEIGHTS_FILE);
+            write_weights(&path, &values, joints)?;
+            files.push(FIXED_WEIGHTS_FILE.to_string());
+            SkinningSpec::FixedWeights { file: FIXED_WEIGHTS_FILE.into() }
+        }
+        Skinning::Displacement(_) => anyhow::bail!(
+            "{}: a `displacement` run poses displaced vertices, which this export format (weights for linear blend skinning) cannot hold; export a full, no-rend, albedo-only or static run",
+            run.dir.display()
+        ),
+    };
+    let albedo_net = export_albedo_net(&run.model.albedo, &spec.albedo_net.encoding, dir)?;
+    files.push(ALBEDO_NET_FILE.to_string());
+    let shadow_net = match &run.model.shadow {
+        Some(net) => {
+            files.push(SHADOW_NET_FILE.to_string());
+            Some(export_shadow_net(net, &spec.shadow_net.encoding, joints, dir)?)
+        }
+        None => None,
+    };
+    let mut template = run.character.template.clone();
+    template.colors = Some(albedo_colours(run));
+    template.compute_normals();
+    let template_path = dir.join(TEMPLATE_FILE);
+    vinecs::mesh_io::write_ply(&template_path, &template)
+        .with_context(|| format!("{}: cannot write", template_path.display()))?;
+    write_weights(&dir.join(INITIAL_WEIGHTS_FILE), &run.character.weights, joints)?;
+    files.extend([TEMPLATE_FILE.to_string(), INITIAL_WEIGHTS_FILE.to_string()]);
+    let canonical = capture.canonical_pose();
+    let manifest = Manifest {
+        format: FORMAT.into(),
+        version: FORMAT_VERSION,
+        subject: capture.subject.name.clone(),
+        units: "meters".into(),
+        up: capture.subject.up.to_array(),
+        skeleton: skeleton_entries(capture),
+        canonical_pose: PoseEntry {
+            root_translation: canonical.root_translation.to_array(),
+            rotations: canonical.rotations.iter().map(|r| r.to_array()).collect(),
+        },
+        normalized_pose: NormalizedPoseSpec {
+            length: 3 * joints,
+            layout: "[alpha' (3), rho_1 (3), ..., rho_(J-1) (3)]: the root's axis-angle rotation without its twist about `up`, then every other joint's local axis-angle rotation (radians), skeleton order".into(),
+            removed: "the root translation, and the root rotation's twist about `up` (swing-twist decomposition of rest * R(alpha) * rest^-1 in the world frame); zero at the rest pose".into(),
+        },
+        template: TemplateSpec {
+            file: TEMPLATE_FILE.into(),
+            vertices: template.vertex_count(),
+            faces: template.faces.len(),
+            initial_weights: INITIAL_WEIGHTS_FILE.into(),
+        },
+        skinning,
+        albedo_net,
+        shadow_net,
+    };
+    manifest.write(dir)?;
+    files.push(vinecs_runtime::manifest::MANIFEST_FILE.to_string());
+    Ok(ExportSummary { dir: dir.to_path_buf(), files })
+}

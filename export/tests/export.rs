@@ -1,0 +1,318 @@
+//! The ONNX export of a trained CesiumMan run, checked in tract (through vinecs-runtime) and in
+//! onnxruntime / onnx.checker (Python, `$VINECS_PYTHON` or `python3`) against burn's forward
+//! passes; the runtime poses test frames as `eval` does; exports are byte-identical; bad export
+//! directories, motions and poses give clear errors.
+
+use std::path::{Path, PathBuf};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use vinecs_datasets::Capture;
+use vinecs_datasets::default_capture::ensure_default_capture;
+use vinecs_eval::evaluate::LoadedRun;
+use vinecs_models::burn::tensor::{Tensor, TensorData};
+use vinecs_models::nets::skin_net::prior_logits;
+use vinecs_runtime::graph::Graph;
+use vinecs_runtime::{Character, RuntimeError};
+use vinecs_train::config::{StageConfig, TrainConfig};
+use vinecs_train::data::frame_poses;
+use vinecs_train::model::Skinning;
+use vinecs_train::run::{TrainOptions, run_training};
+
+/// A short run of every stage with large steps, so that no network is at its initialisation
+/// (SkinNet's and ShadowNet's last layers start at zero).
+fn trained_run(out: &Path) -> (Capture, LoadedRun) {
+    let data = ensure_default_capture(false).unwrap();
+    let config = TrainConfig {
+        skinning: StageConfig::new(25, 3e-3),
+        albedo: StageConfig::new(10, 1e-2),
+        shadow: StageConfig::new(10, 1e-2),
+        refinement: StageConfig::new(0, 1e-3),
+        ..TrainConfig::default()
+    };
+    run_training(&TrainOptions::new(&data, out, config)).unwrap();
+    let capture = Capture::open(&data).unwrap();
+    let run = LoadedRun::open(out, &capture).unwrap();
+    (capture, run)
+}
+
+/// `count` random points on the template's surface with their initial weights (barycentric).
+fn surface_points(run: &LoadedRun, count: usize) -> (Vec<[f32; 3]>, Vec<f32>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let template = &run.character.template;
+    let j = run.character.joints;
+    let (mut points, mut weights) = (Vec::new(), Vec::new());
+    for _ in 0..count {
+        let face = template.faces[rng.random_range(0..template.faces.len())];
+        let (u, v): (f32, f32) = (rng.random(), rng.random());
+        let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
+        let b = [1.0 - u - v, u, v];
+        let p = (0..3).fold(glam::Vec3::ZERO, |acc, k| acc + template.positions[face[k] as usize] * b[k]);
+        points.push(p.to_array());
+        for joint in 0..j {
+            weights.push((0..3).map(|k| b[k] * run.character.weights[face[k] as usize * j + joint]).sum::<f32>());
+        }
+    }
+    (points, weights)
+}
+
+fn values(t: Tensor<2>) -> Vec<f32> {
+    t.into_data().try_into_vec::<f32>().unwrap()
+}
+
+fn max_abs(a: &[f32], b: &[f32]) -> f32 {
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+}
+
+fn write_npy(path: &Path, values: &[f32], shape: &[u64]) {
+    use npyz::WriterBuilder;
+    let mut bytes = Vec::new();
+    let mut writer = npyz::WriteOptions::new().default_dtype().shape(shape).writer(&mut bytes).begin_nd().unwrap();
+    writer.extend(values.iter().copied()).unwrap();
+    writer.finish().unwrap();
+    std::fs::write(path, bytes).unwrap();
+}
+
+struct Case {
+    graph: &'static str,
+    inputs: Vec<(&'static str, Vec<f32>, Vec<usize>)>,
+    expected: (Vec<f32>, Vec<usize>),
+}
+
+fn write_case(dir: &Path, case: &Case) {
+    for (name, values, shape) in &case.inputs {
+        let shape: Vec<u64> = shape.iter().map(|&s| s as u64).collect();
+        write_npy(&dir.join(format!("{}.{name}.npy", case.graph)), values, &shape);
+    }
+    let shape: Vec<u64> = case.expected.1.iter().map(|&s| s as u64).collect();
+    write_npy(&dir.join(format!("{}.expected.npy", case.graph)), &case.expected.0, &shape);
+}
+
+fn python() -> String {
+    std::env::var("VINECS_PYTHON").unwrap_or_else(|_| "python3".to_string())
+}
+
+fn run_python_check(export: &Path, cases: &Path) {
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../scripts/check_onnx.py");
+    let output = std::process::Command::new(python()).arg(script).arg(export).arg(cases).arg("1e-5").output().unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    println!("{stdout}");
+    assert!(output.status.success(), "check_onnx.py failed:\n{stdout}\n{}", String::from_utf8_lossy(&output.stderr));
+    assert_eq!(stdout.matches("checker ok").count(), 3, "every graph is checked: {stdout}");
+}
+
+const POINTS: usize = 1000;
+const POSES: usize = 10;
+
+#[test]
+fn exported_graphs_equal_burn_in_tract_and_onnxruntime() {
+    let dir = tempfile::tempdir().unwrap();
+    let (capture, run) = trained_run(&dir.path().join("run"));
+    let export = dir.path().join("export");
+    vinecs_export::export_run(&run, &capture, &export).unwrap();
+    let device = run.device.clone();
+    let spec = &run.model.spec;
+    let j = spec.joints;
+    let (points, initial) = surface_points(&run, POINTS);
+    let tensor =
+        |values: &[f32], shape: [usize; 2]| Tensor::<2>::from_data(TensorData::new(values.to_vec(), shape), &device);
+    let train = &capture.subject.train;
+    let frames: Vec<u32> = (0..POSES).map(|k| train[k * train.len() / POSES]).collect();
+    let poses: Vec<f32> = frame_poses(&capture, &frames).iter().flat_map(|p| p.normalized.clone()).collect();
+
+    // SkinNet: the trained forward (all poses at once) against the graph, pose by pose.
+    let Skinning::Net(net) = &run.model.skinning else { panic!("the full method has a SkinNet") };
+    let encoded = values(spec.skin_net.encoding.encode(&points, &device));
+    let e = spec.skin_net.encoding.dims();
+    let prior = values(prior_logits(tensor(&initial, [POINTS, j])));
+    let burn_weights = net
+        .forward(tensor(&encoded, [POINTS, e]), tensor(&poses, [POSES, 3 * j]), tensor(&prior, [POINTS, j]))
+        .into_data()
+        .try_into_vec::<f32>()
+        .unwrap();
+    let moved = max_abs(&burn_weights[..POINTS * j], &initial);
+    assert!(moved > 1e-3, "the trained SkinNet must differ from the initial weights (moved {moved})");
+    let graph =
+        Graph::load(&export.join("skin_net.onnx"), &[vec![POINTS, e], vec![1, 3 * j], vec![POINTS, j]]).unwrap();
+    let mut tract_weights = Vec::new();
+    for k in 0..POSES {
+        let pose = &poses[k * 3 * j..(k + 1) * 3 * j];
+        tract_weights
+            .extend(graph.run(&[(&encoded, &[POINTS, e]), (pose, &[1, 3 * j]), (&prior, &[POINTS, j])]).unwrap());
+    }
+    let skin_error = max_abs(&tract_weights, &burn_weights);
+    println!("skin_net: tract max abs error {skin_error:.3e}");
+    assert!(skin_error < 1e-5, "tract SkinNet differs from burn by {skin_error}");
+
+    // AlbedoNet and ShadowNet on the same points (poses, normals and view directions random).
+    let ea = spec.albedo_net.encoding.dims();
+    let encoded_albedo = values(spec.albedo_net.encoding.encode(&points, &device));
+    let burn_albedo = values(run.model.albedo.forward(tensor(&encoded_albedo, [POINTS, ea])));
+    let graph = Graph::load(&export.join("albedo_net.onnx"), &[vec![POINTS, ea]]).unwrap();
+    let albedo_error = max_abs(&graph.run(&[(&encoded_albedo, &[POINTS, ea])]).unwrap(), &burn_albedo);
+    println!("albedo_net: tract max abs error {albedo_error:.3e}");
+    assert!(albedo_error < 1e-5, "tract AlbedoNet differs from burn by {albedo_error}");
+
+    let es = spec.shadow_net.encoding.dims();
+    let encoded_shadow = values(spec.shadow_net.encoding.encode(&points, &device));
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let point_poses: Vec<f32> =
+        (0..POINTS).flat_map(|i| poses[(i % POSES) * 3 * j..(i % POSES + 1) * 3 * j].to_vec()).collect();
+    let mut unit = || {
+        let v = glam::Vec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+        v.normalize_or(glam::Vec3::Z).to_array()
+    };
+    let normals: Vec<f32> = (0..POINTS).flat_map(|_| unit()).collect();
+    let views: Vec<f32> = (0..POINTS).flat_map(|_| unit()).collect();
+    let shadow = run.model.shadow.as_ref().expect("the full method has a ShadowNet");
+    let burn_shading = values(shadow.forward(
+        tensor(&encoded_shadow, [POINTS, es]),
+        tensor(&point_poses, [POINTS, 3 * j]),
+        tensor(&normals, [POINTS, 3]),
+        tensor(&views, [POINTS, 3]),
+    ));
+    assert!(burn_shading.iter().any(|s| (s - 1.0).abs() > 1e-4), "the trained ShadowNet must not be constant 1");
+    let shapes = [vec![POINTS, es], vec![POINTS, 3 * j], vec![POINTS, 3], vec![POINTS, 3]];
+    let graph = Graph::load(&export.join("shadow_net.onnx"), &shapes).unwrap();
+    let tract_shading = graph
+        .run(&[
+            (&encoded_shadow, &[POINTS, es]),
+            (&point_poses, &[POINTS, 3 * j]),
+            (&normals, &[POINTS, 3]),
+            (&views, &[POINTS, 3]),
+        ])
+        .unwrap();
+    let shadow_error = max_abs(&tract_shading, &burn_shading);
+    println!("shadow_net: tract max abs error {shadow_error:.3e}");
+    assert!(shadow_error < 1e-5, "tract ShadowNet differs from burn by {shadow_error}");
+
+    // The same cases in onnxruntime, after onnx.checker's full check of every file.
+    let cases = dir.path().join("cases");
+    std::fs::create_dir_all(&cases).unwrap();
+    let cases_list = [
+        Case {
+            graph: "skin_net",
+            inputs: vec![
+                ("encoded_points", encoded, vec![POINTS, e]),
+                ("pose", poses.clone(), vec![POSES, 3 * j]),
+                ("prior_logits", prior, vec![POINTS, j]),
+            ],
+            expected: (burn_weights, vec![POSES, POINTS, j]),
+        },
+        Case {
+            graph: "albedo_net",
+            inputs: vec![("encoded_points", encoded_albedo, vec![POINTS, ea])],
+            expected: (burn_albedo, vec![POINTS, 3]),
+        },
+        Case {
+            graph: "shadow_net",
+            inputs: vec![
+                ("encoded_points", encoded_shadow, vec![POINTS, es]),
+                ("poses", point_poses, vec![POINTS, 3 * j]),
+                ("normals", normals, vec![POINTS, 3]),
+                ("view_directions", views, vec![POINTS, 3]),
+            ],
+            expected: (burn_shading, vec![POINTS, 1]),
+        },
+    ];
+    for case in &cases_list {
+        write_case(&cases, case);
+    }
+    run_python_check(&export, &cases);
+
+    // The runtime and `animate` pose the test frames as eval does.
+    let character = Character::open(&export).unwrap();
+    assert_eq!(character.vertex_count(), run.character.template.vertex_count());
+    let test_poses = frame_poses(&capture, &capture.subject.test);
+    let mut worst = 0.0f32;
+    for pose in &test_poses {
+        let expected = run.pose(pose);
+        let source = capture.pose(pose.frame).unwrap();
+        let rotations: Vec<[f32; 3]> = source.rotations.iter().map(|r| r.to_array()).collect();
+        let got = character.pose_from(&rotations, source.root_translation.to_array()).unwrap();
+        for (a, b) in got.iter().zip(&expected) {
+            worst = worst.max((glam::Vec3::from(*a) - *b).length());
+        }
+    }
+    println!("runtime vs eval posing: max vertex distance {worst:.3e} m over {} test frames", test_poses.len());
+    assert!(worst < 1e-5, "the runtime poses test frames {worst} m away from eval");
+    let posed = dir.path().join("posed");
+    let files = vinecs_runtime::animate::animate(&export, &capture.root.join("motion.json"), &posed, false).unwrap();
+    assert_eq!(files.len(), capture.motion.len());
+    let test_frame = capture.subject.test[0];
+    let mesh = vinecs::mesh_io::read_ply(&posed.join(format!("{test_frame:06}.ply"))).unwrap();
+    let expected = run.pose(&test_poses[0]);
+    let animate_error = mesh.positions.iter().zip(&expected).map(|(a, b)| (*a - *b).length()).fold(0.0, f32::max);
+    assert!(animate_error < 1e-5, "animate's frame {test_frame} is {animate_error} m from eval's");
+
+    // Exporting the same run again gives the same bytes.
+    let again = dir.path().join("again");
+    let summary = vinecs_export::export_run(&run, &capture, &again).unwrap();
+    for file in &summary.files {
+        assert_eq!(
+            std::fs::read(export.join(file)).unwrap(),
+            std::fs::read(again.join(file)).unwrap(),
+            "{file} differs"
+        );
+    }
+
+    bad_inputs(&export, dir.path(), &character);
+}
+
+fn copy_export(from: &Path, to: &Path) -> PathBuf {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        std::fs::copy(entry.path(), to.join(entry.file_name())).unwrap();
+    }
+    to.to_path_buf()
+}
+
+fn open_error(dir: &Path) -> String {
+    match Character::open(dir) {
+        Ok(_) => panic!("{} opened", dir.display()),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn bad_inputs(export: &Path, scratch: &Path, character: &Character) {
+    // A directory of another format version.
+    let old = copy_export(export, &scratch.join("old"));
+    let manifest = old.join("character.json");
+    let text = std::fs::read_to_string(&manifest).unwrap().replacen("\"version\": 1", "\"version\": 0", 1);
+    std::fs::write(&manifest, text).unwrap();
+    let message = open_error(&old);
+    assert!(message.contains("character.json") && message.contains("version"), "{message}");
+
+    // A missing graph.
+    let missing = copy_export(export, &scratch.join("missing"));
+    std::fs::remove_file(missing.join("skin_net.onnx")).unwrap();
+    let message = open_error(&missing);
+    assert!(message.contains("skin_net.onnx") && message.contains("missing"), "{message}");
+
+    // A template that does not match the manifest.
+    let truncated = copy_export(export, &scratch.join("truncated"));
+    let bytes = std::fs::read(truncated.join("template.ply")).unwrap();
+    std::fs::write(truncated.join("template.ply"), &bytes[..bytes.len() - 7]).unwrap();
+    let message = open_error(&truncated);
+    assert!(message.contains("template.ply") && message.contains("bytes"), "{message}");
+
+    // A motion with another joint count, and poses with NaN or too few rotations.
+    let motion = scratch.join("motion.json");
+    std::fs::write(&motion, r#"{"frames": [{"frame": 4, "root_translation": [0, 0, 0], "rotations": [[0, 0, 0]]}]}"#)
+        .unwrap();
+    let message =
+        vinecs_runtime::animate::animate(export, &motion, &scratch.join("never"), false).unwrap_err().to_string();
+    assert!(
+        message.contains("motion.json") && message.contains("frames[0]") && message.contains("joints"),
+        "{message}"
+    );
+    let j = character.joint_count();
+    let mut rotations = vec![[0.0f32; 3]; j];
+    rotations[2][1] = f32::NAN;
+    let error = character.pose_from(&rotations, [0.0; 3]).unwrap_err();
+    assert!(matches!(&error, RuntimeError::Input { field, .. } if field == "pose.rotations[2]"), "{error}");
+    let error = character.pose_from(&rotations[..j - 1], [0.0; 3]).unwrap_err();
+    assert!(error.to_string().contains("joints"), "{error}");
+}

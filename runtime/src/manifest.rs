@@ -1,0 +1,213 @@
+//! `character.json`, the description of an exported character: skeleton, canonical pose, the
+//! pose the networks expect, the encodings and the inputs and outputs of every graph. The
+//! exporter writes it and the runtime reads it; a Python or C++ user reads it by hand, so every
+//! field is plain data with its meaning in the text below and in the README.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::RuntimeError;
+
+pub const MANIFEST_FILE: &str = "character.json";
+pub const FORMAT: &str = "vinecs-character";
+/// Bumped whenever a reader of the previous version would misread a file.
+pub const FORMAT_VERSION: u32 = 1;
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    pub format: String,
+    pub version: u32,
+    pub subject: String,
+    /// Length unit of every position (the capture's).
+    pub units: String,
+    /// World up axis; the normalised pose drops the root's twist about it.
+    pub up: [f32; 3],
+    pub skeleton: Vec<JointEntry>,
+    /// The pose of the template (the capture's canonical frame).
+    pub canonical_pose: PoseEntry,
+    pub normalized_pose: NormalizedPoseSpec,
+    pub template: TemplateSpec,
+    pub skinning: SkinningSpec,
+    pub albedo_net: GraphSpec,
+    /// Absent for runs trained without ShadowNet.
+    pub shadow_net: Option<GraphSpec>,
+}
+
+/// A joint in the capture format's convention (docs/DATASET.md): local transform
+/// `T(offset [+ root translation]) * R(rotation) * R(pose)`, parents first.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct JointEntry {
+    pub name: String,
+    /// Index of the parent joint, -1 for the root.
+    pub parent: i64,
+    pub offset: [f32; 3],
+    /// Rest orientation relative to the parent, unit quaternion `[x, y, z, w]`.
+    pub rotation: [f32; 4],
+}
+
+/// A skeletal pose: root translation and one local axis-angle rotation per joint (radians).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PoseEntry {
+    pub root_translation: [f32; 3],
+    pub rotations: Vec<[f32; 3]>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct NormalizedPoseSpec {
+    /// `3 J`.
+    pub length: usize,
+    pub layout: String,
+    pub removed: String,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TemplateSpec {
+    /// Binary PLY of the canonical template with normals and AlbedoNet's colours.
+    pub file: String,
+    pub vertices: usize,
+    pub faces: usize,
+    /// `.npy`, float32 `[N, J]`: the initial (bone-heat) weights at the template's vertices.
+    pub initial_weights: String,
+}
+
+/// How the character's skinning weights are computed.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum SkinningSpec {
+    /// Pose-dependent: SkinNet, `softmax(log(W_0 + prior_epsilon) + f(gamma(x), pose))`.
+    SkinNet { graph: GraphSpec, prior_epsilon: f32 },
+    /// The same weights in every pose (the `static` variant): `.npy` float32 `[N, J]`.
+    FixedWeights { file: String },
+}
+
+/// One ONNX graph: its file, the encoding its point inputs take, and its inputs and outputs
+/// in order.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GraphSpec {
+    pub file: String,
+    pub encoding: EncodingSpec,
+    pub inputs: Vec<TensorSpec>,
+    pub outputs: Vec<TensorSpec>,
+}
+
+/// NeRF's positional encoding, computed outside the graphs (ONNX exporters do not lower
+/// `sin` / `cos` everywhere, and template points are constants): `x' = (x - centre) /
+/// half_extent`, then `[x', sin(2^0 pi x'), cos(2^0 pi x'), ..., sin(2^(L-1) pi x'),
+/// cos(2^(L-1) pi x')]`, each `sin` / `cos` block over the three axes: `3 + 6 L` values.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EncodingSpec {
+    pub centre: [f32; 3],
+    pub half_extent: f32,
+    pub frequencies: usize,
+}
+
+impl EncodingSpec {
+    pub fn dims(&self) -> usize {
+        3 + 6 * self.frequencies
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TensorSpec {
+    pub name: String,
+    /// Sizes; a string names a dynamic axis (for example "points").
+    pub shape: Vec<Dimension>,
+    pub dtype: String,
+    pub description: String,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum Dimension {
+    Fixed(usize),
+    Dynamic(String),
+}
+
+impl Manifest {
+    /// Reads `DIR/character.json` and checks its format, version and internal consistency.
+    pub fn read(dir: &Path) -> Result<Manifest, RuntimeError> {
+        let path = dir.join(MANIFEST_FILE);
+        let text =
+            std::fs::read_to_string(&path).map_err(|e| RuntimeError::file(&path, format!("cannot read: {e}")))?;
+        let value: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| RuntimeError::file(&path, format!("not JSON: {e}")))?;
+        let format = value.get("format").and_then(|f| f.as_str());
+        if format != Some(FORMAT) {
+            return Err(RuntimeError::file(&path, format!("field `format`: expected \"{FORMAT}\", found {format:?}")));
+        }
+        let version = value.get("version").and_then(|v| v.as_u64());
+        if version != Some(FORMAT_VERSION as u64) {
+            return Err(RuntimeError::file(
+                &path,
+                format!(
+                    "field `version`: this runtime reads version {FORMAT_VERSION}, the file is version {}; re-export the run with this release",
+                    version.map_or("missing".to_string(), |v| v.to_string())
+                ),
+            ));
+        }
+        let manifest: Manifest =
+            serde_json::from_value(value).map_err(|e| RuntimeError::file(&path, format!("invalid: {e}")))?;
+        manifest.validate().map_err(|message| RuntimeError::file(&path, message))?;
+        Ok(manifest)
+    }
+
+    pub fn write(&self, dir: &Path) -> Result<(), RuntimeError> {
+        let path = dir.join(MANIFEST_FILE);
+        let text = serde_json::to_string_pretty(self).expect("a manifest serialises");
+        std::fs::write(&path, text + "\n").map_err(|e| RuntimeError::file(&path, format!("cannot write: {e}")))
+    }
+
+    pub fn joint_count(&self) -> usize {
+        self.skeleton.len()
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let j = self.skeleton.len();
+        if j == 0 {
+            return Err("field `skeleton`: no joints".into());
+        }
+        for (i, joint) in self.skeleton.iter().enumerate() {
+            let field = format!("field `skeleton[{i}]` ({})", joint.name);
+            let parent_ok = if i == 0 { joint.parent == -1 } else { joint.parent >= 0 && (joint.parent as usize) < i };
+            if !parent_ok {
+                return Err(format!(
+                    "{field}: parent {} (the first joint is the root, parent -1; the others name an earlier joint)",
+                    joint.parent
+                ));
+            }
+            if !joint.offset.iter().chain(&joint.rotation).all(|v| v.is_finite()) {
+                return Err(format!("{field}: offset and rotation must be finite"));
+            }
+            let norm = joint.rotation.iter().map(|v| v * v).sum::<f32>().sqrt();
+            if (norm - 1.0).abs() > 1e-3 {
+                return Err(format!("{field}: rotation {:?} is not a unit quaternion (norm {norm})", joint.rotation));
+            }
+        }
+        if self.canonical_pose.rotations.len() != j {
+            return Err(format!(
+                "field `canonical_pose.rotations`: {} rotations for {j} joints",
+                self.canonical_pose.rotations.len()
+            ));
+        }
+        if self.normalized_pose.length != 3 * j {
+            return Err(format!(
+                "field `normalized_pose.length`: {} for {j} joints (expected {})",
+                self.normalized_pose.length,
+                3 * j
+            ));
+        }
+        if !self.up.iter().all(|v| v.is_finite()) || self.up.iter().map(|v| v * v).sum::<f32>() < 1e-12 {
+            return Err(format!("field `up`: {:?} is not a direction", self.up));
+        }
+        Ok(())
+    }
+}

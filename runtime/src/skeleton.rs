@@ -1,0 +1,153 @@
+//! Forward kinematics, the normalised pose and linear blend skinning, in the convention of
+//! docs/DATASET.md. The geometry core (`vinecs`) has the same functions, but it links Embree
+//! and more; an application that only poses a character needs these few lines and glam
+//! (tests check that both agree).
+
+use glam::{Affine3A, Quat, Vec3};
+
+use crate::error::RuntimeError;
+use crate::manifest::{JointEntry, PoseEntry};
+
+/// Rotation by an axis-angle vector (angle = its length).
+pub fn axis_angle_to_quat(v: Vec3) -> Quat {
+    let angle = v.length();
+    if angle < 1e-12 { Quat::IDENTITY } else { Quat::from_axis_angle(v / angle, angle) }
+}
+
+fn quat_to_axis_angle(q: Quat) -> Vec3 {
+    let q = if q.w < 0.0 { -q } else { q };
+    let (axis, angle) = q.to_axis_angle();
+    if angle.abs() < 1e-12 { Vec3::ZERO } else { axis * angle }
+}
+
+/// A checked skeletal pose: one axis-angle rotation per joint and the root translation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Pose {
+    pub root_translation: Vec3,
+    pub rotations: Vec<Vec3>,
+}
+
+impl Pose {
+    /// Checks the joint count and that every value is finite; `field` names the pose in errors.
+    pub fn new(
+        rotations: &[[f32; 3]],
+        root_translation: [f32; 3],
+        joints: usize,
+        field: &str,
+    ) -> Result<Pose, RuntimeError> {
+        if rotations.len() != joints {
+            return Err(RuntimeError::input(
+                format!("{field}.rotations"),
+                format!("{} rotations, but the skeleton has {joints} joints", rotations.len()),
+            ));
+        }
+        if let Some(i) = rotations.iter().position(|r| !r.iter().all(|v| v.is_finite())) {
+            return Err(RuntimeError::input(
+                format!("{field}.rotations[{i}]"),
+                format!("{:?} is not a finite axis-angle vector", rotations[i]),
+            ));
+        }
+        if !root_translation.iter().all(|v| v.is_finite()) {
+            return Err(RuntimeError::input(
+                format!("{field}.root_translation"),
+                format!("{root_translation:?} is not finite"),
+            ));
+        }
+        Ok(Pose {
+            root_translation: Vec3::from(root_translation),
+            rotations: rotations.iter().map(|r| Vec3::from(*r)).collect(),
+        })
+    }
+
+    pub fn from_entry(entry: &PoseEntry, joints: usize, field: &str) -> Result<Pose, RuntimeError> {
+        Pose::new(&entry.rotations, entry.root_translation, joints, field)
+    }
+}
+
+/// The joint hierarchy of a manifest.
+#[derive(Clone, Debug)]
+pub struct Skeleton {
+    parents: Vec<Option<usize>>,
+    offsets: Vec<Vec3>,
+    rest_rotations: Vec<Quat>,
+}
+
+impl Skeleton {
+    /// From joints the manifest reader has checked (parents first, unit rotations).
+    pub fn new(joints: &[JointEntry]) -> Skeleton {
+        Skeleton {
+            parents: joints.iter().map(|j| usize::try_from(j.parent).ok()).collect(),
+            offsets: joints.iter().map(|j| Vec3::from(j.offset)).collect(),
+            rest_rotations: joints.iter().map(|j| Quat::from_array(j.rotation).normalize()).collect(),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.parents.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.parents.is_empty()
+    }
+
+    /// World transform of every joint (the pose has as many rotations as the skeleton joints).
+    pub fn forward_kinematics(&self, pose: &Pose) -> Vec<Affine3A> {
+        let mut world: Vec<Affine3A> = Vec::with_capacity(self.len());
+        for i in 0..self.len() {
+            let translation = match self.parents[i] {
+                None => self.offsets[i] + pose.root_translation,
+                Some(_) => self.offsets[i],
+            };
+            let rotation = self.rest_rotations[i] * axis_angle_to_quat(pose.rotations[i]);
+            let local = Affine3A::from_rotation_translation(rotation, translation);
+            world.push(match self.parents[i] {
+                None => local,
+                Some(p) => world[p] * local,
+            });
+        }
+        world
+    }
+
+    /// `G_j(pose) G_j(canonical)^-1`: carries the template from its canonical pose to `pose`.
+    pub fn skinning_transforms(&self, canonical: &Pose, pose: &Pose) -> Vec<Affine3A> {
+        let from = self.forward_kinematics(canonical);
+        let to = self.forward_kinematics(pose);
+        to.iter().zip(&from).map(|(g, g_c)| *g * g_c.inverse()).collect()
+    }
+
+    /// The pose SkinNet takes: no root translation and no root twist about `up` (swing-twist
+    /// decomposition of the root's world rotation), `[alpha' (3), rho (3 (J - 1))]`.
+    pub fn normalized_pose(&self, pose: &Pose, up: Vec3) -> Vec<f32> {
+        let up = up.normalize();
+        let rest = self.rest_rotations[0];
+        let world_delta = rest * axis_angle_to_quat(pose.rotations[0]) * rest.inverse();
+        let axis_part = Vec3::from(world_delta.xyz()).dot(up) * up;
+        let twist = Quat::from_xyzw(axis_part.x, axis_part.y, axis_part.z, world_delta.w);
+        let yaw = if twist.length_squared() < 1e-12 { Quat::IDENTITY } else { twist.normalize() };
+        let without_yaw = yaw.inverse() * world_delta;
+        let root = quat_to_axis_angle(rest.inverse() * without_yaw * rest);
+        let mut out = Vec::with_capacity(3 * self.len());
+        out.extend_from_slice(&root.to_array());
+        for r in &pose.rotations[1..] {
+            out.extend_from_slice(&r.to_array());
+        }
+        out
+    }
+}
+
+/// Eq. 1 of the paper, `v' = sum_j w_j G_j v`, with `weights` row-major `[N, J]`.
+pub fn linear_blend_skinning(vertices: &[Vec3], weights: &[f32], transforms: &[Affine3A]) -> Vec<Vec3> {
+    let joints = transforms.len();
+    vertices
+        .iter()
+        .zip(weights.chunks_exact(joints))
+        .map(|(&v, w)| {
+            let mut blended = Affine3A::ZERO;
+            for (g, &wj) in transforms.iter().zip(w) {
+                blended.matrix3 += g.matrix3 * wj;
+                blended.translation += g.translation * wj;
+            }
+            blended.transform_point3(v)
+        })
+        .collect()
+}
