@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The test command: installs what the tests need (system packages, and trimesh in a virtual
-# environment for the surface-distance cross-check), then runs the whole suite in the
-# release profile. `.ci/run` calls exactly this.
+# The test command: installs what the tests need (system packages, trimesh, onnx and
+# onnxruntime in a virtual environment for the cross-checks, the glTF validator from npm),
+# then runs the whole suite in the release profile. `.ci/run` calls exactly this.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-system-packages.sh
@@ -12,6 +12,8 @@ if [ ! -x target/cross-check-venv/bin/python ]; then
 fi
 target/cross-check-venv/bin/pip install -q -r scripts/requirements-cross-check.txt
 export VINECS_PYTHON="$PWD/target/cross-check-venv/bin/python"
+# The Khronos glTF validator (npm, pinned by scripts/gltf-validator/package-lock.json).
+npm ci --prefix scripts/gltf-validator --no-audit --no-fund --silent
 # Formatting is part of the build (rustfmt.toml); a diff fails before the long build.
 if cargo fmt --version > /dev/null 2>&1; then
   cargo fmt --all -- --check

@@ -117,9 +117,9 @@ fn main() {
     println!("f32 matmul (sgemm 1024^3): {single:.1} GFLOP/s on one thread, {all:.1} GFLOP/s on {threads} threads");
     println!("median of {REPEATS} runs of 8 test poses each");
     println!(
-        "| template | vertices | burn ndarray (ms/pose) | tract runtime (ms/pose) | speed-up | burn GFLOP/s | tract GFLOP/s | tract / 1-thread sgemm |"
+        "| template | vertices | burn ndarray, {threads} threads (ms/pose) | tract, 1 thread (ms/pose) | tract speed-up | burn GFLOP/s (of {threads}-thread sgemm) | tract GFLOP/s (of 1-thread sgemm) |"
     );
-    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---:|---:|---:|---:|---:|---:|");
     for (name, run) in [("CesiumMan", &base), ("subdivided", &large)] {
         let export = dir.path().join(format!("export-{name}"));
         vinecs_export::export_run(run, &capture, &export).unwrap();
@@ -140,18 +140,21 @@ fn main() {
                 }
             })
         }) / poses.len() as f64;
+        let n = character.vertex_count();
+        let flops = skin_net_flops(run, n);
+        let gflops = |ms: f64| flops / (ms * 1e-3) / 1e9;
         let tract_ms = median_ms(|| {
             for pose in &runtime_poses {
                 std::hint::black_box(character.pose(pose).unwrap());
             }
         }) / poses.len() as f64;
-        let n = character.vertex_count();
-        let flops = skin_net_flops(run, n);
-        let (burn_gflops, tract_gflops) = (flops / (burn_ms * 1e-3) / 1e9, flops / (tract_ms * 1e-3) / 1e9);
         println!(
-            "| {name} | {n} | {burn_ms:.2} | {tract_ms:.2} | {:.2}x | {burn_gflops:.1} | {tract_gflops:.1} | {:.0}% |",
+            "| {name} | {n} | {burn_ms:.2} | {tract_ms:.2} | {:.2}x | {:.1} ({:.0}%) | {:.1} ({:.0}%) |",
             burn_ms / tract_ms,
-            100.0 * tract_gflops / single
+            gflops(burn_ms),
+            100.0 * gflops(burn_ms) / all,
+            gflops(tract_ms),
+            100.0 * gflops(tract_ms) / single
         );
     }
 }

@@ -5,3 +5,8 @@ pub mod graph_names;
 pub mod onnx_export;
 
 pub use onnx_export::{ExportSummary, export_run};
+pub mod glb;
+pub mod gltf_export;
+pub mod skin_bake;
+
+pub use gltf_export::export_gltf;
