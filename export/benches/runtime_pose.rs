@@ -5,6 +5,9 @@
 //! machine's single-thread and all-thread f32 matmul throughput (matrixmultiply's sgemm, the
 //! kernel burn's ndarray backend uses, at 1024^3), the limit to compare with.
 //!
+//! Then the same poses from the baked GLB data (4-joint LBS + 32 morph-target correctives, the
+//! formulas a glTF viewer evaluates, in Rust on all cores) against the exact network.
+//!
 //! cargo bench --workspace --bench runtime_pose
 
 use std::time::Instant;
@@ -13,6 +16,7 @@ use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::ensure_default_capture;
 use vinecs_eval::evaluate::LoadedRun;
 use vinecs_eval::resolution::{template_at, transfer_weights};
+use vinecs_export::skin_bake::{BakedPoser, correctives, joint_matrices};
 use vinecs_runtime::Character;
 use vinecs_train::config::{StageConfig, TrainConfig};
 use vinecs_train::data::frame_poses;
@@ -20,6 +24,7 @@ use vinecs_train::model::QueryPoints;
 use vinecs_train::run::{TrainOptions, run_training};
 
 const REPEATS: usize = 7;
+const BAKED_TARGETS: usize = 32;
 
 fn median_ms(mut run: impl FnMut()) -> f64 {
     run();
@@ -120,6 +125,7 @@ fn main() {
         "| template | vertices | burn ndarray, {threads} threads (ms/pose) | tract, 1 thread (ms/pose) | tract speed-up | burn GFLOP/s (of {threads}-thread sgemm) | tract GFLOP/s (of 1-thread sgemm) |"
     );
     println!("|---|---:|---:|---:|---:|---:|---:|");
+    let mut baked_rows = Vec::new();
     for (name, run) in [("CesiumMan", &base), ("subdivided", &large)] {
         let export = dir.path().join(format!("export-{name}"));
         vinecs_export::export_run(run, &capture, &export).unwrap();
@@ -156,5 +162,36 @@ fn main() {
             gflops(tract_ms),
             100.0 * gflops(tract_ms) / single
         );
+
+        let baked = vinecs_export::gltf_export::bake_skin(run, &capture, BAKED_TARGETS).unwrap();
+        let rest = &run.character.template.positions;
+        let canonical = capture.canonical_pose();
+        let frames: Vec<(Vec<glam::Affine3A>, Vec<f32>)> = poses
+            .iter()
+            .map(|p| {
+                let source = capture.pose(p.frame).unwrap();
+                let transforms = joint_matrices(&capture.skeleton, canonical, source);
+                let c = correctives(rest, &baked.influences, &transforms, &run.pose(p));
+                (transforms, baked.correctives.coefficients(&c))
+            })
+            .collect();
+        let poser = BakedPoser::new(rest, &baked.influences, &baked.correctives);
+        let baked_ms = rayon::scope(|_| {
+            median_ms(|| {
+                for (p, (_, coefficients)) in poses.iter().zip(&frames) {
+                    let transforms = joint_matrices(&capture.skeleton, canonical, capture.pose(p.frame).unwrap());
+                    std::hint::black_box(poser.pose(coefficients, &transforms));
+                }
+            })
+        }) / poses.len() as f64;
+        baked_rows.push(format!("| {name} | {n} | {burn_ms:.2} | {baked_ms:.3} | {:.0}x |", burn_ms / baked_ms));
+    }
+    println!(
+        "\nbaked GLB data ({BAKED_TARGETS} correctives, {threads} threads) against the exact network (burn ndarray, {threads} threads):"
+    );
+    println!("| template | vertices | exact network (ms/pose) | baked (ms/pose) | speed-up |");
+    println!("|---|---:|---:|---:|---:|");
+    for row in baked_rows {
+        println!("{row}");
     }
 }

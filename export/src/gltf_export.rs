@@ -14,7 +14,7 @@ use vinecs_eval::evaluate::LoadedRun;
 use vinecs_train::data::frame_pose;
 
 use crate::glb::{GlbCharacter, write_glb};
-use crate::skin_bake::{Correctives, correctives, distances, joint_matrices, pose_baked, top_influences};
+use crate::skin_bake::{Correctives, INFLUENCES, correctives, distances, joint_matrices, pose_baked, top_influences};
 
 /// Most morph targets an export may hold: mobile viewers fail past about 240, filament
 /// stops at 256.
@@ -58,6 +58,37 @@ fn srgb_to_linear(c: f32) -> f32 {
     if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }
 }
 
+/// The learned skinning as glTF evaluates it: 4 influences per vertex and K correctives.
+pub struct BakedSkin {
+    pub influences: Vec<[(u16, f32); INFLUENCES]>,
+    pub correctives: Correctives,
+}
+
+/// Influences from the learned weights averaged over the capture's training frames, and K
+/// targets from the correctives of those frames.
+pub fn bake_skin(run: &LoadedRun, capture: &Capture, k: usize) -> anyhow::Result<BakedSkin> {
+    let rest = &run.character.template.positions;
+    let j = run.character.joints;
+    let canonical = capture.canonical_pose();
+    let train: Vec<(u32, Pose)> =
+        capture.subject.train.iter().map(|&f| (f, capture.pose(f).expect("split frames have poses").clone())).collect();
+    let mut mean = vec![0.0f32; rest.len() * j];
+    for (frame, pose) in &train {
+        for (m, w) in mean.iter_mut().zip(run.weights(&frame_pose(capture, *frame, pose))) {
+            *m += w / train.len() as f32;
+        }
+    }
+    let influences = top_influences(&mean, j);
+    let training_correctives: Vec<Vec<Vec3>> = train
+        .iter()
+        .map(|(frame, pose)| {
+            let transforms = joint_matrices(&capture.skeleton, canonical, pose);
+            correctives(rest, &influences, &transforms, &run.pose(&frame_pose(capture, *frame, pose)))
+        })
+        .collect();
+    Ok(BakedSkin { influences, correctives: Correctives::fit(&training_correctives, k)? })
+}
+
 /// Bakes `run` on `motion` (frame numbers and poses; the capture's training and test frames
 /// when `None`) with `k` morph targets into `file`; returns the report, also written beside
 /// the file as `FILE.report.json`.
@@ -78,23 +109,7 @@ pub fn export_gltf(
     let canonical = capture.canonical_pose();
     let learned = |frame: u32, pose: &Pose| run.pose(&frame_pose(capture, frame, pose));
 
-    // Influences from the learned weights averaged over the training frames.
-    let train: Vec<(u32, Pose)> =
-        capture.subject.train.iter().map(|&f| (f, capture.pose(f).expect("split frames have poses").clone())).collect();
-    let mut mean = vec![0.0f32; rest.len() * j];
-    for (frame, pose) in &train {
-        for (m, w) in mean.iter_mut().zip(run.weights(&frame_pose(capture, *frame, pose))) {
-            *m += w / train.len() as f32;
-        }
-    }
-    let influences = top_influences(&mean, j);
-    let training_correctives: Vec<Vec<Vec3>> = train
-        .iter()
-        .map(|(frame, pose)| {
-            correctives(rest, &influences, &joint_matrices(&capture.skeleton, canonical, pose), &learned(*frame, pose))
-        })
-        .collect();
-    let baked = Correctives::fit(&training_correctives, k)?;
+    let BakedSkin { influences, correctives: baked } = bake_skin(run, capture, k)?;
 
     let default_motion: Vec<(u32, Pose)>;
     let motion = match motion {

@@ -150,12 +150,47 @@ pub fn pose_baked(
     coefficients: &[f32],
     transforms: &[Affine3A],
 ) -> Vec<Vec3> {
-    correctives
-        .morphed(rest, coefficients)
-        .iter()
-        .zip(influences)
-        .map(|(&v, inf)| blended(inf, transforms).transform_point3(v))
-        .collect()
+    BakedPoser::new(rest, influences, correctives).pose(coefficients, transforms)
+}
+
+/// The baked data laid out for posing many frames fast, as a viewer's vertex shader reads it:
+/// per vertex its rest position, influences and its K target offsets side by side.
+pub struct BakedPoser {
+    rest: Vec<Vec3>,
+    influences: Vec<[(u16, f32); INFLUENCES]>,
+    /// `[N][K]`, vertex-major.
+    offsets: Vec<Vec3>,
+    targets: usize,
+}
+
+impl BakedPoser {
+    pub fn new(rest: &[Vec3], influences: &[[(u16, f32); INFLUENCES]], correctives: &Correctives) -> BakedPoser {
+        let k = correctives.len();
+        let mut offsets = vec![Vec3::ZERO; rest.len() * k];
+        for (t, target) in correctives.targets.iter().enumerate() {
+            for (i, d) in target.iter().enumerate() {
+                offsets[i * k + t] = *d;
+            }
+        }
+        BakedPoser { rest: rest.to_vec(), influences: influences.to_vec(), offsets, targets: k }
+    }
+
+    /// The skinned, morphed vertices for morph weights `[K]` and joint matrices, in parallel
+    /// over blocks of vertices.
+    pub fn pose(&self, coefficients: &[f32], transforms: &[Affine3A]) -> Vec<Vec3> {
+        use rayon::prelude::*;
+        const BLOCK: usize = 1024;
+        let k = self.targets;
+        let mut out = vec![Vec3::ZERO; self.rest.len()];
+        out.par_chunks_mut(BLOCK).enumerate().for_each(|(b, chunk)| {
+            for (o, i) in chunk.iter_mut().zip(b * BLOCK..) {
+                let offsets = &self.offsets[i * k..(i + 1) * k];
+                let morphed = offsets.iter().zip(coefficients).fold(self.rest[i], |v, (d, &a)| v + *d * a);
+                *o = blended(&self.influences[i], transforms).transform_point3(morphed);
+            }
+        });
+        out
+    }
 }
 
 /// Mean and max distance (m) between two vertex sets.

@@ -246,6 +246,22 @@ fn exported_graphs_equal_burn_in_tract_and_onnxruntime() {
     let animate_error = mesh.positions.iter().zip(&expected).map(|(a, b)| (*a - *b).length()).fold(0.0, f32::max);
     assert!(animate_error < 1e-5, "animate's frame {test_frame} is {animate_error} m from eval's");
 
+    // `pose` poses with the exact network, as eval does.
+    let exact = dir.path().join("exact");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_pose"))
+        .arg("--run")
+        .arg(&run.dir)
+        .arg("--motion")
+        .arg(capture.root.join("motion.json"))
+        .arg("--out")
+        .arg(&exact)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let mesh = vinecs::mesh_io::read_ply(&exact.join(format!("{test_frame:06}.ply"))).unwrap();
+    let pose_error = mesh.positions.iter().zip(&expected).map(|(a, b)| (*a - *b).length()).fold(0.0, f32::max);
+    assert!(pose_error < 1e-6, "pose's frame {test_frame} is {pose_error} m from eval's");
+
     // Exporting the same run again gives the same bytes.
     let again = dir.path().join("again");
     let summary = vinecs_export::export_run(&run, &capture, &again).unwrap();

@@ -109,6 +109,9 @@ pub struct TrainConfig {
     pub silhouette_data_to_model: f32,
     /// Stage 1: SkinNet without the rendering loss.
     pub skinning: StageConfig,
+    /// Stage 1 under scan supervision: dense 3D targets take larger and more steps than
+    /// silhouettes (tuned on a generated capture like the other stages).
+    pub scan_skinning: StageConfig,
     /// Stage 2: AlbedoNet alone (rendering loss).
     pub albedo: StageConfig,
     /// Stage 3: ShadowNet alone (rendering loss).
@@ -142,6 +145,7 @@ impl Default for TrainConfig {
             silhouette_radius: 0.05,
             silhouette_data_to_model: 1.0,
             skinning: StageConfig { iterations: 600, learning_rate: 1e-3, decay: 0.05 },
+            scan_skinning: StageConfig { iterations: 1500, learning_rate: 1e-2, decay: 0.05 },
             albedo: StageConfig::new(150, 2e-3),
             shadow: StageConfig::new(100, 1e-3),
             refinement: StageConfig::new(150, 2e-4),
@@ -220,6 +224,7 @@ impl TrainConfig {
         }
         for (field, rate) in [
             ("skinning.learning_rate", self.skinning.learning_rate),
+            ("scan_skinning.learning_rate", self.scan_skinning.learning_rate),
             ("albedo.learning_rate", self.albedo.learning_rate),
             ("shadow.learning_rate", self.shadow.learning_rate),
             ("refinement.learning_rate", self.refinement.learning_rate),
@@ -231,6 +236,7 @@ impl TrainConfig {
         }
         for (field, stage) in [
             ("skinning", &self.skinning),
+            ("scan_skinning", &self.scan_skinning),
             ("albedo", &self.albedo),
             ("shadow", &self.shadow),
             ("refinement", &self.refinement),

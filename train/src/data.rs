@@ -72,11 +72,19 @@ pub struct ViewCache<'a> {
     key: KeyOptions,
     budget: usize,
     cached: Mutex<(HashMap<(u32, usize), Arc<ViewData>>, usize)>,
+    /// Views already reported as having an empty mask.
+    empty: Mutex<std::collections::HashSet<(u32, usize)>>,
 }
 
 impl<'a> ViewCache<'a> {
     pub fn new(capture: &'a Capture, key: KeyOptions, budget: usize) -> ViewCache<'a> {
-        ViewCache { capture, key, budget, cached: Mutex::new((HashMap::new(), 0)) }
+        ViewCache {
+            capture,
+            key,
+            budget,
+            cached: Mutex::new((HashMap::new(), 0)),
+            empty: Mutex::new(Default::default()),
+        }
     }
 
     pub fn get(&self, frame: u32, camera: usize) -> Result<Arc<ViewData>, CaptureError> {
@@ -89,6 +97,18 @@ impl<'a> ViewCache<'a> {
             target: Arc::new(SilhouetteTarget::new(&distances)),
             rgb: image.into_raw().into_iter().map(|c| c as f32 / 255.0).collect(),
         });
+        if !view.target.signed.iter().any(|&d| d < 0.0) && self.empty.lock().unwrap().insert((frame, camera)) {
+            let source = if self.capture.has_masks {
+                self.capture.mask_path(camera, frame)
+            } else {
+                self.capture.image_path(camera, frame)
+            };
+            tracing::warn!(
+                "{}: no foreground pixel (frame {frame}, camera {}); its silhouette pulls the model away and it teaches no colour",
+                source.display(),
+                self.capture.cameras[camera].name
+            );
+        }
         let mut cached = self.cached.lock().unwrap();
         if cached.1 + view.bytes() <= self.budget {
             cached.1 += view.bytes();

@@ -207,6 +207,13 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
         if !stage.runs_for(options.variant, config.supervision) || first >= iterations {
             continue;
         }
+        if stage.active_terms(&config, options.variant).is_empty() {
+            tracing::warn!(
+                "stage {}: every loss term it optimises has weight 0 in the configuration ([losses]); stage skipped",
+                stage.name()
+            );
+            continue;
+        }
         let bar = if options.progress { ProgressBar::new(iterations as u64) } else { ProgressBar::hidden() };
         bar.set_style(
             ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} {per_sec} ETA {eta} {msg}")?

@@ -57,11 +57,38 @@ impl Stage {
 
     pub fn config(self, config: &TrainConfig) -> &StageConfig {
         match self {
+            Stage::Skinning if config.supervision == Supervision::Scans => &config.scan_skinning,
             Stage::Skinning => &config.skinning,
             Stage::Albedo => &config.albedo,
             Stage::Shadow => &config.shadow,
             Stage::Refinement => &config.refinement,
         }
+    }
+
+    /// The loss terms with a non-zero weight that this stage would optimise; empty when the
+    /// configuration leaves it nothing to learn (then the run skips it with a warning).
+    pub fn active_terms(self, config: &TrainConfig, variant: Variant) -> Vec<&'static str> {
+        let w = &config.losses;
+        let mut terms = Vec::new();
+        if self.trains_skinning() {
+            match config.supervision {
+                Supervision::Scans if w.scan > 0.0 => terms.push("scan"),
+                Supervision::Images if w.silhouette > 0.0 => terms.push("silhouette"),
+                _ => {}
+            }
+            let per_vertex = variant != Variant::Displacement;
+            for (name, weight, applies) in
+                [("laplacian", w.laplacian, true), ("geodesic", w.geodesic, per_vertex), ("part", w.part, per_vertex)]
+            {
+                if weight > 0.0 && applies {
+                    terms.push(name);
+                }
+            }
+        }
+        if self.uses_rendering(variant, config.supervision) && w.rendering > 0.0 {
+            terms.push("rendering");
+        }
+        terms
     }
 
     /// Whether `variant` runs this stage at all (with scan supervision no stage renders).
@@ -171,6 +198,8 @@ pub struct Trainer<'a> {
     pub scans: Option<crate::scans::Scans>,
     pub height: usize,
     pub width: usize,
+    /// Steps skipped because nothing they saw depended on the network (warned at 1, 2, 4, ...).
+    pub skipped_steps: std::sync::atomic::AtomicUsize,
 }
 
 /// Adam's epsilon: PyTorch's default, as in the paper. burn's default of 1e-5 is larger than
@@ -223,6 +252,7 @@ impl<'a> Trainer<'a> {
             cameras,
             views,
             scans: None,
+            skipped_steps: std::sync::atomic::AtomicUsize::new(0),
             height,
             width,
         }
@@ -255,6 +285,18 @@ impl<'a> Trainer<'a> {
             "stage {} iteration {iteration}: the loss is not finite ({record:?})",
             stage.name()
         );
+        if !total.is_require_grad() {
+            // Nothing this step sees depends on the stage's network (for example every
+            // sampled pixel is background, or the masks are empty): no step, and say so.
+            let skipped = self.skipped_steps.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            if skipped.is_power_of_two() {
+                tracing::warn!(
+                    "stage {} iteration {iteration}: no loss term depends on the network (empty masks, or no covered pixels in the sampled views?); step skipped ({skipped} so far)",
+                    stage.name()
+                );
+            }
+            return Ok(record);
+        }
         let mut grads = total.backward();
         let schedule = stage.config(config);
         let base = match (&model.skinning, stage.trains_skinning()) {

@@ -89,7 +89,7 @@ fn scans_supervise_the_skinning_stages_alone() {
     let config = TrainConfig {
         vertices: 1200,
         supervision: Supervision::Scans,
-        skinning: stage(30),
+        scan_skinning: stage(30),
         albedo: stage(5),
         shadow: stage(5),
         refinement: stage(3),

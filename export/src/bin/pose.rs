@@ -1,0 +1,63 @@
+//! `pose`: the learned character posed by the exact network (burn, as `eval` poses it) on every
+//! frame of a motion; one PLY per frame named by the motion's own frame number (frame 120 ->
+//! OUT/000120.ply).
+//!
+//! cargo run --release --bin pose -- --run RUN --motion motion.json --out DIR
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::Parser;
+use indicatif::{ProgressBar, ProgressStyle};
+use vinecs_datasets::Capture;
+use vinecs_eval::evaluate::LoadedRun;
+use vinecs_train::run_dir::{RunDir, RunInfo, read_json};
+
+#[derive(Parser, Debug)]
+#[command(about = "Pose a trained VINECS character on every frame of a motion (one PLY per frame)")]
+struct Args {
+    /// The run directory written by `train`.
+    #[arg(long)]
+    run: PathBuf,
+    /// A motion.json (docs/DATASET.md) for the run's skeleton.
+    #[arg(long)]
+    motion: PathBuf,
+    /// Output directory (created).
+    #[arg(long)]
+    out: PathBuf,
+    /// Capture folder; the one the run was trained on when omitted.
+    #[arg(long)]
+    data: Option<PathBuf>,
+}
+
+fn main() -> ExitCode {
+    vinecs_datasets::cli::run_main(|| run(Args::parse()))
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    let data = match &args.data {
+        Some(d) => d.clone(),
+        None => read_json::<RunInfo>(&RunDir::new(&args.run).info())?.capture,
+    };
+    let capture = Capture::open(&data)?;
+    let run = LoadedRun::open(&args.run, &capture)?;
+    let motion = vinecs_runtime::motion::read_motion(&args.motion, capture.skeleton.len())?;
+    std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
+    let bar = ProgressBar::new(motion.len() as u64)
+        .with_style(ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed} < {eta}]").expect("template"))
+        .with_message("posing");
+    for frame in &motion {
+        let pose = vinecs::skeleton::Pose {
+            root_translation: frame.pose.root_translation,
+            rotations: frame.pose.rotations.clone(),
+        };
+        let vertices = run.pose(&vinecs_train::data::frame_pose(&capture, frame.frame, &pose));
+        let path = args.out.join(format!("{:06}.ply", frame.frame));
+        vinecs::mesh_io::write_ply(&path, &run.character.template.with_positions(vertices))?;
+        bar.inc(1);
+    }
+    bar.finish();
+    println!("{} posed meshes in {}", motion.len(), args.out.display());
+    Ok(())
+}
