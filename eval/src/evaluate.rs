@@ -85,6 +85,18 @@ impl LoadedRun {
         Ok(LoadedRun { dir: dir.to_path_buf(), name, info, character, model, points, device })
     }
 
+    /// Opens the capture the run was trained on (or `data`, which must be the same capture)
+    /// and the run.
+    pub fn open_with_capture(dir: &Path, data: Option<&Path>) -> anyhow::Result<(Capture, LoadedRun)> {
+        let data = match data {
+            Some(d) => d.to_path_buf(),
+            None => read_json::<RunInfo>(&RunDir::new(dir).info())?.capture,
+        };
+        let capture = Capture::open(&data)?;
+        let run = LoadedRun::open(dir, &capture)?;
+        Ok((capture, run))
+    }
+
     /// The run's posed template at `pose`.
     pub fn pose(&self, pose: &FramePose) -> Vec<Vec3> {
         self.pose_points(&self.points, pose)

@@ -3,38 +3,21 @@
 //! passes; the runtime poses test frames as `eval` does; exports are byte-identical; bad export
 //! directories, motions and poses give clear errors.
 
+mod common;
+
+use common::trained_run;
+
 use std::path::{Path, PathBuf};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use vinecs_datasets::Capture;
-use vinecs_datasets::default_capture::ensure_default_capture;
 use vinecs_eval::evaluate::LoadedRun;
 use vinecs_models::burn::tensor::{Tensor, TensorData};
 use vinecs_models::nets::skin_net::prior_logits;
 use vinecs_runtime::graph::Graph;
 use vinecs_runtime::{Character, RuntimeError};
-use vinecs_train::config::{StageConfig, TrainConfig};
 use vinecs_train::data::frame_poses;
 use vinecs_train::model::Skinning;
-use vinecs_train::run::{TrainOptions, run_training};
-
-/// A short run of every stage with large steps, so that no network is at its initialisation
-/// (SkinNet's and ShadowNet's last layers start at zero).
-fn trained_run(out: &Path) -> (Capture, LoadedRun) {
-    let data = ensure_default_capture(false).unwrap();
-    let config = TrainConfig {
-        skinning: StageConfig::new(25, 3e-3),
-        albedo: StageConfig::new(10, 1e-2),
-        shadow: StageConfig::new(10, 1e-2),
-        refinement: StageConfig::new(0, 1e-3),
-        ..TrainConfig::default()
-    };
-    run_training(&TrainOptions::new(&data, out, config)).unwrap();
-    let capture = Capture::open(&data).unwrap();
-    let run = LoadedRun::open(out, &capture).unwrap();
-    (capture, run)
-}
 
 /// `count` random points on the template's surface with their initial weights (barycentric).
 fn surface_points(run: &LoadedRun, count: usize) -> (Vec<[f32; 3]>, Vec<f32>) {
@@ -108,7 +91,7 @@ const POSES: usize = 10;
 #[test]
 fn exported_graphs_equal_burn_in_tract_and_onnxruntime() {
     let dir = tempfile::tempdir().unwrap();
-    let (capture, run) = trained_run(&dir.path().join("run"));
+    let (capture, run) = trained_run(&dir.path().join("run"), [25, 10, 10]);
     let export = dir.path().join("export");
     vinecs_export::export_run(&run, &capture, &export).unwrap();
     let device = run.device.clone();

@@ -4,30 +4,14 @@
 //! exporter's own bake code: with as many targets as training frames it reproduces the learned
 //! model on the training frames, and its error falls as K grows.
 
+mod common;
+
+use common::trained_run;
+
 use std::path::Path;
 
 use glam::{Mat4, Quat, Vec3};
-use vinecs_datasets::Capture;
-use vinecs_datasets::default_capture::ensure_default_capture;
-use vinecs_eval::evaluate::LoadedRun;
-use vinecs_train::config::{StageConfig, TrainConfig};
 use vinecs_train::data::frame_pose;
-use vinecs_train::run::{TrainOptions, run_training};
-
-fn trained_run(out: &Path) -> (Capture, LoadedRun) {
-    let data = ensure_default_capture(false).unwrap();
-    let config = TrainConfig {
-        skinning: StageConfig::new(40, 3e-3),
-        albedo: StageConfig::new(5, 1e-2),
-        shadow: StageConfig::new(0, 1e-3),
-        refinement: StageConfig::new(0, 1e-3),
-        ..TrainConfig::default()
-    };
-    run_training(&TrainOptions::new(&data, out, config)).unwrap();
-    let capture = Capture::open(&data).unwrap();
-    let run = LoadedRun::open(out, &capture).unwrap();
-    (capture, run)
-}
 
 /// The posed vertices of every keyframe, by the glTF 2.0 specification's formulas.
 fn evaluate_glb(path: &Path) -> Vec<Vec<Vec3>> {
@@ -140,7 +124,7 @@ fn validate(path: &Path) {
 #[test]
 fn baked_glb_is_valid_and_reproduces_the_learned_model() {
     let dir = tempfile::tempdir().unwrap();
-    let (capture, run) = trained_run(&dir.path().join("run"));
+    let (capture, run) = trained_run(&dir.path().join("run"), [40, 5, 0]);
     let train: Vec<u32> = capture.subject.train.clone();
     let mut previous = f64::INFINITY;
     for k in [0, 8, 32, train.len()] {

@@ -285,7 +285,7 @@ impl<'a> Trainer<'a> {
             "stage {} iteration {iteration}: the loss is not finite ({record:?})",
             stage.name()
         );
-        if !total.is_require_grad() {
+        if !total.is_tracked() {
             // Nothing this step sees depends on the stage's network (for example every
             // sampled pixel is background, or the masks are empty): no step, and say so.
             let skipped = self.skipped_steps.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;

@@ -6,9 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
-use vinecs_datasets::Capture;
 use vinecs_eval::evaluate::LoadedRun;
-use vinecs_train::run_dir::{RunDir, RunInfo, read_json};
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum Format {
@@ -46,12 +44,7 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let data = match &args.data {
-        Some(d) => d.clone(),
-        None => read_json::<RunInfo>(&RunDir::new(&args.run).info())?.capture,
-    };
-    let capture = Capture::open(&data)?;
-    let run = LoadedRun::open(&args.run, &capture)?;
+    let (capture, run) = LoadedRun::open_with_capture(&args.run, args.data.as_deref())?;
     match args.format {
         Format::Onnx => {
             let summary = vinecs_export::export_run(&run, &capture, &args.out)?;

@@ -10,9 +10,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
-use vinecs_datasets::Capture;
 use vinecs_eval::evaluate::LoadedRun;
-use vinecs_train::run_dir::{RunDir, RunInfo, read_json};
 
 #[derive(Parser, Debug)]
 #[command(about = "Pose a trained VINECS character on every frame of a motion (one PLY per frame)")]
@@ -36,12 +34,7 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let data = match &args.data {
-        Some(d) => d.clone(),
-        None => read_json::<RunInfo>(&RunDir::new(&args.run).info())?.capture,
-    };
-    let capture = Capture::open(&data)?;
-    let run = LoadedRun::open(&args.run, &capture)?;
+    let (capture, run) = LoadedRun::open_with_capture(&args.run, args.data.as_deref())?;
     let motion = vinecs_runtime::motion::read_motion(&args.motion, capture.skeleton.len())?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
     let bar = ProgressBar::new(motion.len() as u64)
