@@ -4,11 +4,15 @@
 # on machines without a GPU), pkg-config, Python 3 with venv (trimesh and onnxruntime
 # cross-checks), Node.js with npm (the Khronos glTF validator of the GLB tests).
 set -euo pipefail
-packages=(libembree-dev mesa-vulkan-drivers libvulkan1 pkg-config python3 python3-venv nodejs npm)
+packages=(libembree-dev mesa-vulkan-drivers libvulkan1 pkg-config python3 python3-venv)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
+# Node.js may come from elsewhere than Debian (NodeSource's nodejs bundles npm): the commands count.
+if ! command -v node > /dev/null || ! command -v npm > /dev/null; then
+  missing+=(nodejs npm)
+fi
 if [ ${#missing[@]} -eq 0 ]; then
   exit 0
 fi
