@@ -188,7 +188,8 @@ fn albedo_colours(run: &LoadedRun) -> Vec<glam::Vec3> {
         .collect()
 }
 
-fn skeleton_entries(capture: &Capture) -> Vec<JointEntry> {
+/// The capture's skeleton in the manifest's form.
+pub fn skeleton_entries(capture: &Capture) -> Vec<JointEntry> {
     capture
         .skeleton
         .joints

@@ -2,7 +2,8 @@
 //! by the `gltf` crate, and evaluated here by the glTF 2.0 formulas (node hierarchy, inverse bind
 //! matrices, JOINTS_0 / WEIGHTS_0, morph targets before skinning), independently of the
 //! exporter's own bake code: with as many targets as training frames it reproduces the learned
-//! model on the training frames, and its error falls as K grows.
+//! model on the training frames, and its error falls as K grows. Its clip reads back as a
+//! motion for `animate`.
 
 mod common;
 
@@ -150,6 +151,22 @@ fn baked_glb_is_valid_and_reproduces_the_learned_model() {
         );
         assert!(mean_mm < previous + 1e-6, "the error must fall as K grows ({mean_mm} after {previous})");
         previous = mean_mm;
+        if k == 8 {
+            // The clip reads back as a motion with the same poses (joint positions within 0.1 mm).
+            let skeleton = vinecs_export::onnx_export::skeleton_entries(&capture);
+            let clip = vinecs_runtime::motion::read_any_motion(&file, &skeleton).unwrap();
+            assert_eq!(clip.len(), train.len());
+            for (read, &frame) in clip.iter().zip(&train) {
+                let pose = vinecs::skeleton::Pose {
+                    root_translation: read.pose.root_translation,
+                    rotations: read.pose.rotations.clone(),
+                };
+                let got = capture.skeleton.joint_positions(&pose);
+                let expected = capture.skeleton.joint_positions(capture.pose(frame).unwrap());
+                let worst = got.iter().zip(&expected).map(|(a, b)| (*a - *b).length()).fold(0.0, f32::max);
+                assert!(worst < 1e-4, "keyframe of frame {frame}: joints {worst} m off");
+            }
+        }
         if k == train.len() {
             assert!(mean_mm < 1.0, "{k} targets reproduce the training frames only to {mean_mm} mm");
         }

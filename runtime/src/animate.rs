@@ -8,13 +8,14 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::character::Character;
 use crate::error::RuntimeError;
-use crate::motion::read_motion;
+use crate::motion::read_any_motion;
 use crate::ply::write_ply;
 
-/// Poses the export in `export` on `motion` into `out` (created); returns the written files.
+/// Poses the export in `export` on `motion` (a motion.json or a glTF clip) into `out`
+/// (created); returns the written files.
 pub fn animate(export: &Path, motion: &Path, out: &Path, progress: bool) -> Result<Vec<PathBuf>, RuntimeError> {
     let character = Character::open(export)?;
-    let frames = read_motion(motion, character.joint_count())?;
+    let frames = read_any_motion(motion, &character.manifest.skeleton)?;
     std::fs::create_dir_all(out)
         .map_err(|e| RuntimeError::file(out, format!("cannot create the output directory: {e}")))?;
     let bar = if progress { ProgressBar::new(frames.len() as u64) } else { ProgressBar::hidden() };

@@ -30,8 +30,8 @@ struct Args {
     /// Capture folder; the one the run was trained on when omitted.
     #[arg(long)]
     data: Option<PathBuf>,
-    /// gltf: the motion to animate (a motion.json for the same skeleton); the capture's
-    /// training and test frames when omitted.
+    /// gltf: the motion to animate (a motion.json, or a glTF clip moving nodes named like the
+    /// skeleton's joints); the capture's training and test frames when omitted.
     #[arg(long)]
     motion: Option<PathBuf>,
     /// gltf: morph targets baked from the training frames (0 = plain 4-joint skinning).
@@ -53,16 +53,19 @@ fn run(args: Args) -> anyhow::Result<()> {
         Format::Gltf => {
             let motion = match &args.motion {
                 Some(path) => Some(
-                    vinecs_runtime::motion::read_motion(path, capture.skeleton.len())?
-                        .into_iter()
-                        .map(|f| {
-                            let pose = vinecs::skeleton::Pose {
-                                root_translation: f.pose.root_translation,
-                                rotations: f.pose.rotations.clone(),
-                            };
-                            (f.frame, pose)
-                        })
-                        .collect::<Vec<_>>(),
+                    vinecs_runtime::motion::read_any_motion(
+                        path,
+                        &vinecs_export::onnx_export::skeleton_entries(&capture),
+                    )?
+                    .into_iter()
+                    .map(|f| {
+                        let pose = vinecs::skeleton::Pose {
+                            root_translation: f.pose.root_translation,
+                            rotations: f.pose.rotations.clone(),
+                        };
+                        (f.frame, pose)
+                    })
+                    .collect::<Vec<_>>(),
                 ),
                 None => None,
             };

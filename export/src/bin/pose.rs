@@ -18,7 +18,8 @@ struct Args {
     /// The run directory written by `train`.
     #[arg(long)]
     run: PathBuf,
-    /// A motion.json (docs/DATASET.md) for the run's skeleton.
+    /// A motion.json (docs/DATASET.md) for the run's skeleton, or a glTF clip moving nodes
+    /// named like its joints.
     #[arg(long)]
     motion: PathBuf,
     /// Output directory (created).
@@ -35,7 +36,8 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> anyhow::Result<()> {
     let (capture, run) = LoadedRun::open_with_capture(&args.run, args.data.as_deref())?;
-    let motion = vinecs_runtime::motion::read_motion(&args.motion, capture.skeleton.len())?;
+    let motion =
+        vinecs_runtime::motion::read_any_motion(&args.motion, &vinecs_export::onnx_export::skeleton_entries(&capture))?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
     let bar = ProgressBar::new(motion.len() as u64)
         .with_style(ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed} < {eta}]").expect("template"))

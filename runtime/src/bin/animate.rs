@@ -14,7 +14,8 @@ struct Args {
     /// Directory written by `export --format onnx`
     #[arg(long)]
     export: PathBuf,
-    /// A capture's motion.json (docs/DATASET.md) for the same skeleton
+    /// A capture's motion.json (docs/DATASET.md), or a .glb / .gltf whose first animation
+    /// moves nodes named like the skeleton's joints
     #[arg(long)]
     motion: PathBuf,
     /// Output directory (created)
