@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The test command: installs what the tests need (system packages, trimesh, onnx and
-# onnxruntime in a virtual environment for the cross-checks, the glTF validator from npm),
-# then runs the whole suite in the release profile. `.ci/run` calls exactly this.
+# onnxruntime in a virtual environment for the cross-checks, the glTF validator and three.js
+# from npm), then runs the whole suite in the release profile. `.ci/run` calls exactly this.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-system-packages.sh
@@ -14,6 +14,8 @@ target/cross-check-venv/bin/pip install -q -r scripts/requirements-cross-check.t
 export VINECS_PYTHON="$PWD/target/cross-check-venv/bin/python"
 # The Khronos glTF validator (npm, pinned by scripts/gltf-validator/package-lock.json).
 npm ci --prefix scripts/gltf-validator --no-audit --no-fund --silent
+# three.js for the viewer (pinned by viewer/package-lock.json), shown in headless Chromium.
+npm ci --prefix viewer --no-audit --no-fund --silent
 # Formatting is part of the build (rustfmt.toml); a diff fails before the long build.
 if cargo fmt --version > /dev/null 2>&1; then
   cargo fmt --all -- --check
