@@ -3,9 +3,9 @@
 # Embree 3 (ray casting), Mesa's lavapipe Vulkan driver and the Vulkan loader (wgpu backend
 # on machines without a GPU), pkg-config, Python 3 with venv (trimesh and onnxruntime
 # cross-checks), Node.js with npm (the Khronos glTF validator of the GLB tests, three.js of
-# the viewer) and Chromium (the viewer's headless test).
+# the viewer), Chromium (the viewer's headless test) and Blender with numpy (the GLB import test).
 set -euo pipefail
-packages=(libembree-dev mesa-vulkan-drivers libvulkan1 pkg-config python3 python3-venv chromium)
+packages=(libembree-dev mesa-vulkan-drivers libvulkan1 pkg-config python3 python3-venv chromium blender python3-numpy)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -10,6 +10,7 @@ mod common;
 use common::trained_run;
 
 use std::path::Path;
+use std::process::Command;
 
 use glam::{Mat4, Quat, Vec3};
 use vinecs_train::data::frame_pose;
@@ -109,7 +110,7 @@ fn evaluate_glb(path: &Path) -> Vec<Vec<Vec3>> {
 
 fn validate(path: &Path) {
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../scripts/gltf-validator/validate.mjs");
-    let output = std::process::Command::new("node")
+    let output = Command::new("node")
         .arg(script)
         .arg(path)
         .output()
@@ -173,4 +174,54 @@ fn baked_glb_is_valid_and_reproduces_the_learned_model() {
     }
     let error = vinecs_export::export_gltf(&run, &capture, None, 500, &dir.path().join("x.glb")).unwrap_err();
     assert!(error.to_string().contains("at most 200"), "{error}");
+}
+
+/// Blender (Debian's `blender`, installed by scripts/test.sh) imports the GLB with the expected
+/// bones, shape keys and frame range. Where Blender is absent the test says so loudly and
+/// checks nothing else.
+#[test]
+fn blender_imports_the_glb() {
+    let blender = std::env::var("VINECS_BLENDER").unwrap_or_else(|_| "blender".to_string());
+    if Command::new(&blender).arg("--version").output().is_err() {
+        eprintln!("\n*** SKIPPED: `{blender}` is not installed; Blender's import of the GLB is NOT checked ***\n");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (capture, run) = trained_run(&dir.path().join("run"), [20, 5, 0]);
+    let train = &capture.subject.train;
+    let motion: Vec<(u32, vinecs::skeleton::Pose)> =
+        train.iter().map(|&f| (f, capture.pose(f).unwrap().clone())).collect();
+    let file = dir.path().join("character.glb");
+    vinecs_export::export_gltf(&run, &capture, Some(&motion), 8, &file).unwrap();
+    let out = dir.path().join("blender.json");
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../scripts/blender_import.py");
+    let output = Command::new(&blender)
+        .args(["-b", "--factory-startup", "--python", script, "--"])
+        .arg(&file)
+        .arg(&out)
+        .output()
+        .unwrap();
+    let log = format!("{}\n{}", String::from_utf8_lossy(&output.stdout), String::from_utf8_lossy(&output.stderr));
+    assert!(out.exists(), "Blender wrote no result:\n{log}");
+    let result: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    println!("Blender: {result}");
+    assert_eq!(result["armatures"], 1, "{result}");
+    assert_eq!(result["bones"], capture.skeleton.len(), "{result}");
+    assert_eq!(result["vertices"].as_u64().unwrap() as usize, run.character.template.vertex_count(), "{result}");
+    // Blender adds a basis key before the 8 correctives.
+    let keys = result["shape_keys"].as_array().unwrap();
+    assert_eq!(keys.len(), 9, "{result}");
+    assert!(keys.iter().any(|k| k == "corrective_000"), "{result}");
+    // The clip spans the training frames at the capture's rate, in Blender's frames.
+    let span = (train.last().unwrap() - train[0]) as f64 * result["fps"].as_f64().unwrap() / capture.subject.fps as f64;
+    let ranges: Vec<f64> = result["actions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["frame_range"][1].as_f64().unwrap() - a["frame_range"][0].as_f64().unwrap())
+        .collect();
+    assert!(
+        !ranges.is_empty() && ranges.iter().all(|r| (r - span).abs() <= 1.5),
+        "frame ranges {ranges:?}, expected {span}"
+    );
 }
