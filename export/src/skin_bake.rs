@@ -14,7 +14,7 @@
 //! the training frames, renormalised: the joints that carry it in the poses it was trained on,
 //! so that the correctives (what four joints cannot express) stay small.
 
-use glam::{Affine3A, Vec3};
+use glam::{Affine3A, Vec3, Vec3A};
 use vinecs::skeleton::{Pose, Skeleton};
 
 /// One frame to bake: its number, pose, and the learned model's posed vertices.
@@ -158,18 +158,18 @@ pub fn pose_baked(
 pub struct BakedPoser {
     rest: Vec<Vec3>,
     influences: Vec<[(u16, f32); INFLUENCES]>,
-    /// `[N][K]`, vertex-major.
-    offsets: Vec<Vec3>,
+    /// `[N][K]`, vertex-major, 16-byte lanes for SIMD.
+    offsets: Vec<Vec3A>,
     targets: usize,
 }
 
 impl BakedPoser {
     pub fn new(rest: &[Vec3], influences: &[[(u16, f32); INFLUENCES]], correctives: &Correctives) -> BakedPoser {
         let k = correctives.len();
-        let mut offsets = vec![Vec3::ZERO; rest.len() * k];
+        let mut offsets = vec![Vec3A::ZERO; rest.len() * k];
         for (t, target) in correctives.targets.iter().enumerate() {
             for (i, d) in target.iter().enumerate() {
-                offsets[i * k + t] = *d;
+                offsets[i * k + t] = Vec3A::from(*d);
             }
         }
         BakedPoser { rest: rest.to_vec(), influences: influences.to_vec(), offsets, targets: k }
@@ -185,8 +185,8 @@ impl BakedPoser {
         out.par_chunks_mut(BLOCK).enumerate().for_each(|(b, chunk)| {
             for (o, i) in chunk.iter_mut().zip(b * BLOCK..) {
                 let offsets = &self.offsets[i * k..(i + 1) * k];
-                let morphed = offsets.iter().zip(coefficients).fold(self.rest[i], |v, (d, &a)| v + *d * a);
-                *o = blended(&self.influences[i], transforms).transform_point3(morphed);
+                let morphed = offsets.iter().zip(coefficients).fold(Vec3A::from(self.rest[i]), |v, (d, &a)| v + *d * a);
+                *o = Vec3::from(blended(&self.influences[i], transforms).transform_point3a(morphed));
             }
         });
         out
