@@ -81,6 +81,13 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
+    // Checked before any work: a factor of 1e6 would decimate towards billions of vertices.
+    for &factor in &args.resolutions {
+        anyhow::ensure!(
+            factor > 0.0 && factor <= 16.0,
+            "--resolutions: {factor} is not a factor in (0, 16] of the template's vertex count"
+        );
+    }
     let data = match &args.data {
         Some(d) => d.clone(),
         None => {
@@ -100,7 +107,6 @@ fn run(args: Args) -> anyhow::Result<()> {
     write_figures(&capture, &runs[0], &evaluation, &out)?;
     let mut resolutions = Vec::new();
     for &factor in args.resolutions.iter().filter(|_| !args.no_resolutions) {
-        anyhow::ensure!(factor > 0.0 && factor.is_finite(), "--resolutions: {factor} is not a positive factor");
         match resolution::evaluate_resolution(&capture, &runs[0], factor)? {
             Some(r) => resolutions.push(r),
             None => println!("{} stores weights per template vertex: no other resolution to query", runs[0].name),

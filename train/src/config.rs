@@ -222,6 +222,33 @@ impl TrainConfig {
                 return Err(format!("field `{field}` must be at least 1"));
             }
         }
+        // Upper bounds far beyond any useful setting, so that a typo cannot ask for an
+        // allocation the machine cannot hold (a width of 1e9 is a 76 GB weight matrix).
+        let bounded = [
+            ("vertices", self.vertices, 1_000_000),
+            ("frames_per_iteration", self.frames_per_iteration, 64),
+            ("views_per_iteration", self.views_per_iteration, 64),
+            ("pixels_per_view", self.pixels_per_view, 1 << 20),
+            ("skin_net.hidden", self.skin_net.hidden, 4096),
+            ("skin_net.depth", self.skin_net.depth, 32),
+            ("skin_net.frequencies", self.skin_net.frequencies, 20),
+            ("albedo_net.hidden", self.albedo_net.hidden, 4096),
+            ("albedo_net.depth", self.albedo_net.depth, 32),
+            ("albedo_net.frequencies", self.albedo_net.frequencies, 20),
+            ("shadow_net.hidden", self.shadow_net.hidden, 4096),
+            ("shadow_net.depth", self.shadow_net.depth, 32),
+            ("shadow_net.frequencies", self.shadow_net.frequencies, 20),
+            ("skinning.iterations", self.skinning.iterations, 1_000_000),
+            ("scan_skinning.iterations", self.scan_skinning.iterations, 1_000_000),
+            ("albedo.iterations", self.albedo.iterations, 1_000_000),
+            ("shadow.iterations", self.shadow.iterations, 1_000_000),
+            ("refinement.iterations", self.refinement.iterations, 1_000_000),
+        ];
+        for (field, value, limit) in bounded {
+            if value > limit {
+                return Err(format!("field `{field}` is {value}, more than the {limit} this program accepts"));
+            }
+        }
         for (field, rate) in [
             ("skinning.learning_rate", self.skinning.learning_rate),
             ("scan_skinning.learning_rate", self.scan_skinning.learning_rate),
@@ -275,6 +302,17 @@ impl TrainConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sizes_beyond_any_machine_are_refused() {
+        let config = TrainConfig::from_partial(
+            toml::from_str("[skin_net]\nhidden = 1000000000\ndepth = 4\nfrequencies = 6\n").unwrap(),
+        )
+        .unwrap();
+        let error = config.validate().unwrap_err();
+        assert!(error.contains("skin_net.hidden") && error.contains("1000000000"), "{error}");
+        assert!(TrainConfig::default().validate().is_ok());
+    }
 
     #[test]
     fn defaults_round_trip_and_partial_files_keep_defaults() {
