@@ -12,7 +12,6 @@ use vinecs_datasets::Capture;
 use vinecs_eval::evaluate::{LoadedRun, ReferenceWeights, evaluate};
 use vinecs_eval::report::write_report;
 use vinecs_eval::{figures, resolution};
-use vinecs_train::run_dir::{RunDir, RunInfo, read_json};
 
 #[derive(Parser, Debug)]
 #[command(about = "Evaluate trained VINECS characters on the held-out frames of their capture")]
@@ -88,15 +87,8 @@ fn run(args: Args) -> anyhow::Result<()> {
             "--resolutions: {factor} is not a factor in (0, 16] of the template's vertex count"
         );
     }
-    let data = match &args.data {
-        Some(d) => d.clone(),
-        None => {
-            let info: RunInfo = read_json(&RunDir::new(&args.run).info())?;
-            info.capture
-        }
-    };
-    let capture = Capture::open(&data)?;
-    let mut runs = vec![LoadedRun::open(&args.run, &capture)?];
+    let (capture, first) = LoadedRun::open_with_capture(&args.run, args.data.as_deref())?;
+    let mut runs = vec![first];
     for other in &args.compare {
         runs.push(LoadedRun::open(other, &capture)?);
     }

@@ -13,8 +13,11 @@ use vinecs_datasets::Capture;
 use vinecs_eval::evaluate::LoadedRun;
 use vinecs_train::data::frame_pose;
 
+use vinecs_datasets::generator::render::srgb_to_linear;
+
 use crate::glb::{GlbCharacter, write_glb};
-use crate::skin_bake::{Correctives, INFLUENCES, correctives, distances, joint_matrices, pose_baked, top_influences};
+use crate::onnx_export::albedo_colours;
+use crate::skin_bake::{BakedPoser, Correctives, INFLUENCES, correctives, distances, joint_matrices, top_influences};
 
 /// Most morph targets an export may hold: mobile viewers fail past about 240, filament
 /// stops at 256.
@@ -51,11 +54,6 @@ pub struct SplitSummary {
     pub max_mm: f64,
     pub mean_mm_without_targets: f64,
     pub max_mm_without_targets: f64,
-}
-
-fn srgb_to_linear(c: f32) -> f32 {
-    let c = c.clamp(0.0, 1.0);
-    if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }
 }
 
 /// The learned skinning as glTF evaluates it: 4 influences per vertex and K correctives.
@@ -142,13 +140,14 @@ pub fn export_gltf(
         capture.subject.test.iter().map(|&f| (f, capture.pose(f).expect("split frames have poses").clone())).collect();
     let reported: Vec<&(u32, Pose)> =
         sorted.iter().copied().chain(test.iter().filter(|(f, _)| !sorted.iter().any(|(g, _)| g == f))).collect();
+    let with_targets = BakedPoser::new(rest, &influences, &baked);
+    let without_targets = BakedPoser::new(rest, &influences, &Correctives { targets: Vec::new() });
     for (index, (frame, pose)) in reported.iter().enumerate() {
         let transforms = joint_matrices(&capture.skeleton, canonical, pose);
         let target = learned(*frame, pose);
         let coefficients = baked.coefficients(&correctives(rest, &influences, &transforms, &target));
-        let (mean_m, max_m) = distances(&pose_baked(rest, &influences, &baked, &coefficients, &transforms), &target);
-        let (mean0, max0) =
-            distances(&pose_baked(rest, &influences, &Correctives { targets: Vec::new() }, &[], &transforms), &target);
+        let (mean_m, max_m) = distances(&with_targets.pose(&coefficients, &transforms), &target);
+        let (mean0, max0) = distances(&without_targets.pose(&[], &transforms), &target);
         frames.push(FrameError {
             frame: *frame,
             split: split_of(*frame).into(),
@@ -171,12 +170,9 @@ pub fn export_gltf(
         mesh.compute_normals();
         mesh.normals.expect("computed")
     };
-    let colors: Vec<Vec3> = {
-        let positions: Vec<[f32; 3]> = rest.iter().map(|p| p.to_array()).collect();
-        let encoded = run.model.spec.albedo_net.encoding.encode(&positions, &run.device);
-        let albedo = run.model.albedo.forward(encoded).into_data().try_into_vec::<f32>().expect("f32 tensor");
-        albedo.chunks(3).map(|c| Vec3::new(srgb_to_linear(c[0]), srgb_to_linear(c[1]), srgb_to_linear(c[2]))).collect()
-    };
+    // glTF's COLOR_0 is linear; AlbedoNet predicts the images' sRGB values.
+    let colors: Vec<Vec3> =
+        albedo_colours(run).iter().map(|c| c.clamp(Vec3::ZERO, Vec3::ONE).map(srgb_to_linear)).collect();
     let character = GlbCharacter {
         name: &capture.subject.name,
         positions: rest,

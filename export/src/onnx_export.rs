@@ -174,8 +174,8 @@ fn graph_names(inputs: &[TensorSpec], outputs: &[TensorSpec], doc: &str) -> Grap
     GraphNames::from_specs(inputs, outputs, doc)
 }
 
-/// The template's colours from AlbedoNet, `[N]` RGB in `[0, 1]`.
-fn albedo_colours(run: &LoadedRun) -> Vec<glam::Vec3> {
+/// The template's colours from AlbedoNet, `[N]` RGB in `[0, 1]` (the images' sRGB).
+pub fn albedo_colours(run: &LoadedRun) -> Vec<glam::Vec3> {
     let positions: Vec<[f32; 3]> = run.character.template.positions.iter().map(|p| p.to_array()).collect();
     let encoded = run.model.spec.albedo_net.encoding.encode(&positions, &run.device);
     let albedo = run.model.albedo.forward(encoded);

@@ -142,17 +142,6 @@ impl Correctives {
     }
 }
 
-/// glTF's skinned, morphed vertices of one frame.
-pub fn pose_baked(
-    rest: &[Vec3],
-    influences: &[[(u16, f32); INFLUENCES]],
-    correctives: &Correctives,
-    coefficients: &[f32],
-    transforms: &[Affine3A],
-) -> Vec<Vec3> {
-    BakedPoser::new(rest, influences, correctives).pose(coefficients, transforms)
-}
-
 /// The baked data laid out for posing many frames fast, as a viewer's vertex shader reads it:
 /// per vertex its rest position, influences and its K target offsets side by side.
 pub struct BakedPoser {

@@ -46,7 +46,12 @@ impl ShadowNet {
         normals: Tensor<2>,
         view_directions: Tensor<2>,
     ) -> Tensor<2> {
-        softplus(self.body.forward(Tensor::cat(vec![points, poses, normals, view_directions], 1)), 1.0)
+        softplus(self.logits(points, poses, normals, view_directions), 1.0)
+    }
+
+    /// The body's output before the positive activation.
+    fn logits(&self, points: Tensor<2>, poses: Tensor<2>, normals: Tensor<2>, view_directions: Tensor<2>) -> Tensor<2> {
+        self.body.forward(Tensor::cat(vec![points, poses, normals, view_directions], 1))
     }
 
     /// [`ShadowNet::forward`] in ops ONNX exporters lower (softplus spelled out).
@@ -57,6 +62,6 @@ impl ShadowNet {
         normals: Tensor<2>,
         view_directions: Tensor<2>,
     ) -> Tensor<2> {
-        softplus_stable(self.body.forward(Tensor::cat(vec![points, poses, normals, view_directions], 1)))
+        softplus_stable(self.logits(points, poses, normals, view_directions))
     }
 }
