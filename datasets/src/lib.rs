@@ -9,6 +9,7 @@ pub mod error;
 pub mod format;
 pub mod gltf_character;
 pub mod masks;
+pub mod skeletool;
 pub mod weights_file;
 pub mod writer;
 
