@@ -4,8 +4,9 @@
 //! Released files have a quirk: every weight token of a row but the last may carry the row's
 //! vertex id glued to its digits (vertex 1: `0.3693061` is 0.369306 then the id `1`), which a
 //! naive parse turns into a wrong weight. A row is repaired when stripping the id from those
-//! tokens makes it sum to 1 within [`SUM_TOLERANCE`]; other rows that do not sum to 1 are
-//! divided by their sum. Both are counted and reported with a warning.
+//! tokens makes it sum to 1 within [`SUM_TOLERANCE`] and closer to 1 than before; rows that
+//! still do not sum to 1 are divided by their sum. Both are counted and reported with a
+//! warning.
 
 use std::fmt::Write;
 use std::path::Path;
@@ -163,18 +164,24 @@ impl SkeletoolSkin {
                     _ => return Err(SkeletoolError::syntax(file, f.line, "a weight >= 0", format!("`{token}`"))),
                 }
             }
-            let sum: f64 = weights.iter().sum();
-            if (sum - 1.0).abs() > SUM_TOLERANCE {
-                if let Some(repaired) = strip_glued_id(&tokens, vertex) {
+            // The id is glued when stripping it brings the row closer to a sum of 1 (small
+            // ids with six decimals change the sum by less than the tolerance, still a wrong weight).
+            let naive: f64 = weights.iter().sum();
+            if let Some(repaired) = strip_glued_id(&tokens, vertex) {
+                let stripped: f64 = repaired.iter().sum();
+                if (stripped - 1.0).abs() < (naive - 1.0).abs() {
                     weights = repaired;
                     repairs.glued_ids += 1;
-                } else if sum > 0.0 {
-                    weights.iter_mut().for_each(|w| *w /= sum);
-                    repairs.renormalized += 1;
-                } else {
-                    return Err(f.error(format!("vertex {vertex} has no positive weight")));
                 }
             }
+            let sum: f64 = weights.iter().sum();
+            if sum <= 0.0 {
+                return Err(f.error(format!("vertex {vertex} has no positive weight")));
+            }
+            if (sum - 1.0).abs() > SUM_TOLERANCE {
+                repairs.renormalized += 1;
+            }
+            weights.iter_mut().for_each(|w| *w /= sum);
             rows.push(SkinRow { vertex, influences: bone_indices.into_iter().zip(weights).collect() });
         }
         Ok((SkeletoolSkin { bones, rows }, repairs))
@@ -228,8 +235,8 @@ impl SkeletoolSkin {
     }
 }
 
-/// The weights of a row with the vertex id stripped from every token but the last, if that
-/// makes them sum to 1.
+/// The weights of a row with the vertex id stripped from every token but the last, if every
+/// such token ends with it and the stripped row sums to 1.
 fn strip_glued_id(tokens: &[&str], vertex: usize) -> Option<Vec<f64>> {
     let id = vertex.to_string();
     let mut weights = Vec::with_capacity(tokens.len());
