@@ -35,8 +35,11 @@ pub struct Material {
 pub struct Character {
     pub name: String,
     pub skeleton: Skeleton,
-    /// Surface at rest (bind pose) in the capture frame.
+    /// Surface in `bind_pose` in the capture frame.
     pub mesh: TriMesh,
+    /// The pose in which `mesh` is the surface: the rest pose (all zero) for glTF characters,
+    /// whose skeleton rests in the bind pose; a Skeletool character's rest motion otherwise.
+    pub bind_pose: Pose,
     pub uvs: Option<Vec<Vec2>>,
     /// Dense skinning weights `[N, J]`, rows summing to one.
     pub weights: Vec<f32>,
@@ -291,10 +294,12 @@ impl Character {
             .file_stem()
             .map(|s| s.to_string_lossy().to_lowercase())
             .unwrap_or_else(|| "character".into());
+        let bind_pose = Pose::rest(skeleton.len());
         Ok(Character {
             name,
             skeleton,
             mesh,
+            bind_pose,
             uvs: (has_uvs && !uvs.is_empty()).then_some(uvs),
             weights,
             materials,
@@ -306,6 +311,37 @@ impl Character {
             node_parents,
             up_axis,
         })
+    }
+
+    /// A character without glTF animation clips, from its parts: `mesh` is the surface in
+    /// `bind_pose`, `weights` are `[N, J]` rows summing to one.
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_parts(
+        name: String,
+        skeleton: Skeleton,
+        mesh: TriMesh,
+        bind_pose: Pose,
+        uvs: Option<Vec<Vec2>>,
+        weights: Vec<f32>,
+        materials: Vec<Material>,
+        face_materials: Vec<u32>,
+    ) -> Character {
+        Character {
+            name,
+            skeleton,
+            mesh,
+            bind_pose,
+            uvs,
+            weights,
+            materials,
+            face_materials,
+            clips: Vec::new(),
+            renormalized_vertices: 0,
+            joint_nodes: Vec::new(),
+            node_defaults: Vec::new(),
+            node_parents: Vec::new(),
+            up_axis: Affine3A::IDENTITY,
+        }
     }
 
     /// World transforms of all glTF nodes at time `t` of a clip (`None`: default pose), in

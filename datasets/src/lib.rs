@@ -5,11 +5,16 @@ pub mod animation;
 pub mod capture;
 pub mod cli;
 pub mod distance_cache;
+pub mod dynacap;
 pub mod error;
 pub mod format;
+pub mod frame_range;
 pub mod gltf_character;
+pub mod mask_cleanup;
 pub mod masks;
 pub mod skeletool;
+pub mod textured_obj;
+pub mod video;
 pub mod weights_file;
 pub mod writer;
 

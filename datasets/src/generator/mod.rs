@@ -94,11 +94,10 @@ pub fn pose_character(character: &Character, pose: &Pose) -> Vec<Vec3> {
     pose_character_with(character, pose, Deformation::Lbs)
 }
 
-/// The surface of `character` in `pose`, skinned from its rest pose by `deform` with its own
+/// The surface of `character` in `pose`, skinned from its bind pose by `deform` with its own
 /// weights.
 pub fn pose_character_with(character: &Character, pose: &Pose, deform: Deformation) -> Vec<Vec3> {
-    let rest = Pose::rest(character.skeleton.len());
-    let transforms = character.skeleton.skinning_transforms(&rest, pose);
+    let transforms = character.skeleton.skinning_transforms(&character.bind_pose, pose);
     match deform {
         Deformation::Lbs => linear_blend_skinning(&character.mesh.positions, &character.weights, &transforms),
         Deformation::Dqs => dual_quaternion_skinning(&character.mesh.positions, &character.weights, &transforms),
@@ -125,6 +124,17 @@ where
 pub fn generate(
     character: &Character,
     options: &GeneratorOptions,
+    out: &Path,
+    show_progress: bool,
+) -> Result<(), CaptureError> {
+    generate_with_up(character, options, UP, out, show_progress)
+}
+
+/// [`generate`] in a world whose up axis is `up` (a Skeletool character's world is y-up).
+pub fn generate_with_up(
+    character: &Character,
+    options: &GeneratorOptions,
+    up: Vec3,
     out: &Path,
     show_progress: bool,
 ) -> Result<(), CaptureError> {
@@ -158,10 +168,10 @@ pub fn generate(
             (train, test)
         }
         MotionSource::Random => {
-            let train = motion::random_motion(skeleton, UP, options.train_frames, options.fps, options.seed, 1.0);
+            let train = motion::random_motion(skeleton, up, options.train_frames, options.fps, options.seed, 1.0);
             let test = motion::random_motion(
                 skeleton,
-                UP,
+                up,
                 options.test_frames,
                 options.fps,
                 options.seed.wrapping_add(1_000_003),
@@ -171,21 +181,65 @@ pub fn generate(
         }
     };
     let poses: Vec<Pose> = train.into_iter().chain(test).collect();
+    let plan = FramePlan {
+        train: (0..options.train_frames as u32).collect(),
+        test: (options.train_frames as u32..poses.len() as u32).collect(),
+        poses: poses.into_iter().enumerate().map(|(f, p)| (f as u32, p)).collect(),
+    };
+    render_capture(character, options, &plan, up, out, show_progress)
+}
+
+/// The frames of a capture to render: poses by frame number and their split.
+#[derive(Clone, Debug)]
+pub struct FramePlan {
+    pub poses: BTreeMap<u32, Pose>,
+    /// The first training frame is the canonical frame.
+    pub train: Vec<u32>,
+    pub test: Vec<u32>,
+}
+
+/// Renders the frames of `plan` into `out` (empty or absent) in a world whose up axis is
+/// `up`; `options` give the cameras, images and ground truth (its motion fields are unused).
+pub fn render_capture(
+    character: &Character,
+    options: &GeneratorOptions,
+    plan: &FramePlan,
+    up: Vec3,
+    out: &Path,
+    show_progress: bool,
+) -> Result<(), CaptureError> {
+    if out.exists() && std::fs::read_dir(out).map_err(|e| CaptureError::io(out, e))?.next().is_some() {
+        return Err(CaptureError::content(
+            out,
+            "output folder is not empty; choose a new folder so no capture is overwritten",
+        ));
+    }
+    if options.views == 0 || options.resolution == 0 || plan.train.is_empty() {
+        return Err(CaptureError::content(out, "need at least one view, one pixel and one training frame"));
+    }
+    let up = up.normalize();
+    let frames: Vec<u32> = plan.train.iter().chain(&plan.test).copied().collect();
+    let mut poses = Vec::with_capacity(frames.len());
+    for f in &frames {
+        let pose = plan.poses.get(f).ok_or_else(|| CaptureError::content(out, format!("frame {f} has no pose")))?;
+        poses.push(pose.clone());
+    }
+    let skeleton = &character.skeleton;
     let frame_count = poses.len();
-    let train_frames: Vec<u32> = (0..options.train_frames as u32).collect();
-    let test_frames: Vec<u32> = (options.train_frames as u32..frame_count as u32).collect();
+    let train_frames = plan.train.clone();
+    let test_frames = plan.test.clone();
 
     let posed: Vec<Vec<Vec3>> = poses.par_iter().map(|p| pose_character_with(character, p, options.deform)).collect();
     let all: Vec<Vec3> = posed.iter().flatten().copied().collect();
     let (lo, hi) = vinecs::mesh::bounds_of(&all);
     let centre = (lo + hi) / 2.0;
     let radius = all.iter().map(|p| (*p - centre).length()).fold(0.0, f32::max).max(1e-3);
-    let cameras = rig::two_rings(options.views, options.resolution, centre, radius, UP);
+    let cameras = rig::two_rings(options.views, options.resolution, centre, radius, up);
     let distance = (cameras[0].centre() - centre).length();
     let depth_range = ((distance - 2.0 * radius).max(0.01), distance + 2.0 * radius);
-    let side = UP.any_orthonormal_vector();
+    let side = up.any_orthonormal_vector();
     let lighting = Lighting {
-        to_light: (UP + 0.6 * side + 0.3 * UP.cross(side)).normalize(),
+        to_light: (up + 0.6 * side + 0.3 * up.cross(side)).normalize(),
         ambient: 0.35,
         background: options.background,
     };
@@ -209,7 +263,7 @@ pub fn generate(
         let normals = mesh.vertex_normals_of(&mesh.positions);
         for cam in &cameras {
             let view = render_view(&appearance, &posed[f], &normals, cam, &lighting, depth_range);
-            let name = frame_file_name(f as u32);
+            let name = frame_file_name(frames[f]);
             save_png(&view.rgb, &out.join("images").join(&cam.name).join(&name))?;
             save_png(&view.mask, &out.join("masks").join(&cam.name).join(&name))?;
             save_png(&view.parsing, &out.join("parsing").join(&cam.name).join(&name))?;
@@ -220,8 +274,8 @@ pub fn generate(
     progress.finish_and_clear();
 
     // Template: the canonical frame's surface with albedo colours.
-    let canonical_frame = 0u32;
-    let mut template = character.mesh.with_positions(posed[canonical_frame as usize].clone());
+    let canonical_frame = frames[0];
+    let mut template = character.mesh.with_positions(posed[0].clone());
     template.colors = Some(appearance.vertex_albedo());
     let template_path = out.join("template").join("mesh.obj");
     std::fs::create_dir_all(template_path.parent().unwrap()).map_err(|e| CaptureError::io(&template_path, e))?;
@@ -236,13 +290,14 @@ pub fn generate(
     };
     gt_frames.par_iter().try_for_each(|&f| {
         let path = gt_dir.join(format!("{f:06}.ply"));
-        let gt = TriMesh::new(posed[f as usize].clone(), character.mesh.faces.clone());
+        let k = frames.iter().position(|&g| g == f).expect("gt frames are rendered frames");
+        let gt = TriMesh::new(posed[k].clone(), character.mesh.faces.clone());
         write_mesh(&path, &gt).map_err(|e| CaptureError::content(&path, e.to_string()))
     })?;
 
     let subject = Subject {
         name: character.name.clone(),
-        up: UP,
+        up,
         fps: options.fps,
         canonical_frame,
         train: train_frames,
@@ -250,7 +305,7 @@ pub fn generate(
         background: Some(options.background),
         parsing_labels: Some(PARSING_LABELS.iter().map(|s| s.to_string()).collect()),
     };
-    let motion: BTreeMap<u32, Pose> = poses.into_iter().enumerate().map(|(f, p)| (f as u32, p)).collect();
+    let motion: BTreeMap<u32, Pose> = frames.iter().copied().zip(poses).collect();
     write_metadata(out, &subject, &cameras, skeleton, &motion)?;
     Ok(())
 }

@@ -6,6 +6,7 @@
 //! Skeletool worlds are y-up and in millimetres; converted data is in metres and keeps the
 //! world's axes, so a converted capture has `up` = +y.
 
+pub mod actor;
 pub mod calibration;
 pub mod character;
 pub mod convert;
@@ -15,6 +16,7 @@ pub mod skeleton;
 pub mod skin;
 mod text;
 
+pub use actor::SkeletoolCharacter;
 pub use calibration::{Calibration, rescaled};
 pub use character::CharacterFile;
 pub use convert::Conversion;
