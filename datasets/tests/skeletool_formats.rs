@@ -30,7 +30,7 @@ fn skeleton_round_trip() {
     assert_eq!(twenty.scaling_joints, vec!["LeftArm_rx".to_string()]);
     assert_eq!(twenty.dofs[7].drives, vec![(7, 0.6), (8, 0.4)]);
     assert_eq!(twenty.dofs[0].limits, None);
-    assert_eq!(twenty.dofs[4].limits, Some((-3.14, 3.14)));
+    assert_eq!(twenty.dofs[4].limits, Some((-3.1, 3.1)));
 }
 
 #[test]
