@@ -5,7 +5,7 @@
 # cross-checks), Node.js with npm (the Khronos glTF validator of the GLB tests, three.js of
 # the viewer), Chromium (the viewer's headless test) and Blender with numpy (the GLB import test).
 set -euo pipefail
-packages=(libembree-dev mesa-vulkan-drivers libvulkan1 pkg-config python3 python3-venv chromium blender python3-numpy)
+packages=(libembree-dev mesa-vulkan-drivers libvulkan1 pkg-config python3 python3-venv chromium blender python3-numpy ffmpeg)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

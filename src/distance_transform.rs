@@ -89,6 +89,53 @@ pub fn distance_to(target: &[bool], width: usize, height: usize) -> Vec<f32> {
     out
 }
 
+/// Euclidean distance, in voxels, from every voxel centre of a `[nx, ny, nz]` grid (x fastest)
+/// to the nearest voxel where `target` is true: the same separable transform run along each
+/// of the three axes. A grid without any target voxel gets its diagonal everywhere.
+pub fn distance_to_3d(target: &[bool], dims: [usize; 3]) -> Vec<f32> {
+    let [nx, ny, nz] = dims;
+    assert_eq!(target.len(), nx * ny * nz);
+    if !target.iter().any(|&t| t) {
+        return vec![((nx * nx + ny * ny + nz * nz) as f32).sqrt(); target.len()];
+    }
+    let mut grid: Vec<f32> = target.iter().map(|&t| if t { 0.0 } else { f32::INFINITY }).collect();
+    let scratch = |n: usize| (vec![0usize; n], vec![0f32; n + 1], vec![0f32; n]);
+    // x: contiguous rows.
+    grid.par_chunks_mut(nx).for_each(|row| {
+        let (mut v, mut z, mut d) = scratch(nx);
+        transform_1d(row, &mut v, &mut z, &mut d);
+    });
+    // y, then z: gather each line, transform it, scatter it back (per z-slab for y).
+    grid.par_chunks_mut(nx * ny).for_each(|slab| {
+        let (mut v, mut z, mut d) = scratch(ny);
+        let mut line = vec![0f32; ny];
+        for x in 0..nx {
+            for (y, value) in line.iter_mut().enumerate() {
+                *value = slab[y * nx + x];
+            }
+            transform_1d(&mut line, &mut v, &mut z, &mut d);
+            for (y, value) in line.iter().enumerate() {
+                slab[y * nx + x] = *value;
+            }
+        }
+    });
+    let columns: Vec<Vec<f32>> = (0..nx * ny)
+        .into_par_iter()
+        .map(|xy| {
+            let mut line: Vec<f32> = (0..nz).map(|z| grid[z * nx * ny + xy]).collect();
+            let (mut v, mut zs, mut d) = scratch(nz);
+            transform_1d(&mut line, &mut v, &mut zs, &mut d);
+            line
+        })
+        .collect();
+    for (xy, line) in columns.iter().enumerate() {
+        for (z, d2) in line.iter().enumerate() {
+            grid[z * nx * ny + xy] = d2.sqrt();
+        }
+    }
+    grid
+}
+
 /// The two transforms of a silhouette used by the silhouette loss: distance to the nearest
 /// foreground pixel (zero inside) and distance to the nearest background pixel (zero outside).
 pub struct SilhouetteDistances {
@@ -124,6 +171,31 @@ mod tests {
                     .fold(f32::INFINITY, f32::min)
             })
             .collect()
+    }
+
+    #[test]
+    fn distance_3d_matches_brute_force() {
+        let dims = [7usize, 5, 6];
+        let n = dims[0] * dims[1] * dims[2];
+        let target: Vec<bool> = (0..n).map(|i| (i * 2654435761usize) % 23 == 0).collect();
+        let d = distance_to_3d(&target, dims);
+        let coord = |i: usize| {
+            let x = i % dims[0];
+            let y = (i / dims[0]) % dims[1];
+            let z = i / (dims[0] * dims[1]);
+            (x as f32, y as f32, z as f32)
+        };
+        for i in 0..n {
+            let (x, y, z) = coord(i);
+            let brute = (0..n)
+                .filter(|&j| target[j])
+                .map(|j| {
+                    let (a, b, c) = coord(j);
+                    ((a - x).powi(2) + (b - y).powi(2) + (c - z).powi(2)).sqrt()
+                })
+                .fold(f32::INFINITY, f32::min);
+            assert!((d[i] - brute).abs() < 1e-4, "voxel {i}: {} vs {brute}", d[i]);
+        }
     }
 
     #[test]

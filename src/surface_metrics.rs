@@ -5,12 +5,13 @@
 //! `M2S` = mean distance from the posed mesh's samples to the ground truth, `S2M` the
 //! reverse, `Chamfer = M2S + S2M`; the Hausdorff terms are the maxima. All in cm.
 
+use crate::TriMesh;
+use crate::closest_point::SurfaceQuery;
+use crate::raycast::RaycastError;
 use glam::Vec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use vinecs::TriMesh;
-use vinecs::closest_point::SurfaceQuery;
 
 /// Samples per square metre of surface (2 per cm^2): about 3 000 on CesiumMan.
 pub const SAMPLES_PER_SQUARE_METRE: f32 = 20_000.0;
@@ -79,7 +80,7 @@ pub fn compare(
     posed_samples: &[Vec3],
     gt_query: &SurfaceQuery,
     gt_samples: &[Vec3],
-) -> anyhow::Result<SurfaceMetrics> {
+) -> Result<SurfaceMetrics, RaycastError> {
     let posed_query = SurfaceQuery::new(posed)?;
     let (m2s, hausdorff_m2s) = mean_max(&gt_query.distances(posed_samples));
     let (s2m, hausdorff_s2m) = mean_max(&posed_query.distances(gt_samples));

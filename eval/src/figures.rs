@@ -7,7 +7,7 @@ use image::{Rgb, RgbImage};
 use vinecs::{Camera, TriMesh};
 use vinecs_datasets::Capture;
 use vinecs_train::data::frame_pose;
-use vinecs_train::figures::{paint_weights, render_colors};
+use vinecs_train::figures::{colour_bar, colour_map, paint_weights, render_colors};
 
 use crate::evaluate::LoadedRun;
 use vinecs_train::labels::{caption, grid};
@@ -79,21 +79,6 @@ pub fn weights_in_poses(
     Ok(grid(&top, frames.len()))
 }
 
-/// A perceptually ordered map from 0 (dark blue) to 1 (yellow), piecewise linear through
-/// viridis' key colours.
-pub fn colour_map(t: f32) -> Vec3 {
-    const KEYS: [[f32; 3]; 5] = [
-        [0.267, 0.005, 0.329],
-        [0.230, 0.322, 0.546],
-        [0.128, 0.567, 0.551],
-        [0.369, 0.789, 0.383],
-        [0.993, 0.906, 0.144],
-    ];
-    let t = t.clamp(0.0, 1.0) * (KEYS.len() - 1) as f32;
-    let (i, f) = ((t as usize).min(KEYS.len() - 2), t - (t as usize).min(KEYS.len() - 2) as f32);
-    Vec3::from(KEYS[i]).lerp(Vec3::from(KEYS[i + 1]), f)
-}
-
 /// Fig. 5: per-vertex distance (cm) of each method's posed template to the ground truth,
 /// coloured from 0 to `max_cm`.
 pub fn error_maps(meshes: &[(String, TriMesh, Vec<f32>)], camera: &Camera, max_cm: f32) -> RgbImage {
@@ -112,15 +97,4 @@ pub fn error_maps(meshes: &[(String, TriMesh, Vec<f32>)], camera: &Camera, max_c
     image::imageops::overlay(&mut out, &bar, 0, sheet.height() as i64);
     sheet = out;
     sheet
-}
-
-fn colour_bar(width: u32, max_cm: f32) -> RgbImage {
-    let mut bar = RgbImage::from_pixel(width, 14, Rgb([255, 255, 255]));
-    for x in 0..width {
-        let c = colour_map(x as f32 / (width - 1).max(1) as f32) * 255.0;
-        for y in 0..14 {
-            bar.put_pixel(x, y, Rgb([c.x as u8, c.y as u8, c.z as u8]));
-        }
-    }
-    caption(&bar, &format!("0 cm .. {max_cm:.1} cm"))
 }

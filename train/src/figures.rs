@@ -7,6 +7,8 @@ use vinecs::rasterizer::{rasterize, triangle_at};
 use vinecs::{Camera, TriMesh};
 use vinecs_datasets::generator::rig;
 
+use crate::labels::caption;
+
 /// A distinct colour per joint: hues spread by the golden angle, so neighbours differ.
 pub fn joint_palette(joints: usize) -> Vec<Vec3> {
     (0..joints)
@@ -32,6 +34,33 @@ pub fn joint_palette(joints: usize) -> Vec<Vec3> {
 pub fn paint_weights(weights: &[f32], joints: usize) -> Vec<Vec3> {
     let palette = joint_palette(joints);
     weights.chunks(joints).map(|row| row.iter().zip(&palette).map(|(w, c)| *c * *w).sum()).collect()
+}
+
+/// A perceptually ordered map from 0 (dark blue) to 1 (yellow), piecewise linear through
+/// viridis' key colours.
+pub fn colour_map(t: f32) -> Vec3 {
+    const KEYS: [[f32; 3]; 5] = [
+        [0.267, 0.005, 0.329],
+        [0.230, 0.322, 0.546],
+        [0.128, 0.567, 0.551],
+        [0.369, 0.789, 0.383],
+        [0.993, 0.906, 0.144],
+    ];
+    let t = t.clamp(0.0, 1.0) * (KEYS.len() - 1) as f32;
+    let (i, f) = ((t as usize).min(KEYS.len() - 2), t - (t as usize).min(KEYS.len() - 2) as f32);
+    Vec3::from(KEYS[i]).lerp(Vec3::from(KEYS[i + 1]), f)
+}
+
+/// A horizontal strip of the colour map labelled with its range.
+pub fn colour_bar(width: u32, max_cm: f32) -> RgbImage {
+    let mut bar = RgbImage::from_pixel(width, 14, Rgb([255, 255, 255]));
+    for x in 0..width {
+        let c = colour_map(x as f32 / (width - 1).max(1) as f32) * 255.0;
+        for y in 0..14 {
+            bar.put_pixel(x, y, Rgb([c.x as u8, c.y as u8, c.z as u8]));
+        }
+    }
+    caption(&bar, &format!("0 cm .. {max_cm:.1} cm"))
 }
 
 /// Renders `mesh` with per-vertex `colors` (sRGB, lightly shaded) into one camera.

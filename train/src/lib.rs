@@ -11,6 +11,7 @@ pub mod losses;
 pub mod model;
 pub mod prepare;
 pub mod probe;
+pub mod reconstruction_figure;
 pub mod run;
 pub mod run_dir;
 pub mod sampling;

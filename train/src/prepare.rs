@@ -13,8 +13,9 @@ use vinecs::geodesic::HeatGeodesics;
 use vinecs::mesh_io::{read_mesh, write_mesh};
 use vinecs::raycast::RayScene;
 use vinecs::visibility::visibility_masks;
-use vinecs_datasets::Capture;
 use vinecs_datasets::weights_file::read_weights_onto;
+use vinecs_datasets::{Capture, KeyOptions};
+use vinecs_reconstruct::{ReconstructOptions, cached_template};
 
 /// Label stored for vertices no parsing map could label.
 pub const UNLABELLED: u8 = u8::MAX;
@@ -31,11 +32,23 @@ pub struct PrepareOptions {
     /// of bone heat: an artist's rig, or another tool's skinning.
     #[serde(default)]
     pub initial_weights: Option<PathBuf>,
+    /// How the template is reconstructed when the capture has none.
+    #[serde(default)]
+    pub reconstruct: ReconstructOptions,
+    /// Keying of the masks the reconstruction carves with (captures without `masks/`).
+    #[serde(default)]
+    pub key: KeyOptions,
 }
 
 impl Default for PrepareOptions {
     fn default() -> Self {
-        PrepareOptions { vertices: 5000, bone_heat: BoneHeatOptions::default(), initial_weights: None }
+        PrepareOptions {
+            vertices: 5000,
+            bone_heat: BoneHeatOptions::default(),
+            initial_weights: None,
+            reconstruct: ReconstructOptions::default(),
+            key: KeyOptions::default(),
+        }
     }
 }
 
@@ -78,10 +91,10 @@ pub struct PreparedCharacter {
 pub enum PrepareError {
     #[error(transparent)]
     Capture(#[from] vinecs_datasets::CaptureError),
-    #[error(
-        "{0}: the capture has no template/mesh.obj; reconstructing one from the canonical frame is not supported yet"
-    )]
-    NoTemplate(PathBuf),
+    #[error("template reconstruction: {0}")]
+    Reconstruct(#[from] vinecs_reconstruct::cache::CacheError),
+    #[error("{path}: initial weights are given on the capture's template, but the capture has none")]
+    WeightsWithoutTemplate { path: PathBuf },
     #[error("{path}: {message}")]
     Template { path: PathBuf, message: String },
     #[error("--vertices must be at least 100, got {0}")]
@@ -101,8 +114,15 @@ pub fn prepare(capture: &Capture, options: &PrepareOptions) -> Result<PreparedCh
     if options.vertices < 100 {
         return Err(PrepareError::TooFewVertices(options.vertices));
     }
-    let template_path = capture.template_path();
-    let raw = capture.template()?.ok_or_else(|| PrepareError::NoTemplate(template_path.clone()))?;
+    let raw = match capture.template()? {
+        Some(mesh) => mesh,
+        None => {
+            if let Some(path) = &options.initial_weights {
+                return Err(PrepareError::WeightsWithoutTemplate { path: path.clone() });
+            }
+            cached_template(capture, &options.reconstruct, &options.key, true)?
+        }
+    };
     let welded = weld(&raw).mesh;
     let mut template = decimate(&welded, options.vertices).mesh;
     template.compute_normals();

@@ -132,6 +132,7 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
         let prepare_options = PrepareOptions {
             vertices: options.config.vertices,
             initial_weights: options.initial_weights.clone(),
+            key: options.key,
             ..PrepareOptions::default()
         };
         let prepared = prepare(&capture, &prepare_options)?;

@@ -1,0 +1,187 @@
+//! Template reconstruction (Sec. 3.1) for captures that come without a template: the
+//! canonical frame's surface from its images and masks alone.
+//!
+//! 1. `visual_hull`: the silhouettes' intersection as a signed distance grid.
+//! 2. `refine`: that distance refined by NeuS volume rendering of an explicit grid against
+//!    the images (the concavities silhouettes cannot carve).
+//! 3. `surface`: the zero level set as a closed mesh.
+//!
+//! [`reconstruct`] runs the three; [`cached_template`] is what `prepare` calls.
+
+pub mod cache;
+pub mod grid;
+pub mod neus;
+pub mod refine;
+pub mod regularizers;
+pub mod surface;
+pub mod views;
+pub mod visual_hull;
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+use vinecs::TriMesh;
+use vinecs_datasets::{Capture, KeyOptions};
+
+pub use cache::cached_template;
+use grid::GridShape;
+use refine::{LevelReport, RefineOptions};
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ReconstructOptions {
+    /// Frame to reconstruct; the capture's canonical frame when absent.
+    pub frame: Option<u32>,
+    /// Nodes along the longest side of the subject's box at the finest level.
+    pub resolution: u32,
+    /// Views a point may be outside of and still be in the hull. 1 survives one view's
+    /// faulty mask, but with 8 views it also keeps what only one view carves (the hull of the
+    /// default capture goes from 0.91 to 1.85 cm Chamfer), so the default is 0: empty and
+    /// full masks are left out instead (`views.rs`).
+    pub hull_tolerance: usize,
+    /// Iterations of the finest level; coarser levels get half as many.
+    pub iterations: usize,
+    pub refine: RefineOptions,
+}
+
+impl Default for ReconstructOptions {
+    fn default() -> Self {
+        ReconstructOptions {
+            frame: None,
+            resolution: 128,
+            hull_tolerance: 0,
+            iterations: 600,
+            refine: RefineOptions::default(),
+        }
+    }
+}
+
+impl ReconstructOptions {
+    /// Coarse to fine: 64, then doubling (capped at `resolution`) up to `resolution`.
+    pub fn levels(&self) -> Vec<(u32, usize)> {
+        let mut levels = Vec::new();
+        let mut r = 64.min(self.resolution);
+        while r < self.resolution {
+            levels.push((r, self.iterations / 2));
+            r = (2 * r).min(self.resolution);
+        }
+        levels.push((self.resolution, self.iterations));
+        levels
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        if !(16..=512).contains(&self.resolution) {
+            return Err(format!("--resolution must be in 16..=512 nodes, got {}", self.resolution));
+        }
+        if self.iterations > 100_000 {
+            return Err(format!("--iterations must be at most 100000, got {}", self.iterations));
+        }
+        Ok(())
+    }
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct ReconstructReport {
+    pub frame: u32,
+    pub views_used: Vec<String>,
+    pub box_min: [f32; 3],
+    pub box_max: [f32; 3],
+    pub hull_seconds: f64,
+    pub refine_seconds: f64,
+    pub mesh_seconds: f64,
+    pub levels: Vec<LevelReport>,
+    pub hull_vertices: usize,
+    pub refined_vertices: usize,
+}
+
+pub struct Reconstruction {
+    pub hull: TriMesh,
+    /// The refined surface, coloured from the learned colour grid.
+    pub mesh: TriMesh,
+    pub report: ReconstructReport,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ReconstructError {
+    #[error(transparent)]
+    Views(#[from] views::ViewError),
+    #[error(transparent)]
+    Hull(#[from] visual_hull::HullError),
+    #[error(transparent)]
+    Surface(#[from] surface::SurfaceError),
+    #[error("{0}")]
+    Options(String),
+    #[error("frame {0} has no pose in the capture (skeleton/poses)")]
+    NoPose(u32),
+}
+
+/// Reconstructs the surface of one frame of `capture`.
+pub fn reconstruct(
+    capture: &Capture,
+    options: &ReconstructOptions,
+    key: &KeyOptions,
+    progress: &indicatif::ProgressBar,
+) -> Result<Reconstruction, ReconstructError> {
+    options.validate().map_err(ReconstructError::Options)?;
+    let frame = options.frame.unwrap_or(capture.subject.canonical_frame);
+    let pose = capture.pose(frame).ok_or(ReconstructError::NoPose(frame))?;
+    let started = Instant::now();
+    let views = views::load_views(capture, frame, key)?;
+    let joints = capture.skeleton.joint_positions(pose);
+    let (lo, hi) = visual_hull::subject_box(&views, &joints, frame, options.hull_tolerance)?;
+    for name in visual_hull::views_missing_box(&views, lo, hi) {
+        tracing::warn!(
+            "camera {name} does not see the subject's box in frame {frame}; it does not constrain the reconstruction"
+        );
+    }
+    let shape = GridShape::covering(lo, hi, 64.min(options.resolution));
+    let hull_sdf = visual_hull::hull_grid(&views, &shape, options.hull_tolerance);
+    let fine = shape.with_resolution(options.resolution);
+    let hull_fine = visual_hull::hull_grid(&views, &fine, options.hull_tolerance);
+    let hull = surface::extract_surface(&hull_fine, &fine, "visual hull")?;
+    let hull_seconds = started.elapsed().as_secs_f64();
+    tracing::info!("visual hull: {} vertices in {hull_seconds:.1} s", hull.vertex_count());
+
+    let started = Instant::now();
+    let refine_options = RefineOptions { levels: options.levels(), ..options.refine.clone() };
+    let total: usize = refine_options.levels.iter().map(|l| l.1).sum();
+    progress.set_length(total as u64);
+    let (field, levels) = refine::refine(&views, &hull_sdf, &shape, options.hull_tolerance, &refine_options, progress);
+    let refine_seconds = started.elapsed().as_secs_f64();
+
+    let started = Instant::now();
+    let mut mesh = surface::extract_surface(&field.sdf, &field.shape, "refined surface")?;
+    let colours = mesh
+        .positions
+        .iter()
+        .map(|&p| field.colour_at(&field.shape.corners(p)).clamp(glam::Vec3::ZERO, glam::Vec3::ONE))
+        .collect();
+    mesh.colors = Some(colours);
+    let mesh_seconds = started.elapsed().as_secs_f64();
+    let report = ReconstructReport {
+        frame,
+        views_used: views.iter().map(|v| v.camera.name.clone()).collect(),
+        box_min: lo.to_array(),
+        box_max: hi.to_array(),
+        hull_seconds,
+        refine_seconds,
+        mesh_seconds,
+        levels,
+        hull_vertices: hull.vertex_count(),
+        refined_vertices: mesh.vertex_count(),
+    };
+    Ok(Reconstruction { hull, mesh, report })
+}
+
+/// Chamfer distance (M2S + S2M, cm; the evaluation's metric) of the hull and of the refined
+/// surface to a true surface.
+pub fn chamfer_to_truth(r: &Reconstruction, truth: &TriMesh) -> Result<(f64, f64), vinecs::raycast::RaycastError> {
+    use vinecs::closest_point::SurfaceQuery;
+    use vinecs::surface_metrics::{SAMPLES_PER_SQUARE_METRE, compare, sample_surface};
+    let query = SurfaceQuery::new(truth)?;
+    let truth_samples = sample_surface(truth, SAMPLES_PER_SQUARE_METRE, 7);
+    let chamfer = |mesh: &TriMesh| -> Result<f64, vinecs::raycast::RaycastError> {
+        let samples = sample_surface(mesh, SAMPLES_PER_SQUARE_METRE, 11);
+        Ok(compare(mesh, &samples, &query, &truth_samples)?.chamfer)
+    };
+    Ok((chamfer(&r.hull)?, chamfer(&r.mesh)?))
+}

@@ -1,0 +1,81 @@
+//! `reconstruct`: the surface of one frame of a capture from its images and masks (visual
+//! hull, then NeuS-style refinement of an explicit signed distance grid), as `prepare` and
+//! `train` do on their own for captures without `template/mesh.obj`.
+//!
+//! cargo run --release --bin reconstruct -- --data CAPTURE --out DIR [--frame F] [--resolution R]
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
+use vinecs_datasets::{Capture, KeyOptions, default_capture};
+use vinecs_reconstruct::cache::{progress_bar, write_reconstruction};
+use vinecs_reconstruct::{ReconstructOptions, reconstruct};
+use vinecs_train::reconstruction_figure::{reconstruction_figure, three_cameras};
+
+#[derive(Parser, Debug)]
+#[command(about = "Reconstruct a frame's surface from the capture's images and masks")]
+struct Args {
+    /// Capture folder; the embedded default capture when omitted.
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// Output folder: mesh.obj (refined), hull.obj, report.json, reconstruction.png.
+    #[arg(long)]
+    out: PathBuf,
+    /// Frame to reconstruct; the capture's canonical frame by default.
+    #[arg(long)]
+    frame: Option<u32>,
+    /// Grid nodes along the longest side of the subject's box at the finest level.
+    #[arg(long, default_value_t = ReconstructOptions::default().resolution)]
+    resolution: u32,
+    /// Refinement iterations at the finest level (coarser levels get half).
+    #[arg(long, default_value_t = ReconstructOptions::default().iterations)]
+    iterations: usize,
+    /// Views a point may fall outside of and still be in the visual hull.
+    #[arg(long, default_value_t = ReconstructOptions::default().hull_tolerance)]
+    hull_tolerance: usize,
+    /// Keying tolerance (RGB distance, 0-255) for captures without masks/.
+    #[arg(long, default_value_t = KeyOptions::default().tolerance)]
+    key_tolerance: f32,
+}
+
+fn main() -> ExitCode {
+    vinecs_datasets::cli::run_main(|| run(Args::parse()))
+}
+
+fn run(args: Args) -> anyhow::Result<()> {
+    let data = default_capture::data_or_default(args.data.as_deref(), true)?;
+    let capture = Capture::open(&data)?;
+    let options = ReconstructOptions {
+        frame: args.frame,
+        resolution: args.resolution,
+        iterations: args.iterations,
+        hull_tolerance: args.hull_tolerance,
+        ..ReconstructOptions::default()
+    };
+    let key = KeyOptions { tolerance: args.key_tolerance, ..KeyOptions::default() };
+    let progress = progress_bar(true);
+    let reconstruction = reconstruct(&capture, &options, &key, &progress)?;
+    progress.finish_and_clear();
+    write_reconstruction(&args.out, &reconstruction, &options)?;
+    let truth = capture.template()?;
+    let figure = args.out.join("reconstruction.png");
+    reconstruction_figure(
+        &reconstruction.hull,
+        &reconstruction.mesh,
+        truth.as_ref(),
+        &three_cameras(&capture.cameras),
+    )?
+    .save(&figure)?;
+    let r = &reconstruction.report;
+    println!(
+        "frame {}: hull {:.1} s, refinement {:.1} s, mesh {:.1} s; {} vertices",
+        r.frame, r.hull_seconds, r.refine_seconds, r.mesh_seconds, r.refined_vertices
+    );
+    if let Some(truth) = &truth {
+        let (hull, refined) = vinecs_reconstruct::chamfer_to_truth(&reconstruction, truth)?;
+        println!("Chamfer to the true template (cm): visual hull {hull:.3}, refined {refined:.3}");
+    }
+    println!("wrote {} (figure: {})", args.out.join("mesh.obj").display(), figure.display());
+    Ok(())
+}
