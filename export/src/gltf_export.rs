@@ -6,7 +6,7 @@
 use std::path::Path;
 
 use anyhow::Context;
-use glam::{Quat, Vec3};
+use glam::{Affine3A, Quat, Vec3};
 use serde::Serialize;
 use vinecs::skeleton::{Pose, axis_angle_to_quat};
 use vinecs_datasets::Capture;
@@ -17,7 +17,9 @@ use vinecs_datasets::generator::render::srgb_to_linear;
 
 use crate::glb::{GlbCharacter, write_glb};
 use crate::onnx_export::albedo_colours;
-use crate::skin_bake::{BakedPoser, Correctives, INFLUENCES, correctives, distances, joint_matrices, top_influences};
+use crate::skin_bake::{
+    BakedPoser, Correctives, INFLUENCES, correctives, distances, fit_influence_weights, joint_matrices, top_influences,
+};
 
 /// Most morph targets an export may hold: mobile viewers fail past about 240, filament
 /// stops at 256.
@@ -76,14 +78,15 @@ pub fn bake_skin(run: &LoadedRun, capture: &Capture, k: usize) -> anyhow::Result
             *m += w / train.len() as f32;
         }
     }
-    let influences = top_influences(&mean, j);
-    let training_correctives: Vec<Vec<Vec3>> = train
+    let frames: Vec<(Vec<Affine3A>, Vec<Vec3>)> = train
         .iter()
         .map(|(frame, pose)| {
-            let transforms = joint_matrices(&capture.skeleton, canonical, pose);
-            correctives(rest, &influences, &transforms, &run.pose(&frame_pose(capture, *frame, pose)))
+            (joint_matrices(&capture.skeleton, canonical, pose), run.pose(&frame_pose(capture, *frame, pose)))
         })
         .collect();
+    let influences = fit_influence_weights(rest, &top_influences(&mean, j), &frames);
+    let training_correctives: Vec<Vec<Vec3>> =
+        frames.iter().map(|(transforms, learned)| correctives(rest, &influences, transforms, learned)).collect();
     Ok(BakedSkin { influences, correctives: Correctives::fit(&training_correctives, k)? })
 }
 

@@ -129,7 +129,10 @@ fn baked_glb_is_valid_and_reproduces_the_learned_model() {
     let (capture, run) = trained_run(&dir.path().join("run"), [40, 5, 0]);
     let train: Vec<u32> = capture.subject.train.clone();
     let mut previous = f64::INFINITY;
-    for k in [0, 8, 32, train.len()] {
+    // The K values; 128 is at least the training frame count of this capture, so it
+    // must reproduce them.
+    assert!(train.len() <= 128);
+    for k in [0, 8, 32, 128] {
         let file = dir.path().join(format!("k{k}.glb"));
         // The training frames only, so that keyframe f is training frame f.
         let motion: Vec<(u32, vinecs::skeleton::Pose)> =
@@ -168,7 +171,7 @@ fn baked_glb_is_valid_and_reproduces_the_learned_model() {
                 assert!(worst < 1e-4, "keyframe of frame {frame}: joints {worst} m off");
             }
         }
-        if k == train.len() {
+        if k >= train.len() {
             assert!(mean_mm < 1.0, "{k} targets reproduce the training frames only to {mean_mm} mm");
         }
     }

@@ -38,7 +38,7 @@ pub struct ReconstructOptions {
     /// default capture goes from 0.91 to 1.85 cm Chamfer), so the default is 0: empty and
     /// full masks are left out instead (`views.rs`).
     pub hull_tolerance: usize,
-    /// Iterations of the finest level; coarser levels get half as many.
+    /// Iterations of each level.
     pub iterations: usize,
     pub refine: RefineOptions,
 }
@@ -61,7 +61,7 @@ impl ReconstructOptions {
         let mut levels = Vec::new();
         let mut r = 64.min(self.resolution);
         while r < self.resolution {
-            levels.push((r, self.iterations / 2));
+            levels.push((r, self.iterations));
             r = (2 * r).min(self.resolution);
         }
         levels.push((self.resolution, self.iterations));

@@ -24,8 +24,11 @@ use crate::views::View;
 use crate::visual_hull::{hull_grid, redistance};
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(default)]
 pub struct RefineOptions {
-    /// Grid resolution (nodes along the box's longest side) and iterations of each level.
+    /// Grid resolution (nodes along the box's longest side) and iterations of each level;
+    /// [`crate::ReconstructOptions::levels`] sets them from its resolution and iterations.
+    #[serde(skip)]
     pub levels: Vec<(u32, usize)>,
     pub rays_per_iteration: usize,
     /// Sections sampled along each ray, across `2 * band` nodes around its crossing.
@@ -56,11 +59,11 @@ impl Default for RefineOptions {
             rays_per_iteration: 4096,
             samples_per_ray: 32,
             band: 3.0,
-            dilate_pixels: 3.0,
+            dilate_pixels: 8.0,
             colour_weight: 1.0,
-            mask_weight: 0.1,
+            mask_weight: 1.0,
             eikonal_weight: 0.1,
-            smoothness_weight: 0.02,
+            smoothness_weight: 0.04,
             sdf_step: 0.1,
             colour_step: 0.02,
             rebuild_every: 200,

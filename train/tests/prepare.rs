@@ -1,8 +1,10 @@
 //! Character preparation on a capture rendered from CesiumMan.
 
+use vinecs::closest_point::SurfaceQuery;
 use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::cesium_man;
 use vinecs_datasets::generator::{GeneratorOptions, generate};
+use vinecs_reconstruct::ReconstructOptions;
 use vinecs_train::prepare::{PrepareOptions, UNLABELLED, prepare, read_template};
 
 fn capture(dir: &std::path::Path) -> Capture {
@@ -89,14 +91,33 @@ fn without_parsing_maps_no_vertex_is_labelled_and_no_vertex_is_rigid() {
 }
 
 #[test]
-fn a_capture_without_template_is_a_clear_error() {
+fn a_capture_without_template_gets_one_reconstructed_and_cached() {
     let dir = tempfile::tempdir().unwrap();
     let root = dir.path().join("capture");
     capture(&root);
+    let truth = Capture::open(&root).unwrap().template().unwrap().unwrap();
     std::fs::remove_file(root.join("template/mesh.obj")).unwrap();
-    let Err(err) = prepare(&Capture::open(&root).unwrap(), &PrepareOptions::default()) else {
-        panic!("prepared without a template")
-    };
-    let err = err.to_string();
-    assert!(err.contains("template/mesh.obj") && err.contains("not supported yet"), "{err}");
+    let capture = Capture::open(&root).unwrap();
+    let reconstruct = ReconstructOptions { resolution: 64, iterations: 150, ..ReconstructOptions::default() };
+    let options = PrepareOptions { vertices: 500, reconstruct, ..PrepareOptions::default() };
+    let character = prepare(&capture, &options).unwrap();
+    let n = character.template.vertex_count();
+    assert!((450..=500).contains(&n), "{n} vertices");
+    // Close to the surface it was rendered from (a coarse grid: 64 nodes over ~2 m).
+    let query = SurfaceQuery::new(&truth).unwrap();
+    let d = query.distances(&character.template.positions);
+    let mean_cm = 100.0 * d.iter().sum::<f32>() / d.len() as f32;
+    assert!(mean_cm < 1.5, "reconstructed template {mean_cm:.2} cm from the truth");
+
+    // The second preparation reuses the cached reconstruction instead of redoing it.
+    let cached = root.join("cache/template/mesh.obj");
+    let stamp = std::fs::metadata(&cached).unwrap().modified().unwrap();
+    let again = prepare(&capture, &options).unwrap();
+    assert_eq!(std::fs::metadata(&cached).unwrap().modified().unwrap(), stamp);
+    assert_eq!(again.template.positions, character.template.positions);
+
+    // Weights given on a template the capture does not have are an error, not a guess.
+    let weights = PrepareOptions { initial_weights: Some(root.join("weights.npy")), ..options };
+    let Err(err) = prepare(&capture, &weights) else { panic!("carried weights from a missing template") };
+    assert!(err.to_string().contains("the capture has none"), "{err}");
 }

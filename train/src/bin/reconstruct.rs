@@ -25,15 +25,19 @@ struct Args {
     /// Frame to reconstruct; the capture's canonical frame by default.
     #[arg(long)]
     frame: Option<u32>,
-    /// Grid nodes along the longest side of the subject's box at the finest level.
-    #[arg(long, default_value_t = ReconstructOptions::default().resolution)]
-    resolution: u32,
-    /// Refinement iterations at the finest level (coarser levels get half).
-    #[arg(long, default_value_t = ReconstructOptions::default().iterations)]
-    iterations: usize,
-    /// Views a point may fall outside of and still be in the visual hull.
-    #[arg(long, default_value_t = ReconstructOptions::default().hull_tolerance)]
-    hull_tolerance: usize,
+    /// Grid nodes along the longest side of the subject's box at the finest level [default: 128].
+    #[arg(long)]
+    resolution: Option<u32>,
+    /// Refinement iterations at the finest level (each level of the coarse-to-fine schedule) [default: 600].
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Views a point may fall outside of and still be in the visual hull [default: 0].
+    #[arg(long)]
+    hull_tolerance: Option<usize>,
+    /// JSON file with the full reconstruction options (the `options.json` a reconstruction
+    /// writes); the flags above override its fields.
+    #[arg(long)]
+    options: Option<PathBuf>,
     /// Keying tolerance (RGB distance, 0-255) for captures without masks/.
     #[arg(long, default_value_t = KeyOptions::default().tolerance)]
     key_tolerance: f32,
@@ -46,12 +50,16 @@ fn main() -> ExitCode {
 fn run(args: Args) -> anyhow::Result<()> {
     let data = default_capture::data_or_default(args.data.as_deref(), true)?;
     let capture = Capture::open(&data)?;
+    let base: ReconstructOptions = match &args.options {
+        Some(path) => vinecs_datasets::error::read_json(path)?,
+        None => ReconstructOptions::default(),
+    };
     let options = ReconstructOptions {
-        frame: args.frame,
-        resolution: args.resolution,
-        iterations: args.iterations,
-        hull_tolerance: args.hull_tolerance,
-        ..ReconstructOptions::default()
+        frame: args.frame.or(base.frame),
+        resolution: args.resolution.unwrap_or(base.resolution),
+        iterations: args.iterations.unwrap_or(base.iterations),
+        hull_tolerance: args.hull_tolerance.unwrap_or(base.hull_tolerance),
+        ..base
     };
     let key = KeyOptions { tolerance: args.key_tolerance, ..KeyOptions::default() };
     let progress = progress_bar(true);
