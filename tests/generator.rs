@@ -115,6 +115,37 @@ fn distance_transforms_are_cached_and_reused() {
     }
 }
 
+/// The cache knows what it was made from: a mask replaced by other content with an older
+/// time stamp (as `cp -p` leaves it) and another keying tolerance both recompute it.
+#[test]
+fn distance_cache_follows_mask_content_and_keying_not_time_stamps() {
+    let (dir, capture) = render(MotionSource::Clip);
+    let frame = capture.subject.train[0];
+    let key = KeyOptions::default();
+    let before = capture.distances(2, frame, &key).unwrap();
+    let path = capture.mask_path(2, frame);
+    std::fs::copy(capture.mask_path(0, frame), &path).unwrap();
+    let old = std::time::SystemTime::UNIX_EPOCH + std::time::Duration::from_secs(1_000_000_000);
+    std::fs::File::options().write(true).open(&path).unwrap().set_modified(old).unwrap();
+    let after = capture.distances(2, frame, &key).unwrap();
+    assert!(after.outside != before.outside, "the cache of the replaced mask was reused");
+    assert!(after.outside == capture.mask(2, frame, &key).unwrap().distances().outside);
+
+    // Keyed from the images: the tolerance is part of what the cache was made from.
+    std::fs::remove_dir_all(dir.path().join("capture/masks")).unwrap();
+    let keyed = Capture::open(&dir.path().join("capture")).unwrap();
+    assert!(keyed.subject.background.is_some());
+    let tight = KeyOptions { tolerance: 30.0, ..key };
+    let loose = KeyOptions { tolerance: 300.0, ..key };
+    let (tight_mask, loose_mask) = (keyed.mask(2, frame, &tight).unwrap(), keyed.mask(2, frame, &loose).unwrap());
+    assert!(tight_mask.foreground_count() > loose_mask.foreground_count(), "the two tolerances key alike");
+    let a = keyed.distances(2, frame, &tight).unwrap();
+    let b = keyed.distances(2, frame, &loose).unwrap();
+    assert!(a.outside == tight_mask.distances().outside, "tight tolerance: wrong distances");
+    assert!(b.outside == loose_mask.distances().outside, "the cache of another tolerance was reused");
+    assert!(keyed.distances(2, frame, &tight).unwrap().outside == a.outside);
+}
+
 #[test]
 fn dual_quaternion_ground_truth_needs_pose_dependent_weights() {
     use vinecs_datasets::generator::{Deformation, GroundTruthFrames, TEMPLATE_WEIGHTS};

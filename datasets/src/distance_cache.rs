@@ -1,9 +1,9 @@
 //! Silhouette distance transforms cached as two-channel EXR files (`outside`, `inside`)
-//! under `<capture>/cache/distance/<camera>/<frame>.exr`, reused while newer than the mask
-//! (or image, when keying) they were computed from.
+//! under `<capture>/cache/distance/<camera>/<frame>.exr`, reused while the content of the
+//! mask (or image, when keying) and the keying parameters are those they were computed from
+//! (`<frame>.exr.source`, [`crate::source_key`]).
 
 use std::path::{Path, PathBuf};
-use std::time::SystemTime;
 
 use exr::prelude::*;
 // exr's prelude brings its own `Result`; ours carries `CaptureError`.
@@ -13,10 +13,7 @@ use vinecs::distance_transform::SilhouetteDistances;
 use crate::capture::Capture;
 use crate::error::CaptureError;
 use crate::masks::KeyOptions;
-
-fn modified(path: &Path) -> Option<SystemTime> {
-    std::fs::metadata(path).and_then(|m| m.modified()).ok()
-}
+use crate::source_key::{is_current, key_path, source_key, store_key};
 
 pub fn write_distances(path: &Path, d: &SilhouetteDistances) -> Result<(), CaptureError> {
     if let Some(parent) = path.parent() {
@@ -63,23 +60,25 @@ impl Capture {
         self.root.join("cache").join("distance").join(&self.cameras[camera].name).join(format!("{frame:06}.exr"))
     }
 
-    /// Distance transforms of a camera's silhouette at a frame, from the cache when it is
-    /// newer than its source, otherwise computed and (if the folder is writable) cached.
+    /// Distance transforms of a camera's silhouette at a frame, from the cache when it was
+    /// made from the same mask bytes and keying, otherwise computed and (if the folder is
+    /// writable) cached.
     pub fn distances(&self, camera: usize, frame: u32, key: &KeyOptions) -> Result<SilhouetteDistances, CaptureError> {
         let cache = self.distance_cache_path(camera, frame);
-        let source = self.mask_source_path(camera, frame);
-        if let (Some(cached), Some(src)) = (modified(&cache), modified(&source)) {
-            if cached >= src {
-                let d = read_distances(&cache)?;
-                let cam = &self.cameras[camera];
-                if (d.width, d.height) == (cam.width as usize, cam.height as usize) {
-                    return Ok(d);
-                }
-                tracing::warn!("{}: cached size differs from camera {}; recomputing", cache.display(), cam.name);
+        let source =
+            source_key(&[self.mask_source_path(camera, frame)], &format!("distance v1, {}", self.mask_recipe(key)))?;
+        if is_current(&cache, &source) {
+            let d = read_distances(&cache)?;
+            let cam = &self.cameras[camera];
+            if (d.width, d.height) == (cam.width as usize, cam.height as usize) {
+                return Ok(d);
             }
+            tracing::warn!("{}: cached size differs from camera {}; recomputing", cache.display(), cam.name);
         }
         let d = self.mask(camera, frame, key)?.distances();
-        if let Err(e) = write_distances(&cache, &d) {
+        // The old key goes first, so that it never vouches for a half-replaced file.
+        let _ = std::fs::remove_file(key_path(&cache));
+        if let Err(e) = write_distances(&cache, &d).and_then(|()| store_key(&cache, &source)) {
             tracing::warn!("distance transform not cached: {e}");
         }
         Ok(d)

@@ -13,6 +13,7 @@ pub mod gltf_character;
 pub mod mask_cleanup;
 pub mod masks;
 pub mod skeletool;
+pub mod source_key;
 pub mod textured_obj;
 pub mod video;
 pub mod weights_file;

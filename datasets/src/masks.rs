@@ -114,6 +114,17 @@ impl Capture {
     pub fn mask_source_path(&self, camera: usize, frame: u32) -> std::path::PathBuf {
         if self.has_masks { self.mask_path(camera, frame) } else { self.image_path(camera, frame) }
     }
+
+    /// How a mask is made, as text for cache keys: thresholded from `masks/`, or keyed
+    /// with the background colour and `key`.
+    pub fn mask_recipe(&self, key: &KeyOptions) -> String {
+        match (self.has_masks, self.subject.background) {
+            (true, _) => "mask > 127".to_string(),
+            (false, background) => {
+                format!("keyed background={background:?} tolerance={} clean_radius={}", key.tolerance, key.clean_radius)
+            }
+        }
+    }
 }
 
 #[cfg(test)]

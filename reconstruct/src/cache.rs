@@ -1,24 +1,21 @@
 //! The reconstructed template is cached in the capture like the distance transforms:
 //! `cache/template/` holds `mesh.obj`, `hull.obj`, the options it was made with and its
-//! report. It is reused while the options are the same and it is newer than every mask
-//! (or keyed image) of the frame.
+//! report. It is reused while it was made from the same options and keying and from the
+//! same bytes of the frame's images and masks (`mesh.obj.source`, a content hash).
 
 use std::path::{Path, PathBuf};
-use std::time::{Instant, SystemTime};
+use std::time::Instant;
 
 use vinecs::TriMesh;
 use vinecs::mesh_io::{read_mesh, write_mesh};
 use vinecs_datasets::error::{read_json, write_json};
+use vinecs_datasets::source_key::{is_current, key_path, source_key, store_key};
 use vinecs_datasets::{Capture, KeyOptions};
 
 use crate::{ReconstructError, ReconstructOptions, ReconstructReport, Reconstruction, reconstruct};
 
 pub fn cache_dir(capture: &Capture) -> PathBuf {
     capture.root.join("cache").join("template")
-}
-
-fn modified(path: &Path) -> Option<SystemTime> {
-    std::fs::metadata(path).and_then(|m| m.modified()).ok()
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -37,28 +34,40 @@ pub fn write_reconstruction(dir: &Path, r: &Reconstruction, options: &Reconstruc
     write_mesh(&dir.join("hull.obj"), &r.hull).map_err(|e| err(&dir.join("hull.obj"), &e))?;
     write_json(&dir.join("report.json"), &r.report).map_err(|e| err(&dir.join("report.json"), &e))?;
     write_json(&dir.join("options.json"), options).map_err(|e| err(&dir.join("options.json"), &e))?;
-    // The mesh last: its time stamp is what marks the cache complete.
+    // The mesh last; its key (`mesh.obj.source`, written by the caller) marks the cache complete.
     write_mesh(&dir.join("mesh.obj"), &r.mesh).map_err(|e| err(&dir.join("mesh.obj"), &e))
 }
 
-/// The cached reconstruction, if it is complete, made with `options` and newer than the
-/// frame's masks.
-fn cached(capture: &Capture, options: &ReconstructOptions) -> Option<TriMesh> {
-    let dir = cache_dir(capture);
-    let mesh_time = modified(&dir.join("mesh.obj"))?;
-    let stored: ReconstructOptions = read_json(&dir.join("options.json")).ok()?;
-    if &stored != options {
-        tracing::info!("{}: made with other options; reconstructing again", dir.display());
-        return None;
-    }
+/// What a reconstruction of `capture` with `options` is made from: the bytes of the frame's
+/// images and masks, the options and the keying.
+fn source(capture: &Capture, options: &ReconstructOptions, key: &KeyOptions) -> Result<String, CacheError> {
     let frame = options.frame.unwrap_or(capture.subject.canonical_frame);
-    let stale =
-        (0..capture.cameras.len()).any(|c| modified(&capture.mask_source_path(c, frame)).is_none_or(|m| m > mesh_time));
-    if stale {
-        tracing::info!("{}: older than the masks of frame {frame}; reconstructing again", dir.display());
+    let mut files = Vec::new();
+    for c in 0..capture.cameras.len() {
+        files.push(capture.image_path(c, frame));
+        if capture.has_masks {
+            files.push(capture.mask_path(c, frame));
+        }
+    }
+    let options = serde_json::to_string(options).expect("options serialise");
+    let recipe = format!("template v1, frame {frame}, {}, {options}", capture.mask_recipe(key));
+    source_key(&files, &recipe).map_err(|e| CacheError::Write { path: capture.root.clone(), message: e.to_string() })
+}
+
+/// The cached reconstruction, if it is complete and made from `source`.
+fn cached(capture: &Capture, source: &str) -> Option<TriMesh> {
+    let mesh = cache_dir(capture).join("mesh.obj");
+    if !mesh.exists() {
         return None;
     }
-    match read_mesh(&dir.join("mesh.obj")) {
+    if !is_current(&mesh, source) {
+        tracing::info!(
+            "{}: made from other images, masks or options; reconstructing again",
+            cache_dir(capture).display()
+        );
+        return None;
+    }
+    match read_mesh(&mesh) {
         Ok(mesh) => Some(mesh),
         Err(e) => {
             tracing::warn!("{e}; reconstructing again");
@@ -76,7 +85,8 @@ pub fn cached_template(
     key: &KeyOptions,
     show_progress: bool,
 ) -> Result<TriMesh, CacheError> {
-    if let Some(mesh) = cached(capture, options) {
+    let source = source(capture, options, key)?;
+    if let Some(mesh) = cached(capture, &source) {
         tracing::info!("template: reconstructed earlier, from {}", cache_dir(capture).join("mesh.obj").display());
         return Ok(mesh);
     }
@@ -89,7 +99,12 @@ pub fn cached_template(
     let reconstruction = reconstruct(capture, options, key, &progress)?;
     progress.finish_and_clear();
     let dir = cache_dir(capture);
-    match write_reconstruction(&dir, &reconstruction, options) {
+    let _ = std::fs::remove_file(key_path(&dir.join("mesh.obj")));
+    let written = write_reconstruction(&dir, &reconstruction, options).and_then(|()| {
+        let mesh = dir.join("mesh.obj");
+        store_key(&mesh, &source).map_err(|e| CacheError::Write { path: mesh, message: e.to_string() })
+    });
+    match written {
         Ok(()) => tracing::info!(
             "template reconstructed in {:.0} s ({} vertices): {}",
             started.elapsed().as_secs_f64(),

@@ -115,6 +115,15 @@ fn a_capture_without_template_gets_one_reconstructed_and_cached() {
     let again = prepare(&capture, &options).unwrap();
     assert_eq!(std::fs::metadata(&cached).unwrap().modified().unwrap(), stamp);
     assert_eq!(again.template.positions, character.template.positions);
+    // A mask replaced by other content with an older time stamp (`cp -p`) is noticed.
+    let frame = capture.subject.canonical_frame;
+    let mask = capture.mask_path(1, frame);
+    std::fs::copy(capture.mask_path(0, frame), &mask).unwrap();
+    let old = std::time::SystemTime::UNIX_EPOCH + std::time::Duration::from_secs(1_000_000_000);
+    std::fs::File::options().write(true).open(&mask).unwrap().set_modified(old).unwrap();
+    let replaced = prepare(&capture, &options).unwrap();
+    assert_ne!(std::fs::metadata(&cached).unwrap().modified().unwrap(), stamp, "the stale reconstruction was reused");
+    assert_ne!(replaced.template.positions, character.template.positions);
 
     // Weights given on a template the capture does not have are an error, not a guess.
     let weights = PrepareOptions { initial_weights: Some(root.join("weights.npy")), ..options };
