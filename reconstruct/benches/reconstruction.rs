@@ -1,4 +1,5 @@
-//! Time of the template reconstruction of the default capture, split by stage.
+//! Time of the template reconstruction of the default capture, split by stage: three runs,
+//! each printed, and the median.
 //!
 //! cargo bench --workspace --bench reconstruction
 
@@ -7,18 +8,28 @@ fn main() {
     let capture = vinecs_datasets::Capture::open(&data).expect("capture");
     let options = vinecs_reconstruct::ReconstructOptions::default();
     let progress = indicatif::ProgressBar::hidden();
-    let started = std::time::Instant::now();
-    let r = vinecs_reconstruct::reconstruct(&capture, &options, &vinecs_datasets::KeyOptions::default(), &progress)
-        .expect("reconstruction");
-    let total = started.elapsed().as_secs_f64();
-    println!(
-        "reconstruction of the default capture: {total:.1} s (hull {:.1} s, refinement {:.1} s, mesh {:.1} s), {} threads",
-        r.report.hull_seconds,
-        r.report.refine_seconds,
-        r.report.mesh_seconds,
-        rayon::current_num_threads()
-    );
-    for level in &r.report.levels {
-        println!("  {}^3: {} iterations, {:.1} s", level.resolution, level.iterations, level.seconds);
+    let mut totals = Vec::new();
+    for run in 1..=3 {
+        let started = std::time::Instant::now();
+        let r = vinecs_reconstruct::reconstruct(&capture, &options, &vinecs_datasets::KeyOptions::default(), &progress)
+            .expect("reconstruction");
+        let total = started.elapsed().as_secs_f64();
+        let levels: Vec<String> = r
+            .report
+            .levels
+            .iter()
+            .map(|l| format!("{}^3 {} it {:.1} s", l.resolution, l.iterations, l.seconds))
+            .collect();
+        println!(
+            "run {run}: {total:.1} s (hull {:.1} s, refinement {:.1} s [{}], mesh {:.1} s), {} threads",
+            r.report.hull_seconds,
+            r.report.refine_seconds,
+            levels.join(", "),
+            r.report.mesh_seconds,
+            rayon::current_num_threads()
+        );
+        totals.push(total);
     }
+    totals.sort_by(f64::total_cmp);
+    println!("reconstruction of the default capture: median {:.1} s over 3 runs", totals[1]);
 }
