@@ -118,7 +118,23 @@ impl SurfaceQuery {
                 &mut state as *mut QueryState as *mut c_void,
             );
         }
-        state.best.expect("a mesh with triangles always has a closest point")
+        // Embree visits no triangle for a non-finite query point, nor in a scene whose
+        // triangles are all degenerate (it drops them): search every triangle instead, so a
+        // caller gets a NaN distance for a NaN point rather than a panic.
+        state.best.unwrap_or_else(|| self.closest_by_search(p))
+    }
+
+    fn closest_by_search(&self, p: Vec3) -> ClosestPoint {
+        let mut best = ClosestPoint { point: Vec3::NAN, distance: f32::NAN, triangle: u32::MAX };
+        for (t, face) in self.faces.iter().enumerate() {
+            let [a, b, c] = face.map(|i| self.positions[i as usize]);
+            let q = closest_point_on_triangle(p, a, b, c);
+            let d = p.distance(q);
+            if d < best.distance || best.distance.is_nan() && d.is_finite() {
+                best = ClosestPoint { point: q, distance: d, triangle: t as u32 };
+            }
+        }
+        best
     }
 
     /// Distances from every point to the surface, in parallel.
@@ -130,6 +146,14 @@ impl SurfaceQuery {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_non_finite_query_point_gets_a_nan_distance_not_a_panic() {
+        let query = SurfaceQuery::new(&crate::mesh::tests::octahedron()).unwrap();
+        assert!(query.closest(Vec3::new(f32::NAN, 0.0, 0.0)).distance.is_nan());
+        assert!(query.distances(&[Vec3::ZERO, Vec3::splat(f32::NAN)])[1].is_nan());
+        assert!(query.closest(Vec3::new(2.0, 0.0, 0.0)).distance.is_finite());
+    }
 
     #[test]
     fn matches_brute_force_on_an_octahedron() {

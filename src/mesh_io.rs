@@ -23,6 +23,37 @@ pub enum MeshIoError {
     Extension { path: PathBuf },
 }
 
+/// Longest text line read from a mesh file: far beyond any real OBJ or PLY line, and a bound
+/// on what a file without line breaks (a binary blob, a truncated download) makes us hold.
+pub const MAX_LINE_BYTES: u64 = 1 << 16;
+
+/// Reads one line of at most [`MAX_LINE_BYTES`] into `line` (cleared first); `Ok(false)` at
+/// the end of the file.
+fn read_bounded_line(
+    reader: &mut impl BufRead,
+    line: &mut String,
+    path: &Path,
+    number: usize,
+) -> Result<bool, MeshIoError> {
+    line.clear();
+    let n = reader.by_ref().take(MAX_LINE_BYTES).read_line(line).map_err(|e| match e.kind() {
+        io::ErrorKind::InvalidData => MeshIoError::Parse {
+            path: path.to_path_buf(),
+            line: number,
+            message: "not text (invalid UTF-8); expected a text line".into(),
+        },
+        _ => MeshIoError::Io { path: path.to_path_buf(), source: e },
+    })?;
+    if n as u64 == MAX_LINE_BYTES && !line.ends_with('\n') {
+        return Err(MeshIoError::Parse {
+            path: path.to_path_buf(),
+            line: number,
+            message: format!("line longer than {MAX_LINE_BYTES} bytes; not a mesh file of this format"),
+        });
+    }
+    Ok(n > 0)
+}
+
 fn io_err(path: &Path) -> impl FnOnce(io::Error) -> MeshIoError + '_ {
     move |source| MeshIoError::Io { path: path.to_path_buf(), source }
 }
@@ -50,15 +81,18 @@ pub fn write_mesh(path: &Path, mesh: &TriMesh) -> Result<(), MeshIoError> {
 }
 
 pub fn read_obj(path: &Path) -> Result<TriMesh, MeshIoError> {
-    let reader = BufReader::new(File::open(path).map_err(io_err(path))?);
+    let mut reader = BufReader::new(File::open(path).map_err(io_err(path))?);
     let mut positions = Vec::new();
     let mut colors: Vec<Vec3> = Vec::new();
     let mut normals_in: Vec<Vec3> = Vec::new();
     let mut faces = Vec::new();
     // Normals are kept only when every face corner pairs vertex i with normal i.
     let mut normals_aligned = true;
-    for (number, line) in reader.lines().enumerate() {
-        let line = line.map_err(io_err(path))?;
+    let mut line = String::new();
+    let mut number = 0;
+    while read_bounded_line(&mut reader, &mut line, path, number + 1)? {
+        number += 1;
+        let number = number - 1;
         let parse = |message: String| MeshIoError::Parse { path: path.to_path_buf(), line: number + 1, message };
         let mut tokens = line.split_whitespace();
         let Some(keyword) = tokens.next() else {
@@ -233,7 +267,7 @@ pub fn read_ply(path: &Path) -> Result<TriMesh, MeshIoError> {
     let mut header_line = |reader: &mut BufReader<File>| -> Result<String, MeshIoError> {
         let mut line = String::new();
         line_number += 1;
-        if reader.read_line(&mut line).map_err(io_err(path))? == 0 {
+        if !read_bounded_line(reader, &mut line, path, line_number)? {
             return Err(MeshIoError::Parse {
                 path: path.to_path_buf(),
                 line: line_number,
@@ -347,7 +381,21 @@ pub fn read_ply(path: &Path) -> Result<TriMesh, MeshIoError> {
                             ),
                         ));
                     }
-                    mesh.faces.push([indices[0] as u32, indices[1] as u32, indices[2] as u32]);
+                    let mut face = [0u32; 3];
+                    for (slot, &index) in face.iter_mut().zip(indices) {
+                        // Casting would turn -1 into 0 and 1e12 into u32::MAX without a word.
+                        if !(index >= 0.0 && index.fract() == 0.0 && index < u32::MAX as f64) {
+                            return Err(parse(
+                                source.line,
+                                format!(
+                                    "face {} has vertex index {index}; expected a whole number from 0",
+                                    mesh.faces.len()
+                                ),
+                            ));
+                        }
+                        *slot = index as u32;
+                    }
+                    mesh.faces.push(face);
                 }
                 _ => {}
             }
@@ -505,5 +553,52 @@ mod tests {
         std::fs::write(&path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n").unwrap();
         let err = read_mesh(&path).unwrap_err().to_string();
         assert!(err.contains("quad.obj:4") && err.contains("bad vertex index"), "{err}");
+    }
+
+    /// A binary PLY whose faces hold `index` as a signed int.
+    fn binary_ply_with_index(index: i32, vertex: [f32; 3]) -> Vec<u8> {
+        let mut bytes = b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n".to_vec();
+        for v in [vertex, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
+            v.iter().for_each(|c| bytes.extend_from_slice(&c.to_le_bytes()));
+        }
+        bytes.push(3);
+        for i in [index, 1, 2] {
+            bytes.extend_from_slice(&i.to_le_bytes());
+        }
+        bytes
+    }
+
+    #[test]
+    fn indices_and_values_out_of_range_are_errors_not_casts() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("gt.ply");
+        std::fs::write(&path, binary_ply_with_index(0, [0.0; 3])).unwrap();
+        assert_eq!(read_mesh(&path).unwrap().faces, vec![[0, 1, 2]]);
+        std::fs::write(&path, binary_ply_with_index(-1, [0.0; 3])).unwrap();
+        let err = read_mesh(&path).unwrap_err().to_string();
+        assert!(err.contains("gt.ply") && err.contains("vertex index -1"), "{err}");
+        std::fs::write(&path, binary_ply_with_index(7, [0.0; 3])).unwrap();
+        let err = read_mesh(&path).unwrap_err().to_string();
+        assert!(err.contains("gt.ply") && err.contains("vertex 7"), "{err}");
+        // A value beyond f32 becomes infinite on conversion: named, not passed on.
+        std::fs::write(&path, "ply\nformat ascii 1.0\nelement vertex 3\nproperty double x\nproperty double y\nproperty double z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n1e300 0 0\n1 0 0\n0 1 0\n3 0 1 2\n").unwrap();
+        let err = read_mesh(&path).unwrap_err().to_string();
+        assert!(err.contains("gt.ply") && err.contains("finite"), "{err}");
+    }
+
+    #[test]
+    fn files_without_line_breaks_are_refused_without_reading_them_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let blob = vec![b'x'; 3 * MAX_LINE_BYTES as usize];
+        for name in ["gt.ply", "mesh.obj"] {
+            let path = dir.path().join(name);
+            std::fs::write(&path, &blob).unwrap();
+            let err = read_mesh(&path).unwrap_err().to_string();
+            assert!(err.contains(name) && err.contains("line longer than"), "{err}");
+        }
+        let path = dir.path().join("binary.obj");
+        std::fs::write(&path, [0xffu8, 0xfe, 0x00, b'\n']).unwrap();
+        let err = read_mesh(&path).unwrap_err().to_string();
+        assert!(err.contains("binary.obj") && err.contains("not text"), "{err}");
     }
 }

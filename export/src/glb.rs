@@ -92,8 +92,12 @@ pub fn write_glb(c: &GlbCharacter) -> Vec<u8> {
     let position = b.vec3s(c.positions, true);
     let normal = b.vec3s(c.normals, false);
     let color = b.vec3s(c.colors, false);
-    let joint_bytes: Vec<u8> =
-        c.influences.iter().flat_map(|inf| inf.iter().flat_map(|(j, _)| j.to_le_bytes())).collect();
+    // glTF wants joint 0 wherever a weight is zero (ACCESSOR_JOINTS_USED_ZERO_WEIGHT).
+    let joint_bytes: Vec<u8> = c
+        .influences
+        .iter()
+        .flat_map(|inf| inf.iter().flat_map(|&(j, w)| if w == 0.0 { 0u16 } else { j }.to_le_bytes()))
+        .collect();
     let joints_view = b.view(&joint_bytes, Some(ARRAY_BUFFER));
     b.accessors.push(json!({ "bufferView": joints_view, "componentType": UNSIGNED_SHORT, "count": c.influences.len(), "type": "VEC4" }));
     let joints = b.accessors.len() - 1;

@@ -223,11 +223,15 @@ fn exported_graphs_equal_burn_in_tract_and_onnxruntime() {
     let posed = dir.path().join("posed");
     let files = vinecs_runtime::animate::animate(&export, &capture.root.join("motion.json"), &posed, false).unwrap();
     assert_eq!(files.len(), capture.motion.len());
-    let test_frame = capture.subject.test[0];
-    let mesh = vinecs::mesh_io::read_ply(&posed.join(format!("{test_frame:06}.ply"))).unwrap();
-    let expected = run.pose(&test_poses[0]);
-    let animate_error = mesh.positions.iter().zip(&expected).map(|(a, b)| (*a - *b).length()).fold(0.0, f32::max);
-    assert!(animate_error < 1e-5, "animate's frame {test_frame} is {animate_error} m from eval's");
+    let mut animate_error = 0.0f32;
+    for pose in &test_poses {
+        let mesh = vinecs::mesh_io::read_ply(&posed.join(format!("{:06}.ply", pose.frame))).unwrap();
+        let expected = run.pose(pose);
+        let error = mesh.positions.iter().zip(&expected).map(|(a, b)| (*a - *b).length()).fold(0.0, f32::max);
+        animate_error = animate_error.max(error);
+    }
+    println!("animate vs eval: max vertex distance {animate_error:.3e} m over {} test frames", test_poses.len());
+    assert!(animate_error < 1e-5, "animate poses test frames {animate_error} m from eval's");
 
     // `pose` poses with the exact network, as eval does.
     let exact = dir.path().join("exact");
@@ -241,6 +245,8 @@ fn exported_graphs_equal_burn_in_tract_and_onnxruntime() {
         .status()
         .unwrap();
     assert!(status.success());
+    let test_frame = capture.subject.test[0];
+    let expected = run.pose(&test_poses[0]);
     let mesh = vinecs::mesh_io::read_ply(&exact.join(format!("{test_frame:06}.ply"))).unwrap();
     let pose_error = mesh.positions.iter().zip(&expected).map(|(a, b)| (*a - *b).length()).fold(0.0, f32::max);
     assert!(pose_error < 1e-6, "pose's frame {test_frame} is {pose_error} m from eval's");
@@ -283,6 +289,20 @@ fn bad_inputs(export: &Path, scratch: &Path, character: &Character) {
     std::fs::write(&manifest, text).unwrap();
     let message = open_error(&old);
     assert!(message.contains("character.json") && message.contains("version"), "{message}");
+
+    // A rest rotation that is not a unit quaternion (scaled by 2).
+    let scaled = copy_export(export, &scratch.join("scaled"));
+    let manifest = scaled.join("character.json");
+    let mut value: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&manifest).unwrap()).unwrap();
+    let rotation = &mut value["skeleton"][1]["rotation"];
+    *rotation =
+        serde_json::json!(rotation.as_array().unwrap().iter().map(|v| 2.0 * v.as_f64().unwrap()).collect::<Vec<_>>());
+    std::fs::write(&manifest, serde_json::to_string_pretty(&value).unwrap()).unwrap();
+    let message = open_error(&scaled);
+    assert!(
+        message.contains("character.json") && message.contains("skeleton[1]") && message.contains("unit quaternion"),
+        "{message}"
+    );
 
     // A missing graph.
     let missing = copy_export(export, &scratch.join("missing"));

@@ -105,8 +105,8 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
                 run.root.display()
             );
         }
-        std::fs::create_dir_all(&run.root)
-            .map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", run.root.display()))?;
+        // Everything that can be refused is checked, and the character prepared, before the
+        // run folder gets its first file: a refused run leaves nothing that blocks a retry.
         let cameras = match options.views {
             Some(k) => {
                 anyhow::ensure!(
@@ -126,8 +126,6 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
             cameras,
             capture_fingerprint: capture_fingerprint(&capture),
         };
-        write_atomically(&run.config(), options.config.to_toml().as_bytes())?;
-        write_json(&run.info(), &info)?;
         tracing::info!("preparing the character ({} vertices)", options.config.vertices);
         let prepare_options = PrepareOptions {
             vertices: options.config.vertices,
@@ -136,7 +134,11 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
             ..PrepareOptions::default()
         };
         let prepared = prepare(&capture, &prepare_options)?;
+        std::fs::create_dir_all(&run.root)
+            .map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", run.root.display()))?;
         prepared.write(&run.character(), &capture, &prepare_options)?;
+        write_atomically(&run.config(), options.config.to_toml().as_bytes())?;
+        write_json(&run.info(), &info)?;
         (options.config.clone(), info)
     };
     let character = TrainingCharacter::read(&run.character(), j)?;

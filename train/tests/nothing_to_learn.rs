@@ -63,3 +63,20 @@ fn empty_masks_train_without_panicking() {
         run_training(&TrainOptions::new(&data, &dir.path().join("run"), short(LossWeights::default()))).unwrap();
     assert_eq!(summary.stages.iter().map(|s| s.iterations).sum::<usize>(), 9);
 }
+
+/// A run refused while preparing its character (here: initial weights from a missing file)
+/// writes nothing into its folder, so the corrected command runs there without `--resume`.
+#[test]
+fn a_refused_preparation_leaves_nothing_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("capture");
+    small_capture(&data);
+    let out = dir.path().join("run");
+    let mut options = TrainOptions::new(&data, &out, short(LossWeights::default()));
+    options.initial_weights = Some(dir.path().join("missing.npy"));
+    let err = run_training(&options).unwrap_err().to_string();
+    assert!(err.contains("missing.npy"), "{err}");
+    assert!(!out.exists() || std::fs::read_dir(&out).unwrap().next().is_none(), "the refused run left files");
+    options.initial_weights = None;
+    run_training(&options).unwrap();
+}

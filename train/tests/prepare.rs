@@ -130,3 +130,38 @@ fn a_capture_without_template_gets_one_reconstructed_and_cached() {
     let Err(err) = prepare(&capture, &weights) else { panic!("carried weights from a missing template") };
     assert!(err.to_string().contains("the capture has none"), "{err}");
 }
+
+/// A prepared character damaged after it was written (bytes overwritten in its arrays) is
+/// refused with the file and the entry, instead of reaching the training.
+#[test]
+fn damaged_character_arrays_are_named() {
+    use vinecs_train::character::TrainingCharacter;
+    let dir = tempfile::tempdir().unwrap();
+    let capture = capture(&dir.path().join("capture"));
+    let options = PrepareOptions { vertices: 600, ..PrepareOptions::default() };
+    let prepared = dir.path().join("prepared");
+    prepare(&capture, &options).unwrap().write(&prepared, &capture, &options).unwrap();
+    let j = capture.skeleton.len();
+    TrainingCharacter::read(&prepared, j).unwrap();
+    for (file, expected) in
+        [("weights.npy", "expected finite non-negative weights"), ("geodesic.npy", "expected finite distances")]
+    {
+        let path = prepared.join(file);
+        let original = std::fs::read(&path).unwrap();
+        let mut bytes = original.clone();
+        let n = bytes.len();
+        bytes[n - 4..].copy_from_slice(&f32::NAN.to_le_bytes());
+        std::fs::write(&path, &bytes).unwrap();
+        let err = TrainingCharacter::read(&prepared, j).err().expect("read a damaged file").to_string();
+        assert!(err.contains(file) && err.contains(expected), "{err}");
+        std::fs::write(&path, &original).unwrap();
+    }
+    // A row that no longer sums to one.
+    let path = prepared.join("weights.npy");
+    let mut bytes = std::fs::read(&path).unwrap();
+    let n = bytes.len();
+    bytes[n - 4..].copy_from_slice(&0.75f32.to_le_bytes());
+    std::fs::write(&path, &bytes).unwrap();
+    let err = TrainingCharacter::read(&prepared, j).err().expect("read a damaged file").to_string();
+    assert!(err.contains("weights.npy") && err.contains("sums to"), "{err}");
+}

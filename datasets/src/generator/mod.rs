@@ -130,6 +130,17 @@ pub fn generate(
     generate_with_up(character, options, UP, out, show_progress)
 }
 
+/// Refuses an output folder that holds anything, so that no capture is overwritten.
+fn ensure_empty_output(out: &Path) -> Result<(), CaptureError> {
+    if out.exists() && std::fs::read_dir(out).map_err(|e| CaptureError::io(out, e))?.next().is_some() {
+        return Err(CaptureError::content(
+            out,
+            "output folder is not empty; choose a new folder so no capture is overwritten",
+        ));
+    }
+    Ok(())
+}
+
 /// [`generate`] in a world whose up axis is `up` (a Skeletool character's world is y-up).
 pub fn generate_with_up(
     character: &Character,
@@ -138,12 +149,7 @@ pub fn generate_with_up(
     out: &Path,
     show_progress: bool,
 ) -> Result<(), CaptureError> {
-    if out.exists() && std::fs::read_dir(out).map_err(|e| CaptureError::io(out, e))?.next().is_some() {
-        return Err(CaptureError::content(
-            out,
-            "output folder is not empty; choose a new folder so no capture is overwritten",
-        ));
-    }
+    ensure_empty_output(out)?;
     if options.views == 0 || options.resolution == 0 || options.train_frames == 0 {
         return Err(CaptureError::content(out, "need at least one view, one pixel and one training frame"));
     }
@@ -208,12 +214,7 @@ pub fn render_capture(
     out: &Path,
     show_progress: bool,
 ) -> Result<(), CaptureError> {
-    if out.exists() && std::fs::read_dir(out).map_err(|e| CaptureError::io(out, e))?.next().is_some() {
-        return Err(CaptureError::content(
-            out,
-            "output folder is not empty; choose a new folder so no capture is overwritten",
-        ));
-    }
+    ensure_empty_output(out)?;
     if options.views == 0 || options.resolution == 0 || plan.train.is_empty() {
         return Err(CaptureError::content(out, "need at least one view, one pixel and one training frame"));
     }
