@@ -32,7 +32,24 @@ pub fn write_distances(path: &Path, d: &SilhouetteDistances) -> Result<(), Captu
     std::fs::rename(&tmp, path).map_err(|e| CaptureError::io(path, e))
 }
 
+/// Largest image a distance file may hold (8192 x 8192 pixels): the decoder allocates what
+/// the header claims, so a damaged header is refused before decoding.
+pub const MAX_DISTANCE_PIXELS: usize = 1 << 26;
+
 pub fn read_distances(path: &Path) -> Result<SilhouetteDistances, CaptureError> {
+    let meta = exr::meta::MetaData::read_from_file(path, false)
+        .map_err(|e| CaptureError::content(path, format!("cannot read distance EXR header: {e}")))?;
+    for header in &meta.headers {
+        let size = header.layer_size;
+        if size.width().checked_mul(size.height()).is_none_or(|n| n > MAX_DISTANCE_PIXELS) {
+            return Err(CaptureError::field(
+                path,
+                "dataWindow",
+                format!("at most {MAX_DISTANCE_PIXELS} pixels"),
+                format!("{} x {}", size.width(), size.height()),
+            ));
+        }
+    }
     let image = read()
         .no_deep_data()
         .largest_resolution_level()
@@ -88,6 +105,23 @@ impl Capture {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A fuzz finding: a header claiming 8 x 536870920 pixels made the decoder allocate
+    /// gigabytes before failing.
+    #[test]
+    fn a_header_claiming_a_huge_image_is_refused_before_decoding() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("d.exr");
+        let d = SilhouetteDistances::new(&[true; 64], 8, 8);
+        write_distances(&path, &d).unwrap();
+        let mut bytes = std::fs::read(&path).unwrap();
+        // dataWindow is a box2i (four i32): set its y max to 2^29.
+        let at = bytes.windows(10).position(|w| w == b"dataWindow").unwrap() + b"dataWindow\0box2i\0".len() + 4;
+        bytes[at + 12..at + 16].copy_from_slice(&(1i32 << 29).to_le_bytes());
+        std::fs::write(&path, &bytes).unwrap();
+        let err = read_distances(&path).err().expect("read a huge header").to_string();
+        assert!(err.contains("d.exr") && err.contains("dataWindow"), "{err}");
+    }
 
     #[test]
     fn exr_round_trip_is_exact() {

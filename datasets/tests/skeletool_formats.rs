@@ -170,6 +170,17 @@ fn assert_rejects<T: std::fmt::Debug, E: std::fmt::Display>(result: Result<T, E>
     }
 }
 
+/// A count in a header is not a size to allocate (a fuzz finding: `joints: 2000000000`
+/// reserved 200 GB before reading the first joint).
+#[test]
+fn header_counts_beyond_the_file_are_errors_not_allocations() {
+    let good = text("three.skeleton");
+    for line in ["joints: 2000000000", "joints: 18446744073709551615"] {
+        let result = SkeletoolSkeleton::parse(Path::new("huge.skeleton"), &replace_line(&good, 2, line));
+        assert!(result.unwrap_err().to_string().contains("huge.skeleton"));
+    }
+}
+
 #[test]
 fn skeleton_rejections_name_file_line_and_expectation() {
     let good = text("three.skeleton");

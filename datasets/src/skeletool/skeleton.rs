@@ -86,7 +86,7 @@ impl SkeletoolSkeleton {
         let mut lines = Lines::new(file, text);
         lines.header(SKELETON_HEADER)?;
         let joint_count = lines.count("joints:")?;
-        let mut joints: Vec<SkeletoolJoint> = Vec::with_capacity(joint_count);
+        let mut joints: Vec<SkeletoolJoint> = Vec::new();
         for _ in 0..joint_count {
             let mut f = lines.next("a joint `name type parent ox oy oz ax ay az scale`")?;
             let name = f.word("a joint name")?.to_string();
@@ -132,7 +132,7 @@ impl SkeletoolSkeleton {
         };
 
         let marker_count = lines.count("markers:")?;
-        let mut markers = Vec::with_capacity(marker_count);
+        let mut markers = Vec::new();
         for _ in 0..marker_count {
             let mut f = lines.next("a marker `name joint type ox oy oz size colour`")?;
             let name = f.word("a marker name")?.to_string();
@@ -151,13 +151,13 @@ impl SkeletoolSkeleton {
         }
 
         let scaling_count = lines.count("scaling joints:")?;
-        let mut scaling_joints = Vec::with_capacity(scaling_count);
+        let mut scaling_joints = Vec::new();
         for _ in 0..scaling_count {
             scaling_joints.push(lines.next("a scaling joint line")?.text.to_string());
         }
 
         let dof_count = lines.count("dofs:")?;
-        let mut dofs: Vec<Dof> = Vec::with_capacity(dof_count);
+        let mut dofs: Vec<Dof> = Vec::new();
         for _ in 0..dof_count {
             let mut f = lines.next("a DOF `name count`")?;
             let name = f.word("a DOF name")?.to_string();
@@ -172,7 +172,7 @@ impl SkeletoolSkeleton {
                 let mut g = lines.next("`limits lo hi` or `nolimits`")?;
                 read_limits(file, &mut g)?
             };
-            let mut drives = Vec::with_capacity(count);
+            let mut drives = Vec::new();
             for _ in 0..count {
                 let mut g = lines.next("a driven joint `joint weight`")?;
                 let joint_name = g.word("a joint name")?;
@@ -185,7 +185,7 @@ impl SkeletoolSkeleton {
         }
 
         let texture_count = lines.count("textureEntries:")?;
-        let mut texture_entries = Vec::with_capacity(texture_count);
+        let mut texture_entries = Vec::new();
         for _ in 0..texture_count {
             texture_entries.push(lines.next("a texture entry line")?.text.to_string());
         }

@@ -1,0 +1,172 @@
+//! The fuzz targets: every reader of a file a user gives us, each with its seed files. A
+//! case overwrites one of the target's files with a mutation of its seed and runs the
+//! reader on the folder; an error is the expected outcome of most cases, a panic, a hang or
+//! an oversized allocation is a finding.
+
+use std::path::{Path, PathBuf};
+
+use glam::Vec3;
+use vinecs::TriMesh;
+use vinecs::distance_transform::SilhouetteDistances;
+use vinecs::mesh_io::{read_mesh, write_mesh};
+use vinecs_datasets::Capture;
+use vinecs_datasets::default_capture::{CESIUM_MAN_GLTF, cesium_man};
+use vinecs_datasets::distance_cache::{read_distances, write_distances};
+use vinecs_datasets::generator::{GeneratorOptions, UP, generate};
+use vinecs_datasets::gltf_character::Character;
+use vinecs_datasets::skeletool::{Calibration, CharacterFile, SkeletoolMotion, SkeletoolSkeleton, SkeletoolSkin};
+use vinecs_datasets::weights_file::{read_weights, write_weights};
+use vinecs_train::config::TrainConfig;
+
+type Reader = Box<dyn Fn(&Path) -> Result<(), String> + Sync>;
+
+pub struct Target {
+    pub name: &'static str,
+    /// Seed files: the path inside the target's folder and the bytes. The rest of the
+    /// folder (if any) comes from `base`.
+    pub files: Vec<(PathBuf, Vec<u8>)>,
+    /// A folder copied under the target's files before the first case (a whole capture).
+    pub base: Option<PathBuf>,
+    pub read: Reader,
+}
+
+fn string_error<E: std::fmt::Display>(e: E) -> String {
+    e.to_string()
+}
+
+/// A small closed mesh with colours and normals.
+fn seed_mesh() -> TriMesh {
+    let positions =
+        vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0), Vec3::new(0.0, 0.0, 1.0)];
+    let mut mesh = TriMesh::new(positions, vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]);
+    mesh.colors = Some(vec![Vec3::new(1.0, 0.0, 0.0), Vec3::ONE, Vec3::ZERO, Vec3::splat(0.5)]);
+    mesh.compute_normals();
+    mesh
+}
+
+fn bytes_of(write: impl FnOnce(&Path), name: &str) -> Vec<u8> {
+    let dir = tempfile::tempdir().expect("temporary folder");
+    let path = dir.path().join(name);
+    write(&path);
+    std::fs::read(&path).expect("seed written")
+}
+
+fn fixture(name: &str) -> Vec<u8> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/tests/fixtures/skeletool").join(name);
+    std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// A capture small enough to open many times a second: 2 views of 24 pixels, 2 frames.
+fn seed_capture(dir: &Path) -> PathBuf {
+    let out = dir.join("capture");
+    let options =
+        GeneratorOptions { views: 2, resolution: 24, train_frames: 1, test_frames: 1, ..GeneratorOptions::default() };
+    generate(&cesium_man().expect("embedded character"), &options, &out, false).expect("seed capture");
+    out
+}
+
+/// Every target; `scratch` holds what the seeds are made from (the seed capture).
+pub fn all_targets(scratch: &Path) -> Vec<Target> {
+    let mesh = seed_mesh();
+    let obj = bytes_of(|p| write_mesh(p, &mesh).unwrap(), "mesh.obj");
+    let ply = bytes_of(|p| write_mesh(p, &mesh).unwrap(), "mesh.ply");
+    let ascii_ply = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
+element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"
+        .to_vec();
+    let mask: Vec<bool> = (0..64).map(|i| (i % 8) > 2 && (i / 8) > 1).collect();
+    let exr = bytes_of(|p| write_distances(p, &SilhouetteDistances::new(&mask, 8, 8)).unwrap(), "d.exr");
+    let weights = bytes_of(|p| write_weights(p, &[0.25, 0.75, 1.0, 0.0, 0.5, 0.5], 2).unwrap(), "w.npy");
+    let skeleton = fixture("twenty.skeleton");
+    let dofs = {
+        let dir = tempfile::tempdir().expect("temporary folder");
+        std::fs::write(dir.path().join("s.skeleton"), &skeleton).expect("seed");
+        SkeletoolSkeleton::read(&dir.path().join("s.skeleton")).expect("fixture skeleton").dofs.len()
+    };
+    let capture = seed_capture(scratch);
+    let opened = Capture::open(&capture).expect("seed capture opens");
+    let mask_file = opened.mask_path(0, opened.subject.canonical_frame);
+    let relative_mask = mask_file.strip_prefix(&capture).expect("inside the capture").to_path_buf();
+    let capture_files: Vec<(PathBuf, Vec<u8>)> = ["cameras.json", "subject.json", "skeleton.json", "motion.json"]
+        .iter()
+        .map(|f| (PathBuf::from(f), std::fs::read(capture.join(f)).expect("seed capture file")))
+        .chain(std::iter::once((relative_mask.clone(), std::fs::read(&mask_file).expect("mask"))))
+        .collect();
+
+    vec![
+        Target {
+            name: "obj",
+            files: vec![("mesh.obj".into(), obj)],
+            base: None,
+            read: Box::new(|dir| read_mesh(&dir.join("mesh.obj")).map(drop).map_err(string_error)),
+        },
+        Target {
+            name: "ply",
+            files: vec![("binary.ply".into(), ply), ("ascii.ply".into(), ascii_ply)],
+            base: None,
+            read: Box::new(|dir| {
+                let a = read_mesh(&dir.join("binary.ply")).map(drop).map_err(string_error);
+                let b = read_mesh(&dir.join("ascii.ply")).map(drop).map_err(string_error);
+                a.and(b)
+            }),
+        },
+        Target {
+            name: "capture",
+            files: capture_files,
+            base: Some(capture),
+            read: Box::new(|dir| {
+                let capture = Capture::open(dir).map_err(string_error)?;
+                let frame = capture.subject.canonical_frame;
+                capture.mask(0, frame, &Default::default()).map_err(string_error)?;
+                capture.template().map_err(string_error)?;
+                Ok(())
+            }),
+        },
+        Target {
+            name: "exr",
+            files: vec![("d.exr".into(), exr)],
+            base: None,
+            read: Box::new(|dir| read_distances(&dir.join("d.exr")).map(drop).map_err(string_error)),
+        },
+        Target {
+            name: "config",
+            files: vec![("config.toml".into(), TrainConfig::default().to_toml().into_bytes())],
+            base: None,
+            read: Box::new(|dir| TrainConfig::read(&dir.join("config.toml")).map(drop).map_err(string_error)),
+        },
+        Target {
+            name: "skeletool",
+            files: vec![
+                ("actor.skeleton".into(), skeleton),
+                ("actor.motion".into(), fixture("twenty.motion")),
+                ("actor.skin".into(), fixture("twenty.skin")),
+                ("calibration".into(), fixture("two.calibration")),
+                (
+                    "actor.character".into(),
+                    b"skeletool character file v1.0\nskeleton\n  actor.skeleton\nmesh\n  actor.obj\nskin\n  actor.skin\npose\n  actor.motion\n"
+                        .to_vec(),
+                ),
+            ],
+            base: None,
+            read: Box::new(move |dir| {
+                let skeleton = SkeletoolSkeleton::read(&dir.join("actor.skeleton")).map(|s| s.dofs.len());
+                let motion = SkeletoolMotion::read(&dir.join("actor.motion"), dofs).map(drop);
+                let skin = SkeletoolSkin::read(&dir.join("actor.skin")).map(drop);
+                let calibration = Calibration::read(&dir.join("calibration")).map(drop);
+                let character = CharacterFile::read(&dir.join("actor.character")).map(drop);
+                skeleton.map(drop).and(motion).and(skin).and(calibration).and(character).map_err(string_error)
+            }),
+        },
+        Target {
+            name: "gltf",
+            files: vec![("character.gltf".into(), CESIUM_MAN_GLTF.to_vec())],
+            base: None,
+            read: Box::new(|dir| Character::from_path(&dir.join("character.gltf"), UP).map(drop).map_err(string_error)),
+        },
+        Target {
+            name: "weights",
+            files: vec![("weights.npy".into(), weights)],
+            base: None,
+            read: Box::new(|dir| read_weights(&dir.join("weights.npy"), 3, 2).map(drop).map_err(string_error)),
+        },
+    ]
+}
