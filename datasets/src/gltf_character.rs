@@ -73,6 +73,20 @@ impl Character {
 
     /// Loads a `.gltf` (with embedded buffers) or `.glb` from memory; `file` names it in errors.
     pub fn from_slice(bytes: &[u8], file: &str, up: Vec3) -> Result<Character, CharacterError> {
+        // The gltf crate (1.4) accepts values it cannot represent (an animation channel path
+        // that is none of glTF's, a fuzz finding) and panics when they are read: such a panic
+        // is the file's error.
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| Self::parse_slice(bytes, file, up))).unwrap_or_else(
+            |_| {
+                Err(CharacterError::Content {
+                    file: file.to_string(),
+                    message: "the glTF reader stopped on a value it cannot represent (an unknown enum such as an animation path, or an invalid reference)".to_string(),
+                })
+            },
+        )
+    }
+
+    fn parse_slice(bytes: &[u8], file: &str, up: Vec3) -> Result<Character, CharacterError> {
         let (document, buffers, images) = gltf::import_slice(bytes)
             .map_err(|e| CharacterError::Read { file: file.to_string(), message: e.to_string() })?;
         let err = |message: String| CharacterError::Content { file: file.to_string(), message };
@@ -507,4 +521,21 @@ fn read_clip(animation: &gltf::Animation, buffers: &[gltf::buffer::Data]) -> Cli
         (start, end) = (0.0, 0.0);
     }
     Clip { name: animation.name().unwrap_or("clip").to_string(), start, end, nodes }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fuzz finding: an animation channel whose path is not one of glTF's made gltf-json
+    /// panic while validating. It is the file's error now.
+    #[test]
+    fn an_invalid_animation_path_is_an_error_not_a_panic() {
+        // The embedded CesiumMan with one channel path spoilt, as the fuzzer found it.
+        let text = std::str::from_utf8(crate::default_capture::CESIUM_MAN_GLTF).unwrap();
+        let spoilt = text.replacen("\"path\":\"translation\"", "\"path\":\"transla\u{7f}ion\"", 1);
+        assert_ne!(spoilt, text);
+        let error = Character::from_slice(spoilt.as_bytes(), "bad.gltf", Vec3::Z).err().expect("read a bad glTF");
+        assert!(error.to_string().contains("bad.gltf"), "{error}");
+    }
 }

@@ -69,6 +69,17 @@ pub fn read_any_motion(path: &Path, skeleton: &[JointEntry]) -> Result<Vec<Motio
 }
 
 fn read_gltf_clip(path: &Path, skeleton: &[JointEntry]) -> Result<Vec<MotionFrame>, RuntimeError> {
+    // The gltf crate (1.4) panics when it reads a value it accepted but cannot represent (an
+    // unknown animation path): that panic is the file's error.
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| parse_gltf_clip(path, skeleton))).unwrap_or_else(|_| {
+        Err(RuntimeError::file(
+            path,
+            "the glTF reader stopped on a value it cannot represent (an unknown enum such as an animation path, or an invalid reference)",
+        ))
+    })
+}
+
+fn parse_gltf_clip(path: &Path, skeleton: &[JointEntry]) -> Result<Vec<MotionFrame>, RuntimeError> {
     use glam::{Quat, Vec3};
     let error = |message: String| RuntimeError::file(path, message);
     let (document, buffers, _) = gltf::import(path).map_err(|e| error(format!("not a readable glTF file: {e}")))?;
