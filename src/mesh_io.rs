@@ -89,11 +89,11 @@ pub fn read_obj(path: &Path) -> Result<TriMesh, MeshIoError> {
     // Normals are kept only when every face corner pairs vertex i with normal i.
     let mut normals_aligned = true;
     let mut line = String::new();
+    // One-based number of the line just read.
     let mut number = 0;
     while read_bounded_line(&mut reader, &mut line, path, number + 1)? {
         number += 1;
-        let number = number - 1;
-        let parse = |message: String| MeshIoError::Parse { path: path.to_path_buf(), line: number + 1, message };
+        let parse = |message: String| MeshIoError::Parse { path: path.to_path_buf(), line: number, message };
         let mut tokens = line.split_whitespace();
         let Some(keyword) = tokens.next() else {
             continue;

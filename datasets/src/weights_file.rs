@@ -47,7 +47,7 @@ pub fn read_weights(path: &Path, rows: usize, joints: usize) -> Result<Vec<f32>,
         return Err(CaptureError::content(
             path,
             format!(
-                "row {}, joint {}: weight {} is not a finite non-negative number",
+                "row {}, joint {}: weight {}; expected finite non-negative weights",
                 i / joints.max(1),
                 i % joints.max(1),
                 weights[i]

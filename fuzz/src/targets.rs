@@ -77,11 +77,10 @@ element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0
     let exr = bytes_of(|p| write_distances(p, &SilhouetteDistances::new(&mask, 8, 8)).unwrap(), "d.exr");
     let weights = bytes_of(|p| write_weights(p, &[0.25, 0.75, 1.0, 0.0, 0.5, 0.5], 2).unwrap(), "w.npy");
     let skeleton = fixture("twenty.skeleton");
-    let dofs = {
-        let dir = tempfile::tempdir().expect("temporary folder");
-        std::fs::write(dir.path().join("s.skeleton"), &skeleton).expect("seed");
-        SkeletoolSkeleton::read(&dir.path().join("s.skeleton")).expect("fixture skeleton").dofs.len()
-    };
+    let dofs = SkeletoolSkeleton::parse(Path::new("twenty.skeleton"), std::str::from_utf8(&skeleton).expect("text"))
+        .expect("fixture skeleton")
+        .dofs
+        .len();
     let capture = seed_capture(scratch);
     let opened = Capture::open(&capture).expect("seed capture opens");
     let mask_file = opened.mask_path(0, opened.subject.canonical_frame);

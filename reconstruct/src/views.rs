@@ -4,7 +4,6 @@
 
 use glam::{Vec2, Vec3};
 use vinecs::camera::Camera;
-use vinecs::distance_transform::SilhouetteDistances;
 use vinecs_datasets::{Capture, KeyOptions};
 
 pub struct View {
@@ -68,9 +67,12 @@ pub fn load_views(capture: &Capture, frame: u32, key: &KeyOptions) -> Result<Vec
     let mut views = Vec::new();
     let mut dropped = Vec::new();
     for (i, camera) in capture.cameras.iter().enumerate() {
-        let mask = capture.mask(i, frame, key)?;
-        let (width, height) = (mask.width, mask.height);
-        let foreground = mask.foreground_count();
+        // The capture's cached distance transforms (shared with training), the mask being
+        // where the distance to the foreground is zero.
+        let distances = capture.distances(i, frame, key)?;
+        let (width, height) = (distances.width, distances.height);
+        let mask: Vec<bool> = distances.outside.iter().map(|&d| d == 0.0).collect();
+        let foreground = mask.iter().filter(|&&m| m).count();
         if foreground == 0 {
             tracing::warn!(
                 "{}: camera {} sees no foreground in frame {frame}; the view is left out of the reconstruction",
@@ -89,8 +91,8 @@ pub fn load_views(capture: &Capture, frame: u32, key: &KeyOptions) -> Result<Vec
             dropped.push(format!("{}: full mask", camera.name));
             continue;
         }
-        let touches_border = (0..width).any(|x| mask.data[x] || mask.data[(height - 1) * width + x])
-            || (0..height).any(|y| mask.data[y * width] || mask.data[y * width + width - 1]);
+        let touches_border = (0..width).any(|x| mask[x] || mask[(height - 1) * width + x])
+            || (0..height).any(|y| mask[y * width] || mask[y * width + width - 1]);
         if touches_border {
             tracing::warn!(
                 "{}: the silhouette of camera {} touches the image border in frame {frame}; parts of the subject outside the image are kept, not carved, by this view",
@@ -98,7 +100,6 @@ pub fn load_views(capture: &Capture, frame: u32, key: &KeyOptions) -> Result<Vec
                 camera.name
             );
         }
-        let distances = SilhouetteDistances::new(&mask.data, width, height);
         let signed_distance = distances
             .outside
             .iter()
@@ -107,15 +108,7 @@ pub fn load_views(capture: &Capture, frame: u32, key: &KeyOptions) -> Result<Vec
             .collect();
         let image = capture.image(i, frame)?;
         let rgb = image.pixels().map(|p| p.0.map(|c| c as f32 / 255.0)).collect();
-        views.push(View {
-            camera: camera.clone(),
-            width,
-            height,
-            mask: mask.data,
-            signed_distance,
-            rgb,
-            touches_border,
-        });
+        views.push(View { camera: camera.clone(), width, height, mask, signed_distance, rgb, touches_border });
     }
     if views.len() < 2 {
         return Err(ViewError::TooFewViews { frame, usable: views.len(), dropped: dropped.join(", ") });

@@ -43,16 +43,10 @@ fn read_npy<T: npyz::Deserialize>(path: &Path, shape: &[u64]) -> Result<Vec<T>, 
     file.into_vec::<T>().map_err(|e| file_error(path, format!("unexpected element type: {e}")))
 }
 
-/// Every row finite, non-negative and summing to one (to 1e-3): what `prepare` writes, so a
-/// row that is not has been damaged since.
-fn check_weight_rows(path: &Path, weights: &[f32], joints: usize) -> Result<(), CharacterError> {
+/// Rows that sum to one (to 1e-3), as `prepare` writes them: a row that does not has been
+/// damaged since. Finiteness and signs are checked by the weights reader.
+fn check_row_sums(path: &Path, weights: &[f32], joints: usize) -> Result<(), CharacterError> {
     for (v, row) in weights.chunks(joints).enumerate() {
-        if let Some(j) = row.iter().position(|w| !w.is_finite() || *w < 0.0) {
-            return Err(file_error(
-                path,
-                format!("weights[{v}][{j}] is {}; expected finite non-negative weights", row[j]),
-            ));
-        }
         let sum: f32 = row.iter().sum();
         if (sum - 1.0).abs() > 1e-3 {
             return Err(file_error(path, format!("weights[{v}] sums to {sum}; expected rows that sum to 1")));
@@ -79,8 +73,9 @@ impl TrainingCharacter {
         let n = template.vertex_count() as u64;
         let j = joints as u64;
         let weights_path = dir.join("weights.npy");
-        let weights: Vec<f32> = read_npy(&weights_path, &[n, j])?;
-        check_weight_rows(&weights_path, &weights, joints)?;
+        let weights = vinecs_datasets::weights_file::read_weights(&weights_path, n as usize, joints)
+            .map_err(PrepareError::from)?;
+        check_row_sums(&weights_path, &weights, joints)?;
         let rigid: Vec<u8> = read_npy(&dir.join("rigid.npy"), &[n])?;
         let geodesic_path = dir.join("geodesic.npy");
         let geodesic: Vec<f32> = read_npy(&geodesic_path, &[j, n])?;
