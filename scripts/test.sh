@@ -16,10 +16,19 @@ export VINECS_PYTHON="$PWD/target/cross-check-venv/bin/python"
 npm ci --prefix scripts/gltf-validator --no-audit --no-fund --silent
 # three.js for the viewer (pinned by viewer/package-lock.json), shown in headless Chromium.
 npm ci --prefix viewer --no-audit --no-fund --silent
-# Formatting is part of the build (rustfmt.toml); a diff fails before the long build.
-if cargo fmt --version > /dev/null 2>&1; then
-  cargo fmt --all -- --check
-else
-  echo "rustfmt is not installed (rustup component add rustfmt); formatting not checked"
-fi
+for component in fmt clippy; do
+  if ! cargo "$component" --version > /dev/null 2>&1; then
+    echo "cargo $component is missing: rustup component add ${component/fmt/rustfmt}" >&2
+    exit 1
+  fi
+done
+# Formatting (rustfmt.toml) and lints fail before the long build.
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets --quiet -- -D warnings
+# Each backend alone must build, warnings-free: type-checked (with the lints) only, since a
+# second release build of burn would double the time of this script.
+for backend in ndarray wgpu; do
+  echo "cargo clippy: $backend alone"
+  cargo clippy --workspace --all-targets --quiet --no-default-features --features "$backend" -- -D warnings
+done
 cargo test --release --workspace 2>&1

@@ -177,7 +177,7 @@ mod tests {
     fn distance_3d_matches_brute_force() {
         let dims = [7usize, 5, 6];
         let n = dims[0] * dims[1] * dims[2];
-        let target: Vec<bool> = (0..n).map(|i| (i * 2654435761usize) % 23 == 0).collect();
+        let target: Vec<bool> = (0..n).map(|i| (i * 2654435761usize).is_multiple_of(23)).collect();
         let d = distance_to_3d(&target, dims);
         let coord = |i: usize| {
             let x = i % dims[0];

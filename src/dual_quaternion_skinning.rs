@@ -46,8 +46,8 @@ pub fn dual_quaternion_skinning(vertices: &[Vec3], weights: &[f32], transforms: 
             for (q, &wj) in quats.iter().zip(w) {
                 if wj != 0.0 {
                     let s = if q.real.dot(reference) < 0.0 { -wj } else { wj };
-                    real = real + q.real * s;
-                    dual = dual + q.dual * s;
+                    real += q.real * s;
+                    dual += q.dual * s;
                 }
             }
             let norm = real.length();

@@ -36,7 +36,7 @@ struct Setup {
 
 fn setup(clip: &[[f32; 4]], face: [u32; 3], width: usize, height: usize) -> Option<Setup> {
     let v = face.map(|i| clip[i as usize]);
-    if v.iter().any(|c| !(c[3] > 0.0) || !c.iter().all(|x| x.is_finite())) {
+    if v.iter().any(|c| c[3].is_nan() || c[3] <= 0.0 || !c.iter().all(|x| x.is_finite())) {
         return None;
     }
     let s = v.map(|c| [c[0] / c[3], c[1] / c[3]]);
@@ -114,7 +114,7 @@ pub fn rasterize(clip: &[[f32; 4]], faces: &[[u32; 3]], width: usize, height: us
 /// Rasterises `clip.len() / vertices` views (clip is `[C, N, 4]` flattened) in parallel,
 /// returning `[C, H, W, 4]` flattened.
 pub fn rasterize_views(clip: &[[f32; 4]], vertices: usize, faces: &[[u32; 3]], width: usize, height: usize) -> Raster {
-    assert!(vertices > 0 && clip.len() % vertices == 0, "clip must be [C, N, 4]");
+    assert!(vertices > 0 && clip.len().is_multiple_of(vertices), "clip must be [C, N, 4]");
     // Freshly allocated zeros need no clearing: pages no triangle touches are never written.
     let mut out = vec![[0.0f32; 4]; clip.len() / vertices * width * height];
     out.par_chunks_mut(width * height)
@@ -134,7 +134,7 @@ pub fn rasterize_views_into(
     height: usize,
     out: &mut [[f32; 4]],
 ) {
-    assert!(vertices > 0 && clip.len() % vertices == 0, "clip must be [C, N, 4]");
+    assert!(vertices > 0 && clip.len().is_multiple_of(vertices), "clip must be [C, N, 4]");
     assert_eq!(out.len(), clip.len() / vertices * width * height, "output must be [C, H, W, 4]");
     out.par_chunks_mut(width * height)
         .zip(clip.par_chunks(vertices))

@@ -59,7 +59,7 @@ impl Pose {
 
     /// Inverse of [`Pose::to_theta`]; `None` unless `theta.len() == 3 J + 3` for some J >= 1.
     pub fn from_theta(theta: &[f32]) -> Option<Pose> {
-        if theta.len() < 6 || theta.len() % 3 != 0 {
+        if theta.len() < 6 || !theta.len().is_multiple_of(3) {
             return None;
         }
         let v = |i: usize| Vec3::new(theta[i], theta[i + 1], theta[i + 2]);
@@ -126,7 +126,7 @@ impl Skeleton {
         let up = up.normalize();
         let rest = self.joints[0].rest_rotation;
         let world_delta = rest * axis_angle_to_quat(pose.rotations[0]) * rest.inverse();
-        let axis_part = Vec3::from(world_delta.xyz()).dot(up) * up;
+        let axis_part = world_delta.xyz().dot(up) * up;
         let twist = Quat::from_xyzw(axis_part.x, axis_part.y, axis_part.z, world_delta.w);
         let yaw = if twist.length_squared() < 1e-12 { Quat::IDENTITY } else { twist.normalize() };
         let without_yaw = yaw.inverse() * world_delta;

@@ -7,11 +7,13 @@ use vinecs::Pose;
 use vinecs::lbs::linear_blend_skinning;
 use vinecs_datasets::default_capture::{CESIUM_MAN_GLTF, cesium_man};
 
+/// (node, property, key times, values as `[f32; 4]`).
+type Channel = (usize, gltf::animation::Property, Vec<f32>, Vec<[f32; 4]>);
+
 struct Reference {
     parents: Vec<Option<usize>>,
     defaults: Vec<(Vec3, Quat, Vec3)>,
-    /// (node, property, key times, values as Vec<[f32; 4]>).
-    channels: Vec<(usize, gltf::animation::Property, Vec<f32>, Vec<[f32; 4]>)>,
+    channels: Vec<Channel>,
     joints: Vec<usize>,
     ibms: Vec<Mat4>,
     positions: Vec<Vec3>,

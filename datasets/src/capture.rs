@@ -85,7 +85,48 @@ impl Capture {
         let capture = Capture { root: root.to_path_buf(), subject, cameras, skeleton, motion, has_masks, has_parsing };
         capture.check_camera_folders()?;
         capture.check_images()?;
+        for warning in capture.implausible_cameras() {
+            tracing::warn!("{warning}");
+        }
         Ok(capture)
+    }
+
+    /// Cameras that are valid but probably wrong: a principal point outside the image (K in
+    /// other units, or for another image size), or no joint of the canonical frame in view
+    /// (R and t not world-to-camera, or another unit of length). One line per camera, naming
+    /// `cameras.json` and the field.
+    pub fn implausible_cameras(&self) -> Vec<String> {
+        let file = self.root.join("cameras.json");
+        let joints = self.skeleton.joint_positions(self.canonical_pose());
+        let mut warnings = Vec::new();
+        for (i, c) in self.cameras.iter().enumerate() {
+            let (w, h) = (c.width as f32, c.height as f32);
+            if !(0.0..=w).contains(&c.cx) || !(0.0..=h).contains(&c.cy) {
+                warnings.push(format!(
+                    "{}: cameras[{i}].K (camera {}): principal point ({}, {}) lies outside its {}x{} image; is K for another image size?",
+                    file.display(),
+                    c.name,
+                    c.cx,
+                    c.cy,
+                    c.width,
+                    c.height
+                ));
+            }
+            let seen = joints
+                .iter()
+                .filter_map(|&x| c.project(x))
+                .any(|(p, _)| p.x >= 0.0 && p.y >= 0.0 && p.x < w && p.y < h);
+            if !seen {
+                warnings.push(format!(
+                    "{}: cameras[{i}].R/t (camera {}): none of the {} joints of the canonical frame {} projects into its image; are R and t world-to-camera, in metres?",
+                    file.display(),
+                    c.name,
+                    joints.len(),
+                    self.subject.canonical_frame
+                ));
+            }
+        }
+        warnings
     }
 
     /// Every frame the splits use, plus the canonical frame, sorted.
@@ -305,10 +346,10 @@ fn read_subject(file: &Path, motion: &BTreeMap<u32, Pose>) -> Result<Subject, Ca
     if train.is_empty() {
         return Err(CaptureError::field(file, "splits.train", "at least one training frame", "none"));
     }
-    if let Some(labels) = &s.parsing_labels {
-        if labels.len() > 256 {
-            return Err(CaptureError::field(file, "parsing_labels", "at most 256 labels (8-bit ids)", labels.len()));
-        }
+    if let Some(labels) = &s.parsing_labels
+        && labels.len() > 256
+    {
+        return Err(CaptureError::field(file, "parsing_labels", "at most 256 labels (8-bit ids)", labels.len()));
     }
     Ok(Subject {
         name: s.name,
@@ -340,10 +381,11 @@ pub fn camera_from_entry(file: &Path, i: usize, c: &CameraEntry) -> Result<Camer
     finite(file, &field("R"), c.r.as_flattened())?;
     finite(file, &field("t"), &c.t)?;
     let k = c.k;
-    if !(k[0][0] > 0.0) {
+    // Finite (checked above), so `<=` also refuses nothing else.
+    if k[0][0] <= 0.0 {
         return Err(CaptureError::field(file, field("K[0][0]"), "a positive focal length fx", k[0][0]));
     }
-    if !(k[1][1] > 0.0) {
+    if k[1][1] <= 0.0 {
         return Err(CaptureError::field(file, field("K[1][1]"), "a positive focal length fy", k[1][1]));
     }
     if k[1][0] != 0.0 || k[2][0] != 0.0 || k[2][1] != 0.0 || k[2][2] != 1.0 {

@@ -265,7 +265,7 @@ impl Character {
                     Some(i) => i.into_u32().collect(),
                     None => (0..count as u32).collect(),
                 };
-                if indices.len() % 3 != 0 || indices.iter().any(|&i| i as usize >= count) {
+                if !indices.len().is_multiple_of(3) || indices.iter().any(|&i| i as usize >= count) {
                     return Err(err("primitive indices are not whole triangles within its vertices".into()));
                 }
                 mesh.faces.extend(indices.chunks(3).map(|t| [base + t[0], base + t[1], base + t[2]]));
@@ -535,7 +535,7 @@ mod tests {
         let text = std::str::from_utf8(crate::default_capture::CESIUM_MAN_GLTF).unwrap();
         let spoilt = text.replacen("\"path\":\"translation\"", "\"path\":\"transla\u{7f}ion\"", 1);
         assert_ne!(spoilt, text);
-        let error = Character::from_slice(spoilt.as_bytes(), "bad.gltf", Vec3::Z).err().expect("read a bad glTF");
+        let error = Character::from_slice(spoilt.as_bytes(), "bad.gltf", Vec3::Z).expect_err("read a bad glTF");
         assert!(error.to_string().contains("bad.gltf"), "{error}");
     }
 }

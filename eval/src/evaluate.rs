@@ -3,19 +3,20 @@
 
 use std::path::{Path, PathBuf};
 
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::Device;
 use glam::Vec3;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use vinecs::TriMesh;
 use vinecs::closest_point::SurfaceQuery;
 use vinecs_datasets::Capture;
+use vinecs_datasets::error::read_json;
 use vinecs_models::ComputeDevice;
 use vinecs_models::burn;
 use vinecs_train::character::TrainingCharacter;
-use vinecs_train::data::{FramePose, frame_pose};
+use vinecs_train::data::{FramePose, frame_pose, pose_tensors};
 use vinecs_train::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
-use vinecs_train::run_dir::{RunDir, RunInfo, read_json};
+use vinecs_train::run_dir::{RunDir, RunInfo};
 
 use crate::metrics::{SAMPLES_PER_SQUARE_METRE, SurfaceMetrics, compare, sample_surface};
 
@@ -68,12 +69,15 @@ impl LoadedRun {
             capture.skeleton.len(),
             character.template.vertex_count()
         );
-        let device = ComputeDevice::Ndarray.burn_device()?;
-        let positions: Vec<[f32; 3]> = character.template.positions.iter().map(|p| p.to_array()).collect();
-        let points = QueryPoints::new(&positions, &character.weights, spec.joints, &spec.skin_net.encoding, &device);
-        let model = CharacterModel::new(spec.clone(), &points, &device)
-            .load(dir)
-            .map_err(|e| anyhow::anyhow!("{}: cannot read the networks: {e}", dir.display()))?;
+        let device = ComputeDevice::default_compiled().burn_device()?;
+        let points = QueryPoints::new(
+            &character.template.positions,
+            &character.weights,
+            spec.joints,
+            &spec.skin_net.encoding,
+            &device,
+        );
+        let model = CharacterModel::new(spec.clone(), &points, &device).load(dir)?;
         let mut name = method_name(spec.variant);
         let config = vinecs_train::config::TrainConfig::read(&run.config())?;
         if config.supervision == vinecs_train::config::Supervision::Scans {
@@ -104,9 +108,7 @@ impl LoadedRun {
 
     /// Any query points (for example another resolution's vertices) posed by the run.
     pub fn pose_points(&self, points: &QueryPoints, pose: &FramePose) -> Vec<Vec3> {
-        let j = self.character.joints;
-        let transforms = Tensor::<4>::from_data(TensorData::new(pose.transforms.clone(), [1, j, 3, 4]), &self.device);
-        let poses = Tensor::<2>::from_data(TensorData::new(pose.normalized.clone(), [1, 3 * j]), &self.device);
+        let (transforms, poses) = pose_tensors(&[pose], self.character.joints, &self.device);
         let (posed, _) = self.model.pose(points, transforms, poses);
         posed
             .into_data()
@@ -119,8 +121,7 @@ impl LoadedRun {
 
     /// The run's weights at its template vertices in `pose`, `[N, J]`.
     pub fn weights(&self, pose: &FramePose) -> Vec<f32> {
-        let j = self.character.joints;
-        let poses = Tensor::<2>::from_data(TensorData::new(pose.normalized.clone(), [1, 3 * j]), &self.device);
+        let (_, poses) = pose_tensors(&[pose], self.character.joints, &self.device);
         self.model.weights(&self.points, poses).into_data().try_into_vec::<f32>().expect("f32 tensor")
     }
 
@@ -202,7 +203,7 @@ pub fn evaluate(
 ) -> anyhow::Result<Evaluation> {
     let frames = capture.subject.test.clone();
     anyhow::ensure!(!frames.is_empty(), "{}: the test split is empty", capture.root.join("subject.json").display());
-    let mut methods = vec!["initial".to_string()];
+    let mut methods = vec![INITIAL.to_string()];
     for run in runs {
         let mut name = run.name.clone();
         if methods.contains(&name) {
@@ -258,7 +259,16 @@ pub fn evaluate(
     Ok(Evaluation { frames, methods, per_frame, vertex_errors })
 }
 
+/// The method name of the baseline row: the template posed with the initial weights.
+pub const INITIAL: &str = "initial";
+
 impl Evaluation {
+    /// The method name of the first evaluated run (`methods` is [`INITIAL`], one name per run,
+    /// then the reference weights' row if any).
+    pub fn first_run(&self) -> &str {
+        &self.methods[1]
+    }
+
     pub fn mean(&self, method: &str) -> SurfaceMetrics {
         let rows: Vec<SurfaceMetrics> =
             self.per_frame.iter().filter(|r| r.method == method).map(|r| r.metrics).collect();

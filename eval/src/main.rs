@@ -9,7 +9,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use vinecs_datasets::Capture;
-use vinecs_eval::evaluate::{LoadedRun, ReferenceWeights, evaluate};
+use vinecs_eval::evaluate::{INITIAL, LoadedRun, ReferenceWeights, evaluate};
 use vinecs_eval::report::write_report;
 use vinecs_eval::{figures, resolution};
 
@@ -56,7 +56,7 @@ fn write_figures(
     let (_, worst, _) = evaluation
         .vertex_errors
         .iter()
-        .filter(|(m, _, _)| m == "initial")
+        .filter(|(m, _, _)| m == INITIAL)
         .max_by(|a, b| mean(&a.2).total_cmp(&mean(&b.2)))
         .expect("at least one test frame");
     let worst = *worst;
@@ -64,9 +64,9 @@ fn write_figures(
     let meshes: Vec<(String, vinecs::TriMesh, Vec<f32>)> = evaluation
         .vertex_errors
         .iter()
-        .filter(|(name, frame, _)| *frame == worst && (name == "initial" || *name == evaluation.methods[1]))
+        .filter(|(name, frame, _)| *frame == worst && (name == INITIAL || name == evaluation.first_run()))
         .map(|(name, _, errors)| {
-            let positions = if name == "initial" { run.pose_initial(&pose) } else { run.pose(&pose) };
+            let positions = if name == INITIAL { run.pose_initial(&pose) } else { run.pose(&pose) };
             (format!("{name}, frame {worst}"), run.character.template.with_positions(positions), errors.clone())
         })
         .collect();
@@ -94,9 +94,6 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     let reference = args.weights.as_deref().map(|path| ReferenceWeights::read(path, &capture, &runs[0])).transpose()?;
     let evaluation = evaluate(&capture, &runs, reference.as_ref(), true)?;
-    let out = args.run.join("eval");
-    let metrics = write_report(&evaluation, &out, &capture.subject.name)?;
-    write_figures(&capture, &runs[0], &evaluation, &out)?;
     let mut resolutions = Vec::new();
     for &factor in args.resolutions.iter().filter(|_| !args.no_resolutions) {
         match resolution::evaluate_resolution(&capture, &runs[0], factor)? {
@@ -104,31 +101,17 @@ fn run(args: Args) -> anyhow::Result<()> {
             None => println!("{} stores weights per template vertex: no other resolution to query", runs[0].name),
         }
     }
-    if !resolutions.is_empty() {
-        std::fs::write(out.join("resolutions.json"), serde_json::to_string_pretty(&resolutions)?)?;
-        let mut table = String::from(
-            "\n\nThe same run at other template resolutions (weights queried at the new vertices, no retraining):\n\n| Vertices | Initial Chamfer (cm) | Run Chamfer (cm) |\n|---:|---:|---:|\n",
+    for r in &resolutions {
+        println!(
+            "{:>6} vertices ({}x): initial {:.3} cm, {} {:.3} cm",
+            r.vertices, r.factor, r.initial.chamfer, runs[0].name, r.run.chamfer
         );
-        table.push_str(&format!(
-            "| {} (trained) | {:.3} | {:.3} |\n",
-            runs[0].character.template.vertex_count(),
-            metrics.methods["initial"].chamfer,
-            metrics.methods[&metrics.order[1]].chamfer
-        ));
-        for r in &resolutions {
-            println!(
-                "{:>6} vertices ({}x): initial {:.3} cm, {} {:.3} cm",
-                r.vertices, r.factor, r.initial.chamfer, runs[0].name, r.run.chamfer
-            );
-            table.push_str(&format!(
-                "| {} ({}x) | {:.3} | {:.3} |\n",
-                r.vertices, r.factor, r.initial.chamfer, r.run.chamfer
-            ));
-        }
-        let mut text = std::fs::read_to_string(out.join("table.md"))?;
-        text.push_str(&table);
-        std::fs::write(out.join("table.md"), text)?;
     }
+    // Written only once everything is computed: a failure leaves the last report intact.
+    let out = args.run.join("eval");
+    let trained_vertices = runs[0].character.template.vertex_count();
+    let metrics = write_report(&evaluation, &out, &capture.subject.name, &resolutions, trained_vertices)?;
+    write_figures(&capture, &runs[0], &evaluation, &out)?;
     for name in &metrics.order {
         let m = metrics.methods[name];
         println!(

@@ -1,13 +1,15 @@
 //! `RUN/eval/`: `metrics.json`, `per_frame.csv` and `table.md` (laid out like the paper's
 //! Tab. 1 / Tab. 2: one row per method, Chamfer = M2S + S2M and the Hausdorff distances, cm).
 
+use anyhow::Context;
 use std::collections::BTreeMap;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::evaluate::Evaluation;
+use crate::evaluate::{Evaluation, INITIAL};
 use crate::metrics::{SAMPLES_PER_SQUARE_METRE, SurfaceMetrics};
+use crate::resolution::ResolutionResult;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct MetricsFile {
@@ -57,8 +59,39 @@ pub fn table(title: &str, rows: &[(String, SurfaceMetrics)]) -> String {
     text
 }
 
-pub fn write_report(evaluation: &Evaluation, dir: &Path, capture_name: &str) -> anyhow::Result<MetricsFile> {
-    std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", dir.display()))?;
+/// The first run at other template resolutions beside its trained one (`trained_vertices`).
+pub fn resolution_table(
+    metrics: &MetricsFile,
+    first_run: &str,
+    trained_vertices: usize,
+    rows: &[ResolutionResult],
+) -> String {
+    let mut table = String::from(
+        "The same run at other template resolutions (weights queried at the new vertices, no retraining):\n\n| Vertices | Initial Chamfer (cm) | Run Chamfer (cm) |\n|---:|---:|---:|\n",
+    );
+    table.push_str(&format!(
+        "| {trained_vertices} (trained) | {:.3} | {:.3} |\n",
+        metrics.methods[INITIAL].chamfer, metrics.methods[first_run].chamfer
+    ));
+    for r in rows {
+        table.push_str(&format!(
+            "| {} ({}x) | {:.3} | {:.3} |\n",
+            r.vertices, r.factor, r.initial.chamfer, r.run.chamfer
+        ));
+    }
+    table
+}
+
+/// `RUN/eval/`: metrics.json, per_frame.csv, table.md (with the resolution table when
+/// `resolutions` has rows) and resolutions.json.
+pub fn write_report(
+    evaluation: &Evaluation,
+    dir: &Path,
+    capture_name: &str,
+    resolutions: &[ResolutionResult],
+    trained_vertices: usize,
+) -> anyhow::Result<MetricsFile> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     let metrics = metrics_file(evaluation);
     std::fs::write(dir.join("metrics.json"), serde_json::to_string_pretty(&metrics)?)?;
     std::fs::write(dir.join("per_frame.csv"), per_frame_csv(evaluation))?;
@@ -67,6 +100,16 @@ pub fn write_report(evaluation: &Evaluation, dir: &Path, capture_name: &str) -> 
         "Surface error on the {} test frames of {capture_name} (mean over frames; lower is better)",
         evaluation.frames.len()
     );
-    std::fs::write(dir.join("table.md"), table(&title, &rows))?;
+    let mut text = table(&title, &rows);
+    if !resolutions.is_empty() {
+        std::fs::write(dir.join("resolutions.json"), serde_json::to_string_pretty(resolutions)?)?;
+        text.push_str("\n\n");
+        text.push_str(&resolution_table(&metrics, evaluation.first_run(), trained_vertices, resolutions));
+    } else if let Err(e) = std::fs::remove_file(dir.join("resolutions.json"))
+        && e.kind() != std::io::ErrorKind::NotFound
+    {
+        anyhow::bail!("{}: cannot remove the last evaluation's file: {e}", dir.join("resolutions.json").display());
+    }
+    std::fs::write(dir.join("table.md"), text)?;
     Ok(metrics)
 }

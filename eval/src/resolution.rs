@@ -59,9 +59,13 @@ pub fn evaluate_resolution(
     let target = ((run.character.template.vertex_count() as f32 * factor).round() as usize).max(100);
     let mesh = template_at(capture, target)?;
     let weights = transfer_weights(run, &mesh.positions)?;
-    let positions: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.to_array()).collect();
-    let points =
-        QueryPoints::new(&positions, &weights, run.character.joints, &run.model.spec.skin_net.encoding, &run.device);
+    let points = QueryPoints::new(
+        &mesh.positions,
+        &weights,
+        run.character.joints,
+        &run.model.spec.skin_net.encoding,
+        &run.device,
+    );
     let (mut initial, mut ours) = (Vec::new(), Vec::new());
     for &frame in &capture.subject.test {
         let gt = ground_truth(capture, frame)?;

@@ -34,7 +34,14 @@ fn chamfer_of(data: &Path, run: &Path) -> (f64, f64) {
     let capture = Capture::open(data).unwrap();
     let runs = vec![LoadedRun::open(run, &capture).unwrap()];
     let evaluation = evaluate(&capture, &runs, None, false).unwrap();
-    let metrics = write_report(&evaluation, &run.join("eval"), &capture.subject.name).unwrap();
+    let metrics = write_report(
+        &evaluation,
+        &run.join("eval"),
+        &capture.subject.name,
+        &[],
+        runs[0].character.template.vertex_count(),
+    )
+    .unwrap();
     assert_eq!(metrics.order, ["initial", "ours"]);
     assert_eq!(metrics.frames, capture.subject.test.len());
     for file in ["metrics.json", "per_frame.csv", "table.md"] {
@@ -138,4 +145,45 @@ fn mismatched_runs_and_captures_are_named() {
     std::fs::write(&summary, value.to_string()).unwrap();
     let err = open_error(&data, &broken);
     assert!(err.contains("character.json") && err.contains("18 joints") && err.contains("19"), "{err}");
+
+    // Networks damaged in the middle of the file: refused by name, not used.
+    let damaged = dir.path().join("damaged-run");
+    copy_dir(&run, &damaged);
+    let file = damaged.join("skinning.bpk");
+    let mut bytes = std::fs::read(&file).unwrap();
+    let middle = bytes.len() / 2;
+    bytes[middle..middle + 64].fill(0xff);
+    std::fs::write(&file, bytes).unwrap();
+    let err = open_error(&data, &damaged);
+    assert!(err.contains("skinning.bpk"), "{err}");
+}
+
+#[test]
+fn a_refused_evaluation_leaves_the_last_report_as_it_was() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = small_capture(&dir.path().join("capture"));
+    let run = dir.path().join("run");
+    let mut config = skinning_only(1);
+    config.vertices = 800;
+    train(&data, &run, config);
+    let eval = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_eval"))
+            .arg("--run")
+            .arg(&run)
+            .args(args)
+            .env("RUST_LOG", "error")
+            .output()
+            .unwrap()
+    };
+    assert!(eval(&["--no-resolutions"]).status.success());
+    let report = run.join("eval").join("metrics.json");
+    let written = std::fs::read(&report).unwrap();
+    let modified = std::fs::metadata(&report).unwrap().modified().unwrap();
+    for bad in [["--resolutions", "0"], ["--resolutions", "1000000"]] {
+        let output = eval(&bad);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success() && stderr.contains("--resolutions") && stderr.contains(bad[1]), "{stderr}");
+    }
+    assert_eq!(std::fs::read(&report).unwrap(), written);
+    assert_eq!(std::fs::metadata(&report).unwrap().modified().unwrap(), modified);
 }

@@ -105,9 +105,8 @@ fn main() {
     let mut large = LoadedRun::open(&run_dir, &capture).unwrap();
     let mesh = template_at(&capture, 10_000).unwrap();
     let weights = transfer_weights(&base, &mesh.positions).unwrap();
-    let positions: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.to_array()).collect();
     large.points = QueryPoints::new(
-        &positions,
+        &mesh.positions,
         &weights,
         large.character.joints,
         &large.model.spec.skin_net.encoding,

@@ -48,7 +48,7 @@ const ELEMENT_ARRAY_BUFFER: u32 = 34963;
 
 impl Builder {
     fn view(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
-        while self.bin.len() % 4 != 0 {
+        while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
         let mut view = json!({ "buffer": 0, "byteOffset": self.bin.len(), "byteLength": bytes.len() });
@@ -178,12 +178,12 @@ pub fn write_glb(c: &GlbCharacter) -> Vec<u8> {
     if !animations.is_empty() {
         gltf["animations"] = json!(animations);
     }
-    while b.bin.len() % 4 != 0 {
+    while !b.bin.len().is_multiple_of(4) {
         b.bin.push(0);
     }
     gltf["buffers"][0]["byteLength"] = json!(b.bin.len());
     let mut text = serde_json::to_vec(&gltf).expect("glTF JSON serialises");
-    while text.len() % 4 != 0 {
+    while !text.len().is_multiple_of(4) {
         text.push(b' ');
     }
     let total = 12 + 8 + text.len() + 8 + b.bin.len();

@@ -98,7 +98,7 @@ fn the_viewer_shows_the_exported_character() {
         for x in 0..w {
             let p = image.get_pixel(x, y).0;
             total += 1;
-            if p.iter().zip(background).any(|(a, b)| (*a as i32 - b as i32).abs() > 12) {
+            if p.iter().zip(background).any(|(a, b)| (*a as i32 - b).abs() > 12) {
                 covered += 1;
             }
         }

@@ -16,7 +16,9 @@ use vinecs_datasets::generator::{GeneratorOptions, UP, generate};
 use vinecs_datasets::gltf_character::Character;
 use vinecs_datasets::skeletool::{Calibration, CharacterFile, SkeletoolMotion, SkeletoolSkeleton, SkeletoolSkin};
 use vinecs_datasets::weights_file::{read_weights, write_weights};
-use vinecs_train::config::TrainConfig;
+use vinecs_models::ComputeDevice;
+use vinecs_train::config::{NetworkConfig, TrainConfig};
+use vinecs_train::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
 
 type Reader = Box<dyn Fn(&Path) -> Result<(), String> + Sync>;
 
@@ -65,6 +67,26 @@ fn seed_capture(dir: &Path) -> PathBuf {
     out
 }
 
+/// A run's three networks, small (16 wide, 2 layers) so that a case loads in milliseconds:
+/// the spec they are loaded with and the bytes of `skinning.bpk`, `albedo_net.bpk` and
+/// `shadow_net.bpk`.
+fn seed_networks(mesh: &TriMesh) -> (ModelSpec, QueryPoints, Vec<(PathBuf, Vec<u8>)>) {
+    let small = NetworkConfig { hidden: 16, depth: 2, frequencies: 2 };
+    let config =
+        TrainConfig { skin_net: small.clone(), albedo_net: small.clone(), shadow_net: small, ..TrainConfig::default() };
+    let joints = 2;
+    let spec = ModelSpec::new(&config, Variant::Full, mesh, joints);
+    let device = ComputeDevice::default_compiled().burn_device().expect("a compiled-in device");
+    let weights: Vec<f32> = mesh.positions.iter().flat_map(|_| [0.5, 0.5]).collect();
+    let points = QueryPoints::new(&mesh.positions, &weights, joints, &spec.skin_net.encoding, &device);
+    let dir = tempfile::tempdir().expect("temporary folder");
+    CharacterModel::new(spec.clone(), &points, &device).save(dir.path()).expect("seed networks written");
+    let files = ["skinning.bpk", "albedo_net.bpk", "shadow_net.bpk"]
+        .map(|f| (PathBuf::from(f), std::fs::read(dir.path().join(f)).expect("seed network")))
+        .to_vec();
+    (spec, points, files)
+}
+
 /// Every target; `scratch` holds what the seeds are made from (the seed capture).
 pub fn all_targets(scratch: &Path) -> Vec<Target> {
     let mesh = seed_mesh();
@@ -81,6 +103,7 @@ element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0
         .expect("fixture skeleton")
         .dofs
         .len();
+    let (spec, points, networks) = seed_networks(&mesh);
     let capture = seed_capture(scratch);
     let opened = Capture::open(&capture).expect("seed capture opens");
     let mask_file = opened.mask_path(0, opened.subject.canonical_frame);
@@ -160,6 +183,15 @@ element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0
             files: vec![("character.gltf".into(), CESIUM_MAN_GLTF.to_vec())],
             base: None,
             read: Box::new(|dir| Character::from_path(&dir.join("character.gltf"), UP).map(drop).map_err(string_error)),
+        },
+        Target {
+            name: "burnpack",
+            files: networks,
+            base: None,
+            read: Box::new(move |dir| {
+                let device = ComputeDevice::default_compiled().burn_device().map_err(string_error)?;
+                CharacterModel::new(spec.clone(), &points, &device).load(dir).map(drop).map_err(string_error)
+            }),
         },
         Target {
             name: "weights",

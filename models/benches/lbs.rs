@@ -31,7 +31,7 @@ fn main() {
 }
 
 fn measure(b: usize, caller: &str) {
-    let device = ComputeDevice::Ndarray.burn_device().unwrap().autodiff();
+    let device = ComputeDevice::default_compiled().burn_device().unwrap().autodiff();
     let repeats = if b == 1 { 41 } else { 11 };
     let v = Tensor::<2>::random([N, 3], Distribution::Uniform(-1.0, 1.0), &device).require_grad();
     let w = Tensor::<3>::random([b, N, J], Distribution::Uniform(0.0, 1.0), &device).require_grad();

@@ -4,7 +4,7 @@
 
 use burn::tensor::{Device, Distribution, Tensor, TensorData};
 use vinecs_models::ComputeDevice;
-use vinecs_models::ops::lbs::{LbsBackend, lbs_forward_slices};
+use vinecs_models::ops::lbs::lbs_forward_slices;
 use vinecs_models::ops::{lbs, lbs_composite};
 
 const B: usize = 2;
@@ -22,13 +22,14 @@ fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data().try_into_vec::<f32>().unwrap()
 }
 
-fn ndarray() -> Device {
-    ComputeDevice::Ndarray.burn_device().unwrap()
+/// The reference device: ndarray when it is compiled in.
+fn reference() -> Device {
+    ComputeDevice::default_compiled().burn_device().unwrap()
 }
 
 #[test]
 fn fused_forward_matches_the_composite() {
-    let device = ndarray();
+    let device = reference();
     let (v, w, t) = inputs(&device);
     let fused = to_vec(lbs(v.clone(), w.clone(), t.clone()));
     let composite = to_vec(lbs_composite(v, w, t));
@@ -81,7 +82,7 @@ fn gradients_match_finite_differences_on(compute: ComputeDevice) {
 fn operator_and_composite_agree_on_every_compiled_device() {
     // Enough vertices for the CubeCL kernel to span several cubes.
     let (b, n, j) = (3, 1000, 24);
-    let reference = ndarray();
+    let reference = reference();
     let v = Tensor::<2>::random([n, 3], Distribution::Uniform(-1.0, 1.0), &reference);
     let w = Tensor::<3>::random([b, n, j], Distribution::Uniform(0.0, 1.0), &reference);
     let t = Tensor::<4>::random([b, j, 3, 4], Distribution::Uniform(-1.0, 1.0), &reference);
@@ -100,9 +101,11 @@ fn operator_and_composite_agree_on_every_compiled_device() {
 }
 
 #[test]
+#[cfg(feature = "ndarray")]
 fn the_extension_is_reached_through_dispatch_on_ndarray() {
+    use vinecs_models::ops::lbs::LbsBackend;
     // Calling the trait directly proves the fused path is what `lbs` uses on ndarray.
-    let device = ndarray();
+    let device = ComputeDevice::Ndarray.burn_device().unwrap();
     let (v, w, t) = inputs(&device);
     let direct = Tensor::<3>::from_dispatch(<burn::backend::Dispatch as LbsBackend>::lbs(
         v.clone().into_dispatch(),
@@ -117,7 +120,7 @@ fn the_extension_is_reached_through_dispatch_on_ndarray() {
 #[test]
 fn gradients_asked_for_alone_equal_those_computed_together() {
     // Training differentiates the weights only; the backward then skips dV and dT.
-    let device = ndarray().autodiff();
+    let device = reference().autodiff();
     let (v, w, t) = inputs(&device);
     let probe = Tensor::<3>::random([B, N, 3], Distribution::Uniform(-1.0, 1.0), &device);
     let all = {
@@ -136,7 +139,7 @@ fn gradients_equal_the_composite_across_chunks_poses_and_subsets() {
     // last block of fewer than four rows, two poses and CesiumMan's 19 joints; every subset of
     // inputs asked for, as the host backward skips the rest; on every compiled device.
     let (b, n, j) = (2, 2 * 2048 + 903, 19);
-    let reference = ndarray();
+    let reference = reference();
     let values = [
         to_vec(Tensor::<2>::random([n, 3], Distribution::Uniform(-1.0, 1.0), &reference)),
         to_vec(Tensor::<3>::random([b, n, j], Distribution::Uniform(0.0, 1.0), &reference)),

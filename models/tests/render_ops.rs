@@ -320,7 +320,7 @@ fn silhouette_loss_alone_recovers_a_misposed_character() {
     let (character, cameras, topology) = cesium_scene(128);
     let j = character.skeleton.len();
     let n = character.mesh.vertex_count();
-    let device = ComputeDevice::Ndarray.burn_device().unwrap().autodiff();
+    let device = ComputeDevice::default_compiled().burn_device().unwrap().autodiff();
     let target_pose = character.sample_clip(0, 30.0, 1, 0.6)[0].clone();
     let (targets, masks) = targets_of(&generator::pose_character(&character, &target_pose), &cameras, &topology);
     // The three non-root joints that move the most vertices.
@@ -389,7 +389,7 @@ fn silhouette_loss_alone_recovers_a_misposed_character() {
 fn rendering_loss_alone_recovers_a_translation() {
     let (character, cameras, topology) = cesium_scene(128);
     let n = character.mesh.vertex_count();
-    let device = ComputeDevice::Ndarray.burn_device().unwrap().autodiff();
+    let device = ComputeDevice::default_compiled().burn_device().unwrap().autodiff();
     let pose = character.sample_clip(0, 30.0, 1, 0.3)[0].clone();
     let points = generator::pose_character(&character, &pose);
     let normals = character.mesh.vertex_normals_of(&points);

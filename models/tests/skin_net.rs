@@ -12,7 +12,7 @@ use vinecs_models::nets::{PositionalEncoding, SkinNetConfig};
 
 #[test]
 fn skin_net_moves_weight_onto_a_joint_with_zero_initial_weight() {
-    let device = ComputeDevice::Ndarray.burn_device().unwrap().autodiff();
+    let device = ComputeDevice::default_compiled().burn_device().unwrap().autodiff();
     device.seed(3);
     let (n, j) = (64usize, 4usize);
     let points: Vec<[f32; 3]> = (0..n).map(|i| [i as f32 / n as f32, (i % 7) as f32 / 7.0, 0.5]).collect();

@@ -99,7 +99,7 @@ pub fn subject_box(views: &[View], joints: &[Vec3], frame: u32, tolerance: usize
 }
 
 /// Views none of whose pixels look at the box: they cannot constrain the hull.
-pub fn views_missing_box<'a>(views: &'a [View], lo: Vec3, hi: Vec3) -> Vec<&'a str> {
+pub fn views_missing_box(views: &[View], lo: Vec3, hi: Vec3) -> Vec<&str> {
     views
         .iter()
         .filter(|v| {

@@ -121,7 +121,7 @@ impl Skeleton {
         let up = up.normalize();
         let rest = self.rest_rotations[0];
         let world_delta = rest * axis_angle_to_quat(pose.rotations[0]) * rest.inverse();
-        let axis_part = Vec3::from(world_delta.xyz()).dot(up) * up;
+        let axis_part = world_delta.xyz().dot(up) * up;
         let twist = Quat::from_xyzw(axis_part.x, axis_part.y, axis_part.z, world_delta.w);
         let yaw = if twist.length_squared() < 1e-12 { Quat::IDENTITY } else { twist.normalize() };
         let without_yaw = yaw.inverse() * world_delta;

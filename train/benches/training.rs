@@ -22,7 +22,7 @@ fn main() {
         resume: false,
         variant: Variant::Full,
         views: None,
-        device: ComputeDevice::Ndarray,
+        device: ComputeDevice::default_compiled(),
         key: KeyOptions::default(),
         progress: true,
         cache_bytes: 2 << 30,

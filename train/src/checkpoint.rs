@@ -4,6 +4,7 @@
 //! at any moment (even by SIGKILL) leaves a complete `checkpoint/` or `checkpoint.old/`
 //! behind, so `--resume` loses at most one interval.
 
+use anyhow::Context;
 use std::path::{Path, PathBuf};
 
 use burn::optim::ModuleOptimizer;
@@ -11,8 +12,11 @@ use serde::{Deserialize, Serialize};
 use vinecs_models::burn;
 
 use crate::model::CharacterModel;
-use crate::run_dir::{RunDir, write_atomically, write_json};
-use crate::trainer::{LossRecord, Stage};
+use vinecs_datasets::error::{read_json, write_atomically, write_json};
+
+use crate::objective::LossRecord;
+use crate::run_dir::RunDir;
+use crate::trainer::Stage;
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct CheckpointState {
@@ -38,7 +42,7 @@ pub fn losses_csv(records: &[LossRecord]) -> String {
 }
 
 pub fn parse_losses_csv(path: &Path) -> anyhow::Result<Vec<LossRecord>> {
-    let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
     text.lines()
         .enumerate()
         .skip(1)
@@ -64,10 +68,10 @@ pub fn save(
         std::fs::remove_dir_all(&partial)?;
     }
     std::fs::create_dir_all(&partial)?;
-    model.save(&partial).map_err(|e| anyhow::anyhow!("{}: cannot write the networks: {e}", partial.display()))?;
+    model.save(&partial).with_context(|| format!("{}: cannot write the networks", partial.display()))?;
     optimizer
         .save(partial.join(OPTIMIZER))
-        .map_err(|e| anyhow::anyhow!("{}: cannot write the optimiser state: {e}", partial.display()))?;
+        .with_context(|| format!("{}: cannot write the optimiser state", partial.display()))?;
     write_atomically(&partial.join(LOSSES), losses_csv(losses).as_bytes())?;
     write_json(&partial.join(STATE), state)?;
     if target.exists() {
@@ -97,11 +101,11 @@ pub struct Restored {
 }
 
 pub fn load(dir: &Path, model: CharacterModel, optimizer: ModuleOptimizer) -> anyhow::Result<Restored> {
-    let state: CheckpointState = crate::run_dir::read_json(&dir.join(STATE))?;
-    let model = model.load(dir).map_err(|e| anyhow::anyhow!("{}: cannot read the networks: {e}", dir.display()))?;
+    let state: CheckpointState = read_json(&dir.join(STATE))?;
+    let model = model.load(dir)?;
     let optimizer = optimizer
         .load(dir.join(OPTIMIZER))
-        .map_err(|e| anyhow::anyhow!("{}: cannot read the optimiser state: {e}", dir.display()))?;
+        .with_context(|| format!("{}: cannot read the optimiser state", dir.display()))?;
     let losses = parse_losses_csv(&dir.join(LOSSES))?;
     Ok(Restored { state, model, optimizer, losses })
 }

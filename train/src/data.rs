@@ -8,6 +8,7 @@ use std::sync::{Arc, Mutex};
 use glam::Affine3A;
 use vinecs::skeleton::Pose;
 use vinecs_datasets::{Capture, CaptureError, KeyOptions};
+use vinecs_models::burn::tensor::{Device, Tensor, TensorData};
 use vinecs_models::ops::SilhouetteTarget;
 
 /// Per frame: `G(theta) G(theta_c)^-1` as `[J, 3, 4]` row-major and the normalised pose.
@@ -26,6 +27,18 @@ pub fn affine_rows(t: &Affine3A) -> [f32; 12] {
         m.x_axis.x, m.y_axis.x, m.z_axis.x, c.x, m.x_axis.y, m.y_axis.y, m.z_axis.y, c.y, m.x_axis.z, m.y_axis.z,
         m.z_axis.z, c.z,
     ]
+}
+
+/// The network inputs of a batch of frames: skinning transforms `[B, J, 3, 4]` and normalised
+/// poses `[B, 3J]`.
+pub fn pose_tensors(frames: &[&FramePose], joints: usize, device: &Device) -> (Tensor<4>, Tensor<2>) {
+    let b = frames.len();
+    let transforms: Vec<f32> = frames.iter().flat_map(|f| f.transforms.iter().copied()).collect();
+    let normalized: Vec<f32> = frames.iter().flat_map(|f| f.normalized.iter().copied()).collect();
+    (
+        Tensor::from_data(TensorData::new(transforms, [b, joints, 3, 4]), device),
+        Tensor::from_data(TensorData::new(normalized, [b, 3 * joints]), device),
+    )
 }
 
 pub fn frame_pose(capture: &Capture, frame: u32, pose: &Pose) -> FramePose {
@@ -66,12 +79,15 @@ impl ViewData {
     }
 }
 
+type ViewMap = HashMap<(u32, usize), Arc<ViewData>>;
+
 /// Lazily loaded views, cached while their total size stays under `budget` bytes.
 pub struct ViewCache<'a> {
     capture: &'a Capture,
     key: KeyOptions,
     budget: usize,
-    cached: Mutex<(HashMap<(u32, usize), Arc<ViewData>>, usize)>,
+    /// The cached views by (frame, camera) and their total size in bytes.
+    cached: Mutex<(ViewMap, usize)>,
     /// Views already reported as having an empty mask.
     empty: Mutex<std::collections::HashSet<(u32, usize)>>,
 }

@@ -102,10 +102,10 @@ pub fn turntable(mesh: &TriMesh, colors: &[Vec3], up: Vec3, views: usize, size: 
 /// `losses.png`: each loss term, the stepped network's gradient norm and its relative update
 /// against the iteration (log scale), one panel per series that was ever non-zero, the four
 /// stages one after another on the x axis.
-pub fn plot_losses(records: &[crate::trainer::LossRecord], path: &std::path::Path) -> anyhow::Result<()> {
+pub fn plot_losses(records: &[crate::objective::LossRecord], path: &std::path::Path) -> anyhow::Result<()> {
     use plotters::prelude::*;
     crate::labels::ensure_font();
-    type Term = fn(&crate::trainer::LossRecord) -> f32;
+    type Term = fn(&crate::objective::LossRecord) -> f32;
     let terms: [(&str, Term); 9] = [
         ("silhouette", |r| r.silhouette),
         ("scan", |r| r.scan),
@@ -122,12 +122,12 @@ pub fn plot_losses(records: &[crate::trainer::LossRecord], path: &std::path::Pat
     let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
     root.fill(&WHITE)?;
     let panels = root.split_evenly((shown.len().max(1), 1));
-    let stages: Vec<(String, usize, usize)> = {
-        let mut spans: Vec<(String, usize, usize)> = Vec::new();
+    let stages: Vec<(crate::trainer::Stage, usize, usize)> = {
+        let mut spans: Vec<(crate::trainer::Stage, usize, usize)> = Vec::new();
         for (i, r) in records.iter().enumerate() {
             match spans.last_mut() {
                 Some(last) if last.0 == r.stage => last.2 = i,
-                _ => spans.push((r.stage.clone(), i, i)),
+                _ => spans.push((r.stage, i, i)),
             }
         }
         spans
@@ -157,7 +157,7 @@ pub fn plot_losses(records: &[crate::trainer::LossRecord], path: &std::path::Pat
             let shade = if k % 2 == 0 { RGBColor(240, 240, 250) } else { RGBColor(250, 245, 235) };
             chart.draw_series(std::iter::once(Rectangle::new([(*first, lo), (*last + 1, hi)], shade.filled())))?;
             chart.draw_series(std::iter::once(Text::new(
-                stage.clone(),
+                stage.name(),
                 (*first, hi / 1.15),
                 (crate::labels::FONT_FAMILY, 12),
             )))?;

@@ -9,6 +9,7 @@ pub mod figures;
 pub mod labels;
 pub mod losses;
 pub mod model;
+pub mod objective;
 pub mod prepare;
 pub mod probe;
 pub mod reconstruction_figure;

@@ -147,3 +147,87 @@ pub fn part_loss(weights: Tensor<3>, rigid: &RigidSet) -> Tensor<1> {
     let difference = weights.select(1, rigid.indices.clone()) - rigid.initial.clone();
     (difference.clone() * difference).sum() / (b * rigid.len) as f32
 }
+
+#[cfg(test)]
+mod tests {
+    use glam::Vec3;
+
+    use super::*;
+
+    fn device() -> Device {
+        vinecs_models::ComputeDevice::default_compiled().burn_device().unwrap()
+    }
+
+    fn value(t: Tensor<1>) -> f32 {
+        t.into_scalar::<f32>()
+    }
+
+    /// A tetrahedron: every vertex's one-ring is the other three.
+    fn tetrahedron(scale: f32) -> TriMesh {
+        let positions = [[1.0, 1.0, 1.0], [1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0]]
+            .map(|p| Vec3::from(p) * scale)
+            .to_vec();
+        TriMesh { positions, faces: vec![[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]], colors: None, normals: None }
+    }
+
+    fn posed(mesh: &TriMesh, device: &Device) -> Tensor<3> {
+        let values: Vec<f32> = mesh.positions.iter().flat_map(|p| p.to_array()).collect();
+        Tensor::from_data(TensorData::new(values, [1, mesh.positions.len(), 3]), device)
+    }
+
+    #[test]
+    fn rendering_loss_is_the_mean_absolute_colour_difference() {
+        let device = device();
+        let rendered = Tensor::<2>::from_floats([[0.5, 0.5, 0.5], [1.0, 0.0, 0.0]], &device);
+        let captured = Tensor::<2>::from_floats([[0.5, 0.25, 0.5], [0.0, 0.0, 0.5]], &device);
+        assert!((value(rendering_loss(rendered, captured)) - 1.75 / 6.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn laplacian_is_in_units_of_the_edge_length_and_zero_against_its_own_reference() {
+        let device = device();
+        let small = tetrahedron(1.0);
+        let laplacian = UniformLaplacian::new(&small, &device);
+        // delta_i = v_i - mean(others) = (4/3) v_i for a tetrahedron centred at the origin,
+        // |v_i|^2 = 3 and the edge length is 2 sqrt(2): (16/9 * 3) / 8 = 2/3.
+        assert!((laplacian.edge_length - 8f32.sqrt()).abs() < 1e-5);
+        let loss = value(laplacian_loss(posed(&small, &device), None, &laplacian));
+        assert!((loss - 2.0 / 3.0).abs() < 1e-5, "{loss}");
+        let big = tetrahedron(10.0);
+        let scaled = value(laplacian_loss(posed(&big, &device), None, &UniformLaplacian::new(&big, &device)));
+        assert!((scaled - loss).abs() < 1e-5, "the loss should not depend on the mesh's scale: {scaled} vs {loss}");
+        // The tensor form equals the host form, and a mesh against its own deltas scores zero.
+        let host: Vec<f32> = laplacian.apply_host(&small.positions).iter().flat_map(|d| d.to_array()).collect();
+        let tensor = laplacian.apply(posed(&small, &device)).into_data().try_into_vec::<f32>().unwrap();
+        assert!(host.iter().zip(&tensor).all(|(a, b)| (a - b).abs() < 1e-6));
+        let reference = Tensor::from_data(TensorData::new(host, [1, 4, 3]), &device);
+        assert!(value(laplacian_loss(posed(&small, &device), Some(reference), &laplacian)).abs() < 1e-10);
+    }
+
+    #[test]
+    fn geodesic_loss_charges_weight_by_the_cubed_relative_distance() {
+        let device = device();
+        // Two vertices, two joints: vertex 0 at distance 0 / 1 (of max 2) from the joints' sets,
+        // vertex 1 at 2 / 0.
+        let penalty = geodesic_penalty(&[vec![0.0, 2.0], vec![1.0, 0.0]], 2.0, &device);
+        let values = penalty.clone().into_data().try_into_vec::<f32>().unwrap();
+        assert_eq!(values, [0.0, 0.125, 1.0, 0.0]);
+        let own = Tensor::<3>::from_floats([[[1.0, 0.0], [0.0, 1.0]]], &device);
+        assert_eq!(value(geodesic_loss(own, penalty.clone())), 0.0);
+        let far = Tensor::<3>::from_floats([[[0.0, 1.0], [1.0, 0.0]]], &device);
+        assert!((value(geodesic_loss(far, penalty)) - (0.125 + 1.0) / 2.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn part_loss_is_zero_at_the_initial_weights_and_counts_rigid_vertices_only() {
+        let device = device();
+        let initial = [1.0, 0.0, 0.5, 0.5, 0.0, 1.0];
+        assert!(RigidSet::new(&[false, false, false], &initial, 2, &device).is_none());
+        let rigid = RigidSet::new(&[true, false, true], &initial, 2, &device).unwrap();
+        let at_initial = Tensor::<3>::from_data(TensorData::new(initial.to_vec(), [1, 3, 2]), &device);
+        assert_eq!(value(part_loss(at_initial, &rigid)), 0.0);
+        // Vertex 1 is not rigid and may change freely; vertex 0 moves 0.25 of its weight.
+        let moved = Tensor::<3>::from_floats([[[0.75, 0.25], [0.0, 1.0], [0.0, 1.0]]], &device);
+        assert!((value(part_loss(moved, &rigid)) - 2.0 * 0.0625 / 2.0).abs() < 1e-6);
+    }
+}

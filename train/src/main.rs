@@ -6,23 +6,17 @@
 //! cargo run --release --bin train -- [--data DIR] [--out DIR] [--config FILE] [--resume]
 //!     [--ablation static|no-rend|albedo-only|displacement] [--views K] [--device ndarray|wgpu]
 
+use std::ffi::OsStr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
+use clap::builder::{PossibleValue, TypedValueParser};
 use vinecs_datasets::{KeyOptions, default_capture};
 use vinecs_models::ComputeDevice;
 use vinecs_train::config::{Supervision, TrainConfig};
 use vinecs_train::model::Variant;
 use vinecs_train::run::{TrainOptions, run_training};
-
-#[derive(clap::ValueEnum, Clone, Copy, Debug)]
-enum Ablation {
-    Static,
-    NoRend,
-    AlbedoOnly,
-    Displacement,
-}
 
 #[derive(Parser, Debug)]
 #[command(about = "Train VINECS on a multi-view capture (default: the embedded CesiumMan capture)")]
@@ -41,12 +35,13 @@ struct Args {
     resume: bool,
     /// Train one of the ablation variants of Tab. 2 instead of the full method.
     #[arg(long, value_enum)]
-    ablation: Option<Ablation>,
+    ablation: Option<Variant>,
     /// Train on K cameras only, evenly spread over the capture's.
     #[arg(long)]
     views: Option<usize>,
-    /// Compute backend: ndarray (CPU) or wgpu (GPU, or Mesa's lavapipe on CPU-only machines).
-    #[arg(long, default_value_t = ComputeDevice::default_compiled())]
+    /// Compute backend: ndarray (CPU) or wgpu (GPU, or Mesa's lavapipe on CPU-only machines);
+    /// only the backends compiled into this build are offered.
+    #[arg(long, default_value_t = ComputeDevice::default_compiled(), value_parser = DeviceParser)]
     device: ComputeDevice,
     /// Colour-keying tolerance (RGB distance, 0-255) for captures without masks/.
     #[arg(long, default_value_t = KeyOptions::default().tolerance)]
@@ -65,19 +60,31 @@ struct Args {
     supervision: Option<Supervision>,
 }
 
+/// `--device`: parsed by `ComputeDevice`'s `FromStr` (which says how to build a backend that
+/// is missing), with only the compiled-in backends listed in `--help`.
+#[derive(Clone)]
+struct DeviceParser;
+
+impl TypedValueParser for DeviceParser {
+    type Value = ComputeDevice;
+
+    fn parse_ref(&self, _: &clap::Command, _: Option<&clap::Arg>, value: &OsStr) -> Result<ComputeDevice, clap::Error> {
+        let text = value.to_string_lossy();
+        text.parse().map_err(|e| clap::Error::raw(clap::error::ErrorKind::InvalidValue, format!("--device: {e}\n")))
+    }
+
+    fn possible_values(&self) -> Option<Box<dyn Iterator<Item = PossibleValue> + '_>> {
+        Some(Box::new(ComputeDevice::compiled().into_iter().map(|device| PossibleValue::new(device.name()))))
+    }
+}
+
 fn main() -> ExitCode {
     vinecs_datasets::cli::run_main(|| run(Args::parse()))
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
     let data = default_capture::data_or_default(args.data.as_deref(), true)?;
-    let variant = match args.ablation {
-        None => Variant::Full,
-        Some(Ablation::Static) => Variant::Static,
-        Some(Ablation::NoRend) => Variant::NoRend,
-        Some(Ablation::AlbedoOnly) => Variant::AlbedoOnly,
-        Some(Ablation::Displacement) => Variant::Displacement,
-    };
+    let variant = args.ablation.unwrap_or(Variant::Full);
     let out = args.out.unwrap_or_else(|| {
         PathBuf::from("runs").join(format!(
             "cesiumman{}",

@@ -18,12 +18,14 @@ use vinecs_models::ops::lbs;
 
 use crate::config::TrainConfig;
 use crate::trainer::step_module;
-use crate::update_stats::UpdateStats;
+use crate::update_stats::{ParameterSnapshot, UpdateStats};
 
 /// The variants of Tab. 2 (`full` is the paper's method).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Variant {
+    /// The paper's method (not an ablation: `train` without `--ablation`).
+    #[value(skip)]
     Full,
     /// Free per-vertex weights, the same in every pose.
     Static,
@@ -97,6 +99,15 @@ impl ModelSpec {
     }
 }
 
+/// `module`'s parameters read from the burnpack `file`, which must hold finite values.
+fn load_checked<M: Module>(module: M, file: &Path) -> anyhow::Result<M> {
+    let loaded = module.try_load_file(file).map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", file.display()))?;
+    if let Some((index, value)) = ParameterSnapshot::of(&loaded).first_non_finite() {
+        anyhow::bail!("{}: parameter {index} is {value}; expected finite numbers (a damaged file?)", file.display());
+    }
+    Ok(loaded)
+}
+
 /// The skinning model of a variant.
 #[derive(Debug, Clone)]
 pub enum Skinning {
@@ -115,20 +126,21 @@ pub struct QueryPoints {
 }
 
 impl QueryPoints {
-    /// Points `[N]` with their initial weights `[N, J]`.
+    /// Points `[N]` (a template's vertices, or any others) with their initial weights `[N, J]`.
     pub fn new(
-        points: &[[f32; 3]],
+        points: &[glam::Vec3],
         initial_weights: &[f32],
         joints: usize,
         encoding: &PositionalEncoding,
         device: &Device,
     ) -> QueryPoints {
         let n = points.len();
+        let points: Vec<[f32; 3]> = points.iter().map(|p| p.to_array()).collect();
         let positions = Tensor::from_data(TensorData::new(points.concat(), [n, 3]), device);
         let initial = Tensor::<2>::from_data(TensorData::new(initial_weights.to_vec(), [n, joints]), device);
         QueryPoints {
             positions,
-            encoded: encoding.encode(points, device),
+            encoded: encoding.encode(&points, device),
             prior: prior_logits(initial.clone()),
             initial,
         }
@@ -198,6 +210,19 @@ impl CharacterModel {
         (posed, weights)
     }
 
+    /// Eq. 4: the colour `[M, 3]` of canonical points `x [M, 3]` seen in poses `[M, 3J]` with
+    /// posed unit normals and view directions `[M, 3]`: AlbedoNet(x) * ShadowNet(x, pose,
+    /// normal, direction), or the albedo alone for the `albedo-only` variant.
+    pub fn colour(&self, x: Tensor<2>, poses: Tensor<2>, normals: Tensor<2>, directions: Tensor<2>) -> Tensor<2> {
+        let albedo = self.albedo.forward(self.spec.albedo_net.encoding.encode_tensor(x.clone()));
+        match &self.shadow {
+            Some(shadow) => {
+                albedo * shadow.forward(self.spec.shadow_net.encoding.encode_tensor(x), poses, normals, directions)
+            }
+            None => albedo,
+        }
+    }
+
     pub fn save(&self, dir: &Path) -> Result<(), burn::store::RecordError> {
         match &self.skinning {
             Skinning::Net(m) => m.clone().save_file(dir.join(SKINNING_FILE))?,
@@ -211,15 +236,18 @@ impl CharacterModel {
         Ok(())
     }
 
-    pub fn load(mut self, dir: &Path) -> Result<CharacterModel, burn::store::RecordError> {
+    /// The networks saved in `dir` by [`CharacterModel::save`], each file checked to hold
+    /// finite parameters of the shapes this model's spec gives.
+    pub fn load(mut self, dir: &Path) -> anyhow::Result<CharacterModel> {
+        let skinning = dir.join(SKINNING_FILE);
         self.skinning = match self.skinning {
-            Skinning::Net(m) => Skinning::Net(m.try_load_file(dir.join(SKINNING_FILE))?),
-            Skinning::Static(m) => Skinning::Static(m.try_load_file(dir.join(SKINNING_FILE))?),
-            Skinning::Displacement(m) => Skinning::Displacement(m.try_load_file(dir.join(SKINNING_FILE))?),
+            Skinning::Net(m) => Skinning::Net(load_checked(m, &skinning)?),
+            Skinning::Static(m) => Skinning::Static(load_checked(m, &skinning)?),
+            Skinning::Displacement(m) => Skinning::Displacement(load_checked(m, &skinning)?),
         };
-        self.albedo = self.albedo.try_load_file(dir.join(ALBEDO_FILE))?;
+        self.albedo = load_checked(self.albedo, &dir.join(ALBEDO_FILE))?;
         self.shadow = match self.shadow {
-            Some(shadow) => Some(shadow.try_load_file(dir.join(SHADOW_FILE))?),
+            Some(shadow) => Some(load_checked(shadow, &dir.join(SHADOW_FILE))?),
             None => None,
         };
         Ok(self)

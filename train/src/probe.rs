@@ -10,7 +10,8 @@ use vinecs_models::nets::StaticWeights;
 
 use crate::losses;
 use crate::model::{CharacterModel, ModelSpec, Skinning, Variant};
-use crate::trainer::{Stage, Trainer, scalar};
+use crate::objective::scalar;
+use crate::trainer::{Stage, Trainer};
 
 /// Mean loss terms over all training frames and cameras.
 #[derive(Clone, Debug, Default, Serialize, PartialEq)]
@@ -47,19 +48,7 @@ pub fn probe_losses(trainer: &Trainer, spec: &ModelSpec, weights: &[f32]) -> any
     let mut rng = crate::sampling::iteration_rng(0, 0, 0);
     for batch in frames.chunks(trainer.config.frames_per_iteration.max(1)) {
         let (_, record) = trainer.losses(&model, Stage::Skinning, batch, &views, &mut rng)?;
-        let b = batch.len();
-        let j = trainer.character.joints;
-        let transforms = Tensor::<4>::from_data(
-            TensorData::new(
-                batch.iter().flat_map(|f| f.transforms.iter().copied()).collect::<Vec<f32>>(),
-                [b, j, 3, 4],
-            ),
-            &trainer.device,
-        );
-        let poses = Tensor::<2>::from_data(
-            TensorData::new(batch.iter().flat_map(|f| f.normalized.iter().copied()).collect::<Vec<f32>>(), [b, 3 * j]),
-            &trainer.device,
-        );
+        let (transforms, poses) = crate::data::pose_tensors(batch, trainer.character.joints, &trainer.device);
         let (posed, _) = model.pose(&trainer.points, transforms, poses);
         let plain = scalar(&losses::laplacian_loss(posed.clone(), None, &trainer.laplacian));
         let relative =

@@ -1,24 +1,25 @@
 //! A whole training run: the run directory, character preparation, the four stages with
 //! progress bars and checkpoints, and the final records.
 
+use anyhow::Context;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
+use vinecs_datasets::error::{read_json, write_atomically, write_json};
 use vinecs_datasets::{Capture, KeyOptions};
 use vinecs_models::ComputeDevice;
+use vinecs_models::burn::optim::ModuleOptimizer;
 
 use crate::character::TrainingCharacter;
 use crate::checkpoint::{self, CheckpointState};
 use crate::config::{Supervision, TrainConfig};
 use crate::data::ViewCache;
 use crate::model::{CharacterModel, ModelSpec, Variant};
+use crate::objective::LossRecord;
 use crate::prepare::{PrepareOptions, prepare};
-use crate::run_dir::{
-    RunDir, RunInfo, StageSummary, TrainSummary, capture_fingerprint, check_same_capture, read_json, write_atomically,
-    write_json,
-};
-use crate::trainer::{LossRecord, STAGES, Stage, Trainer, new_optimizer};
+use crate::run_dir::{RunDir, RunInfo, StageSummary, TrainSummary, capture_fingerprint, check_same_capture};
+use crate::trainer::{STAGES, Stage, Trainer, new_optimizer};
 
 pub struct TrainOptions {
     pub data: PathBuf,
@@ -52,7 +53,7 @@ impl TrainOptions {
             resume: false,
             variant: Variant::Full,
             views: None,
-            device: ComputeDevice::Ndarray,
+            device: ComputeDevice::default_compiled(),
             key: KeyOptions::default(),
             progress: false,
             cache_bytes: 1 << 30,
@@ -71,76 +72,144 @@ fn is_empty_dir(path: &Path) -> bool {
     std::fs::read_dir(path).map(|mut d| d.next().is_none()).unwrap_or(true)
 }
 
+/// Trains (or, with `options.resume`, continues) a run: the run folder, the prepared
+/// character, the four stages with checkpoints, and the final networks and records.
 pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
     let capture = Capture::open(&options.data)?;
     let run = RunDir::new(&options.out);
+    let (config, info) =
+        if options.resume { reopen_run(options, &run, &capture)? } else { start_run(options, &run, &capture)? };
+    if options.resume && run.is_complete() {
+        tracing::info!("{}: training is already complete", run.root.display());
+        return Ok(read_json(&run.summary())?);
+    }
     let j = capture.skeleton.len();
-    let (config, info) = if options.resume {
-        anyhow::ensure!(
-            run.config().exists(),
-            "{}: no run to resume here (config.toml missing); start one without --resume",
+    let character = read_character(&run, &capture)?;
+    let cameras = training_cameras(&info, &capture)?;
+
+    let device = options.device.burn_device()?.autodiff();
+    device.seed(config.seed);
+    let spec = ModelSpec::new(&config, options.variant, &character.template, j);
+    write_json(&run.model(), &spec)?;
+    let views = ViewCache::new(&capture, options.key, options.cache_bytes);
+    let mut trainer =
+        Trainer::new(&config, device.clone(), &character, &capture, cameras, &views, &spec.skin_net.encoding);
+    if config.supervision == Supervision::Scans {
+        let scans = crate::scans::Scans::load(&capture, &capture.subject.train)?;
+        tracing::info!("scan supervision: {} training scans", scans.len());
+        trainer.scans = Some(scans);
+    }
+    let points = trainer.points.clone();
+
+    let mut progress = Progress {
+        model: CharacterModel::new(spec, &points, &device),
+        optimizer: new_optimizer(),
+        state: CheckpointState { stage: Stage::Skinning, next_iteration: 0, stage_seconds: [0.0; 4] },
+        losses: Vec::new(),
+    };
+    let mut resumed = false;
+    if options.resume
+        && let Some(dir) = checkpoint::latest(&run)
+    {
+        let restored = checkpoint::load(&dir, progress.model, progress.optimizer)?;
+        progress = Progress {
+            model: restored.model,
+            optimizer: restored.optimizer,
+            state: restored.state,
+            losses: restored.losses,
+        };
+        resumed = true;
+        tracing::info!("resuming at stage {} iteration {}", progress.state.stage.name(), progress.state.next_iteration);
+    }
+
+    for stage in STAGES.into_iter().skip(progress.state.stage.index()) {
+        train_stage(&trainer, &run, options, stage, &mut progress)?;
+    }
+    finish_run(&run, options, &config, progress, resumed)
+}
+
+/// What training has reached: the networks, their optimiser, where in the schedule, and
+/// every iteration's losses so far.
+struct Progress {
+    model: CharacterModel,
+    optimizer: ModuleOptimizer,
+    state: CheckpointState,
+    losses: Vec<LossRecord>,
+}
+
+/// A run to resume: its own configuration and run record, checked against the capture and
+/// the options.
+fn reopen_run(options: &TrainOptions, run: &RunDir, capture: &Capture) -> anyhow::Result<(TrainConfig, RunInfo)> {
+    anyhow::ensure!(
+        run.config().exists(),
+        "{}: no run to resume here (config.toml missing); start one without --resume",
+        run.root.display()
+    );
+    let config = TrainConfig::read(&run.config())?;
+    if options.config_given && config != options.config {
+        anyhow::bail!(
+            "{}: the run was started with another configuration; resume without --config, or start a new run",
+            run.config().display()
+        );
+    }
+    let info: RunInfo = read_json(&run.info())?;
+    check_same_capture(&info, &run.info(), capture)?;
+    anyhow::ensure!(
+        info.variant == options.variant,
+        "{}: the run trains variant `{}`, not `{}`",
+        run.info().display(),
+        info.variant.name(),
+        options.variant.name()
+    );
+    Ok((config, info))
+}
+
+/// A new run: everything that can be refused is checked, and the character prepared, before
+/// the run folder gets its first file, so a refused run leaves nothing that blocks a retry.
+fn start_run(options: &TrainOptions, run: &RunDir, capture: &Capture) -> anyhow::Result<(TrainConfig, RunInfo)> {
+    if run.root.exists() && !is_empty_dir(&run.root) {
+        anyhow::bail!(
+            "{}: already exists and is not empty; continue it with --resume, or choose another --out",
             run.root.display()
         );
-        let config = TrainConfig::read(&run.config())?;
-        if options.config_given && config != options.config {
-            anyhow::bail!(
-                "{}: the run was started with another configuration; resume without --config, or start a new run",
-                run.config().display()
+    }
+    let cameras = match options.views {
+        Some(k) => {
+            anyhow::ensure!(
+                k >= 1 && k <= capture.cameras.len(),
+                "--views {k}: the capture has {} cameras",
+                capture.cameras.len()
             );
+            spread_cameras(capture.cameras.len(), k)
         }
-        let info: RunInfo = read_json(&run.info())?;
-        check_same_capture(&info, &run.info(), &capture)?;
-        anyhow::ensure!(
-            info.variant == options.variant,
-            "{}: the run trains variant `{}`, not `{}`",
-            run.info().display(),
-            info.variant.name(),
-            options.variant.name()
-        );
-        (config, info)
-    } else {
-        if run.root.exists() && !is_empty_dir(&run.root) {
-            anyhow::bail!(
-                "{}: already exists and is not empty; continue it with --resume, or choose another --out",
-                run.root.display()
-            );
-        }
-        // Everything that can be refused is checked, and the character prepared, before the
-        // run folder gets its first file: a refused run leaves nothing that blocks a retry.
-        let cameras = match options.views {
-            Some(k) => {
-                anyhow::ensure!(
-                    k >= 1 && k <= capture.cameras.len(),
-                    "--views {k}: the capture has {} cameras",
-                    capture.cameras.len()
-                );
-                spread_cameras(capture.cameras.len(), k)
-            }
-            None => (0..capture.cameras.len()).collect(),
-        };
-        let info = RunInfo {
-            capture: capture.root.clone(),
-            subject: capture.subject.name.clone(),
-            device: options.device.to_string(),
-            variant: options.variant,
-            cameras,
-            capture_fingerprint: capture_fingerprint(&capture),
-        };
-        tracing::info!("preparing the character ({} vertices)", options.config.vertices);
-        let prepare_options = PrepareOptions {
-            vertices: options.config.vertices,
-            initial_weights: options.initial_weights.clone(),
-            key: options.key,
-            ..PrepareOptions::default()
-        };
-        let prepared = prepare(&capture, &prepare_options)?;
-        std::fs::create_dir_all(&run.root)
-            .map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", run.root.display()))?;
-        prepared.write(&run.character(), &capture, &prepare_options)?;
-        write_atomically(&run.config(), options.config.to_toml().as_bytes())?;
-        write_json(&run.info(), &info)?;
-        (options.config.clone(), info)
+        None => (0..capture.cameras.len()).collect(),
     };
+    let info = RunInfo {
+        capture: capture.root.clone(),
+        subject: capture.subject.name.clone(),
+        device: options.device.to_string(),
+        variant: options.variant,
+        cameras,
+        capture_fingerprint: capture_fingerprint(capture),
+    };
+    tracing::info!("preparing the character ({} vertices)", options.config.vertices);
+    let prepare_options = PrepareOptions {
+        vertices: options.config.vertices,
+        initial_weights: options.initial_weights.clone(),
+        key: options.key,
+        ..PrepareOptions::default()
+    };
+    let prepared = prepare(capture, &prepare_options)?;
+    std::fs::create_dir_all(&run.root).with_context(|| format!("{}: cannot create", run.root.display()))?;
+    prepared.write(&run.character(), capture, &prepare_options)?;
+    write_atomically(&run.config(), options.config.to_toml().as_bytes())?;
+    write_json(&run.info(), &info)?;
+    Ok((options.config.clone(), info))
+}
+
+/// The prepared character of the run, checked against the capture's skeleton.
+fn read_character(run: &RunDir, capture: &Capture) -> anyhow::Result<TrainingCharacter> {
+    let j = capture.skeleton.len();
     let character = TrainingCharacter::read(&run.character(), j)?;
     let names: Vec<String> = capture.skeleton.joints.iter().map(|j| j.name.clone()).collect();
     anyhow::ensure!(
@@ -150,7 +219,11 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
         character.summary.joints,
         names
     );
+    Ok(character)
+}
 
+/// The run's training cameras, all of one image size, and a non-empty train split.
+fn training_cameras(info: &RunInfo, capture: &Capture) -> anyhow::Result<Vec<(usize, vinecs::Camera)>> {
     let cameras: Vec<(usize, vinecs::Camera)> = info.cameras.iter().map(|&c| (c, capture.cameras[c].clone())).collect();
     let (width, height) = (cameras[0].1.width as usize, cameras[0].1.height as usize);
     if let Some((_, odd)) = cameras.iter().find(|(_, c)| (c.width as usize, c.height as usize) != (width, height)) {
@@ -167,94 +240,82 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
         "{}: the train split is empty",
         capture.root.join("subject.json").display()
     );
+    Ok(cameras)
+}
 
-    let device = options.device.burn_device()?.autodiff();
-    device.seed(config.seed);
-    let spec = ModelSpec::new(&config, options.variant, &character.template, j);
-    write_json(&run.model(), &spec)?;
-    let views = ViewCache::new(&capture, options.key, options.cache_bytes);
-    let mut trainer =
-        Trainer::new(&config, device.clone(), &character, &capture, cameras, &views, &spec.skin_net.encoding);
-    if config.supervision == Supervision::Scans {
-        let scans = crate::scans::Scans::load(&capture, &capture.subject.train)?;
-        tracing::info!("scan supervision: {} training scans", scans.len());
-        trainer.scans = Some(scans);
+/// The iterations of `stage` still to run, with a progress bar and a checkpoint every
+/// `checkpoint_every` iterations and at the end.
+fn train_stage(
+    trainer: &Trainer,
+    run: &RunDir,
+    options: &TrainOptions,
+    stage: Stage,
+    progress: &mut Progress,
+) -> anyhow::Result<()> {
+    let config = trainer.config;
+    let iterations = stage.config(config).iterations;
+    let first = if stage == progress.state.stage { progress.state.next_iteration } else { 0 };
+    if stage != progress.state.stage {
+        progress.optimizer = new_optimizer();
+        progress.state = CheckpointState { stage, next_iteration: 0, ..progress.state };
     }
-    let points = trainer.points.clone();
-
-    let mut model = CharacterModel::new(spec, &points, &device);
-    let mut optimizer = new_optimizer();
-    let mut state = CheckpointState { stage: Stage::Skinning, next_iteration: 0, stage_seconds: [0.0; 4] };
-    let mut losses: Vec<LossRecord> = Vec::new();
-    let mut resumed = false;
-    if options.resume {
-        if run.is_complete() {
-            tracing::info!("{}: training is already complete", run.root.display());
-            return read_json(&run.summary());
-        }
-        if let Some(dir) = checkpoint::latest(&run) {
-            let restored = checkpoint::load(&dir, model, optimizer)?;
-            (model, optimizer, state, losses) = (restored.model, restored.optimizer, restored.state, restored.losses);
-            resumed = true;
-            tracing::info!("resuming at stage {} iteration {}", state.stage.name(), state.next_iteration);
-        }
+    if !stage.runs_for(options.variant, config.supervision) || first >= iterations {
+        return Ok(());
     }
-
-    for stage in STAGES.into_iter().skip(state.stage.index()) {
-        let iterations = stage.config(&config).iterations;
-        let first = if stage == state.stage { state.next_iteration } else { 0 };
-        if stage != state.stage {
-            optimizer = new_optimizer();
-            state = CheckpointState { stage, next_iteration: 0, ..state };
-        }
-        if !stage.runs_for(options.variant, config.supervision) || first >= iterations {
-            continue;
-        }
-        if stage.active_terms(&config, options.variant).is_empty() {
-            tracing::warn!(
-                "stage {}: every loss term it optimises has weight 0 in the configuration ([losses]); stage skipped",
-                stage.name()
-            );
-            continue;
-        }
-        let bar = if options.progress { ProgressBar::new(iterations as u64) } else { ProgressBar::hidden() };
-        bar.set_style(
-            ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} {per_sec} ETA {eta} {msg}")?
-                .progress_chars("=> "),
+    if stage.active_terms(config, options.variant).is_empty() {
+        tracing::warn!(
+            "stage {}: every loss term it optimises has weight 0 in the configuration ([losses]); stage skipped",
+            stage.name()
         );
-        bar.set_prefix(stage.name());
-        bar.set_position(first as u64);
-        bar.reset_eta();
-        let mut clock = Instant::now();
-        for iteration in first..iterations {
-            let record = trainer.step(&mut model, &mut optimizer, stage, iteration)?;
-            bar.set_message(format!(
-                "sil {:.2e} rend {:.3} lap {:.2e} geo {:.2e} part {:.2e}",
-                record.silhouette, record.rendering, record.laplacian, record.geodesic, record.part
-            ));
-            bar.inc(1);
-            losses.push(record);
-            let done = iteration + 1;
-            if done % config.checkpoint_every == 0 || done == iterations {
-                state.stage_seconds[stage.index()] += clock.elapsed().as_secs_f64();
-                clock = Instant::now();
-                state.next_iteration = done;
-                checkpoint::save(&run, &model, &optimizer, &state, &losses)?;
-            }
-        }
-        bar.finish_and_clear();
-        let last = losses.iter().rev().find(|r| r.stage == stage.name());
-        if let Some(r) = last {
-            println!(
-                "{:>10}: {iterations} iterations in {:.1} s, final total loss {:.4e}",
-                stage.name(),
-                state.stage_seconds[stage.index()],
-                r.total
-            );
+        return Ok(());
+    }
+    let bar = if options.progress { ProgressBar::new(iterations as u64) } else { ProgressBar::hidden() };
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} {per_sec} ETA {eta} {msg}")?
+            .progress_chars("=> "),
+    );
+    bar.set_prefix(stage.name());
+    bar.set_position(first as u64);
+    bar.reset_eta();
+    let mut clock = Instant::now();
+    for iteration in first..iterations {
+        let record = trainer.step(&mut progress.model, &mut progress.optimizer, stage, iteration)?;
+        bar.set_message(format!(
+            "sil {:.2e} rend {:.3} lap {:.2e} geo {:.2e} part {:.2e}",
+            record.silhouette, record.rendering, record.laplacian, record.geodesic, record.part
+        ));
+        bar.inc(1);
+        progress.losses.push(record);
+        let done = iteration + 1;
+        if done % config.checkpoint_every == 0 || done == iterations {
+            progress.state.stage_seconds[stage.index()] += clock.elapsed().as_secs_f64();
+            clock = Instant::now();
+            progress.state.next_iteration = done;
+            checkpoint::save(run, &progress.model, &progress.optimizer, &progress.state, &progress.losses)?;
         }
     }
+    bar.finish_and_clear();
+    if let Some(r) = progress.losses.iter().rev().find(|r| r.stage == stage) {
+        println!(
+            "{:>10}: {iterations} iterations in {:.1} s, final total loss {:.4e}",
+            stage.name(),
+            progress.state.stage_seconds[stage.index()],
+            r.total
+        );
+    }
+    Ok(())
+}
 
-    model.save(&run.root).map_err(|e| anyhow::anyhow!("{}: cannot write the networks: {e}", run.root.display()))?;
+/// The final networks, `losses.csv`, `losses.png` and `train_summary.json`.
+fn finish_run(
+    run: &RunDir,
+    options: &TrainOptions,
+    config: &TrainConfig,
+    progress: Progress,
+    resumed: bool,
+) -> anyhow::Result<TrainSummary> {
+    let Progress { model, state, losses, .. } = progress;
+    model.save(&run.root).with_context(|| format!("{}: cannot write the networks", run.root.display()))?;
     write_atomically(&run.losses_csv(), checkpoint::losses_csv(&losses).as_bytes())?;
     crate::figures::plot_losses(&losses, &run.losses_png())?;
     let stages: Vec<StageSummary> = STAGES
@@ -262,9 +323,9 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
         .filter(|s| s.runs_for(options.variant, config.supervision))
         .map(|s| StageSummary {
             name: s.name().to_string(),
-            iterations: losses.iter().filter(|r| r.stage == s.name()).count(),
+            iterations: losses.iter().filter(|r| r.stage == *s).count(),
             seconds: state.stage_seconds[s.index()],
-            final_losses: losses.iter().rev().find(|r| r.stage == s.name()).cloned(),
+            final_losses: losses.iter().rev().find(|r| r.stage == *s).cloned(),
         })
         .collect();
     let summary = TrainSummary {

@@ -83,7 +83,7 @@ pub struct StageSummary {
     pub name: String,
     pub iterations: usize,
     pub seconds: f64,
-    pub final_losses: Option<crate::trainer::LossRecord>,
+    pub final_losses: Option<crate::objective::LossRecord>,
 }
 
 /// `train_summary.json`.
@@ -129,21 +129,4 @@ impl RunDir {
     pub fn is_complete(&self) -> bool {
         self.summary().exists()
     }
-}
-
-/// Writes `contents` to `path` through a temporary sibling and a rename, so that a reader
-/// (or a killed writer) never sees half a file.
-pub fn write_atomically(path: &Path, contents: &[u8]) -> std::io::Result<()> {
-    let partial = path.with_extension("partial");
-    std::fs::write(&partial, contents)?;
-    std::fs::rename(&partial, path)
-}
-
-pub fn write_json<T: Serialize>(path: &Path, value: &T) -> std::io::Result<()> {
-    write_atomically(path, serde_json::to_string_pretty(value).expect("serialisable").as_bytes())
-}
-
-pub fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> anyhow::Result<T> {
-    let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
-    serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: invalid: {e}", path.display()))
 }

@@ -20,9 +20,10 @@ use vinecs_models::projection::CameraTensors;
 
 use crate::character::TrainingCharacter;
 use crate::config::{LaplacianReference, StageConfig, Supervision, TrainConfig};
-use crate::data::{FramePose, ViewCache};
+use crate::data::{FramePose, ViewCache, pose_tensors};
 use crate::losses::{self, RigidSet, UniformLaplacian};
 use crate::model::{CharacterModel, QueryPoints, Skinning, Variant};
+use crate::objective::{LossRecord, LossTerm, Objective};
 use crate::sampling::{distinct, iteration_rng};
 use crate::update_stats::{ParameterSnapshot, UpdateStats, gradient_norm};
 
@@ -30,9 +31,10 @@ use crate::update_stats::{ParameterSnapshot, UpdateStats, gradient_norm};
 pub const NEAR: f32 = 0.05;
 pub const FAR: f32 = 100.0;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Stage {
+    #[default]
     Skinning,
     Albedo,
     Shadow,
@@ -49,6 +51,11 @@ impl Stage {
             Stage::Shadow => "shadow",
             Stage::Refinement => "refinement",
         }
+    }
+
+    /// The stage called `name` (as in `losses.csv` and `run.json`).
+    pub fn from_name(name: &str) -> Option<Stage> {
+        STAGES.into_iter().find(|s| s.name() == name)
     }
 
     pub fn index(self) -> usize {
@@ -119,66 +126,23 @@ impl Stage {
     }
 }
 
-/// Loss terms of one iteration (unweighted) and their weighted total.
-#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct LossRecord {
-    pub stage: String,
-    pub iteration: usize,
-    pub silhouette: f32,
-    /// Scan supervision (`--supervision scans`), cm^2.
-    pub scan: f32,
-    pub rendering: f32,
-    pub laplacian: f32,
-    pub geodesic: f32,
-    pub part: f32,
-    pub total: f32,
-    /// Norm of the stepped network's gradient of `total`.
-    pub gradient_norm: f32,
-    /// `|theta_after - theta_before| / |theta_before|` of the stepped network.
-    pub update_ratio: f32,
-}
-
-impl LossRecord {
-    pub const CSV_HEADER: &'static str =
-        "stage,iteration,silhouette,scan,rendering,laplacian,geodesic,part,total,gradient_norm,update_ratio";
-
-    pub fn csv_row(&self) -> String {
-        format!(
-            "{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
-            self.stage,
-            self.iteration,
-            self.silhouette,
-            self.scan,
-            self.rendering,
-            self.laplacian,
-            self.geodesic,
-            self.part,
-            self.total,
-            self.gradient_norm,
-            self.update_ratio
-        )
-    }
-
-    pub fn parse_csv_row(line: &str) -> Option<LossRecord> {
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 11 {
-            return None;
-        }
-        let n = |i: usize| f[i].parse::<f32>().ok();
-        Some(LossRecord {
-            stage: f[0].to_string(),
-            iteration: f[1].parse().ok()?,
-            silhouette: n(2)?,
-            scan: n(3)?,
-            rendering: n(4)?,
-            laplacian: n(5)?,
-            geodesic: n(6)?,
-            part: n(7)?,
-            total: n(8)?,
-            gradient_norm: n(9)?,
-            update_ratio: n(10)?,
-        })
-    }
+/// A batch of frames posed and rasterised in the sampled views; views are pose-major
+/// (`b * K + k`).
+struct PosedBatch<'a> {
+    /// `[B, N, 3]`.
+    posed: Tensor<3>,
+    /// `[B, N, J]`.
+    skin_weights: Tensor<3>,
+    /// Normalised poses `[B, 3J]`.
+    poses: Tensor<2>,
+    /// `[B K, N, 4]`.
+    clip: Tensor<3>,
+    /// `[B K, H, W, 4]`.
+    raster: Tensor<4>,
+    /// The `K` cameras.
+    cameras: Vec<&'a Camera>,
+    /// Silhouette target and image of each of the `B K` views.
+    views: Vec<Arc<crate::data::ViewData>>,
 }
 
 /// Constants of a training run on one device.
@@ -238,10 +202,9 @@ impl<'a> Trainer<'a> {
     ) -> Trainer<'a> {
         let j = character.joints;
         let (width, height) = (cameras[0].1.width as usize, cameras[0].1.height as usize);
-        let positions: Vec<[f32; 3]> = character.template.positions.iter().map(|p| p.to_array()).collect();
         Trainer {
             config,
-            points: QueryPoints::new(&positions, &character.weights, j, encoding, &device),
+            points: QueryPoints::new(&character.template.positions, &character.weights, j, encoding, &device),
             topology: Topology::new(character.template.faces.clone()),
             laplacian: UniformLaplacian::new(&character.template, &device),
             geodesic_penalty: losses::geodesic_penalty(&character.geodesic, character.max_geodesic, &device),
@@ -338,82 +301,64 @@ impl<'a> Trainer<'a> {
     ) -> anyhow::Result<(Tensor<1>, LossRecord)> {
         let config = self.config;
         let weights = &config.losses;
-        let (b, j) = (frames.len(), self.character.joints);
         let device = &self.device;
-
-        let transforms = Tensor::<4>::from_data(
-            TensorData::new(
-                frames.iter().flat_map(|f| f.transforms.iter().copied()).collect::<Vec<f32>>(),
-                [b, j, 3, 4],
-            ),
-            device,
-        );
-        let poses = Tensor::<2>::from_data(
-            TensorData::new(frames.iter().flat_map(|f| f.normalized.iter().copied()).collect::<Vec<f32>>(), [b, 3 * j]),
-            device,
-        );
+        let (transforms, poses) = pose_tensors(frames, self.character.joints, device);
         let (mut posed, skin_weights) = model.pose(&self.points, transforms, poses.clone());
         if !stage.trains_skinning() {
             posed = posed.detach();
         }
-        let cams: Vec<&Camera> = views.iter().map(|(_, c)| c).collect();
-        let clip = CameraTensors::new(&cams, NEAR, FAR, device).clip(posed.clone());
+        let cameras: Vec<&Camera> = views.iter().map(|(_, c)| c).collect();
+        let clip = CameraTensors::new(&cameras, NEAR, FAR, device).clip(posed.clone());
         let raster = rasterize(clip.clone(), &self.topology, self.height, self.width);
-
-        let mut record = LossRecord { stage: stage.name().to_string(), ..LossRecord::default() };
-        let mut total = Tensor::<1>::zeros([1], device);
         let view_data: Vec<_> = frames
             .iter()
             .flat_map(|f| views.iter().map(move |(c, _)| (f.frame, *c)))
             .map(|(f, c)| self.views.get(f, c))
             .collect::<Result<_, _>>()?;
+        let batch = PosedBatch { posed, skin_weights, poses, clip, raster, cameras, views: view_data };
 
+        let mut objective = Objective::new(stage, device);
+        let variant = model.spec.variant;
         if stage.trains_skinning() {
             if let Some(scans) = &self.scans {
                 let frame_ids: Vec<u32> = frames.iter().map(|f| f.frame).collect();
-                let l = crate::scans::scan_loss(posed.clone(), &frame_ids, scans, &self.character.template, device)?;
-                record.scan = scalar(&l);
-                total = total + l * weights.scan;
+                let l =
+                    crate::scans::scan_loss(batch.posed.clone(), &frame_ids, scans, &self.character.template, device)?;
+                objective.add(LossTerm::Scan, l, weights.scan);
             } else if weights.silhouette > 0.0 {
                 let targets = Arc::new(SilhouetteTargets {
-                    views: view_data.iter().map(|v| v.target.clone()).collect(),
+                    views: batch.views.iter().map(|v| v.target.clone()).collect(),
                     radius: config.silhouette_radius * self.height as f32,
                     data_to_model_weight: config.silhouette_data_to_model,
                 });
-                let l = silhouette_loss(clip.clone(), raster.clone(), &self.topology, &targets);
-                record.silhouette = scalar(&l);
-                total = total + l * weights.silhouette;
+                let l = silhouette_loss(batch.clip.clone(), batch.raster.clone(), &self.topology, &targets);
+                objective.add(LossTerm::Silhouette, l, weights.silhouette);
             }
             if weights.laplacian > 0.0 {
                 let reference = match config.laplacian_reference {
                     LaplacianReference::Initial => Some(self.reference_deltas(frames)),
                     LaplacianReference::None => None,
                 };
-                let l = losses::laplacian_loss(posed.clone(), reference, &self.laplacian);
-                record.laplacian = scalar(&l);
-                total = total + l * weights.laplacian;
+                let l = losses::laplacian_loss(batch.posed.clone(), reference, &self.laplacian);
+                objective.add(LossTerm::Laplacian, l, weights.laplacian);
             }
-            if weights.geodesic > 0.0 && model.spec.variant != Variant::Displacement {
-                let l = losses::geodesic_loss(skin_weights.clone(), self.geodesic_penalty.clone());
-                record.geodesic = scalar(&l);
-                total = total + l * weights.geodesic;
+            // Displacements keep the initial weights, which these two terms would not move.
+            if weights.geodesic > 0.0 && variant != Variant::Displacement {
+                let l = losses::geodesic_loss(batch.skin_weights.clone(), self.geodesic_penalty.clone());
+                objective.add(LossTerm::Geodesic, l, weights.geodesic);
             }
-            if let (true, Some(rigid)) =
-                (weights.part > 0.0 && model.spec.variant != Variant::Displacement, &self.rigid)
-            {
-                let l = losses::part_loss(skin_weights.clone(), rigid);
-                record.part = scalar(&l);
-                total = total + l * weights.part;
+            if let (true, Some(rigid)) = (weights.part > 0.0 && variant != Variant::Displacement, &self.rigid) {
+                let l = losses::part_loss(batch.skin_weights.clone(), rigid);
+                objective.add(LossTerm::Part, l, weights.part);
             }
         }
-        if stage.uses_rendering(model.spec.variant, config.supervision) && weights.rendering > 0.0 {
-            let l = self.rendering(model, &posed, clip, raster, poses, &view_data, &cams, rng)?;
-            record.rendering = scalar(&l);
+        if stage.uses_rendering(variant, config.supervision) && weights.rendering > 0.0 {
+            let l = self.rendering(model, &batch, rng)?;
             // The appearance stages optimise the rendering loss alone, at unit weight.
-            total = total + if stage.trains_skinning() { l * weights.rendering } else { l };
+            let weight = if stage.trains_skinning() { weights.rendering } else { 1.0 };
+            objective.add(LossTerm::Rendering, l, weight);
         }
-        record.total = scalar(&total);
-        Ok((total, record))
+        Ok(objective.finish())
     }
 
     /// Laplacian coordinates `[B, N, 3]` of the frames skinned with the initial weights.
@@ -433,34 +378,28 @@ impl<'a> Trainer<'a> {
         Tensor::from_data(TensorData::new(values, [frames.len(), n, 3]), &self.device)
     }
 
-    /// Eq. 4-5 at sampled foreground pixels covered by the model: the pixels' canonical
-    /// points (interpolated, so differentiable in the posed geometry), AlbedoNet times
-    /// ShadowNet against the captured colours. Views are pose-major (`b * K + k`).
-    #[allow(clippy::too_many_arguments)]
+    /// Eq. 5 at sampled foreground pixels covered by the model: the pixels' canonical points
+    /// (interpolated, so differentiable in the posed geometry) coloured by Eq. 4 against the
+    /// captured colours.
     fn rendering(
         &self,
         model: &CharacterModel,
-        posed: &Tensor<3>,
-        clip: Tensor<3>,
-        raster: Tensor<4>,
-        poses: Tensor<2>,
-        view_data: &[Arc<crate::data::ViewData>],
-        cams: &[&Camera],
+        batch: &PosedBatch<'_>,
         rng: &mut impl rand::Rng,
     ) -> anyhow::Result<Tensor<1>> {
         let (h, w, n) = (self.height, self.width, self.character.template.vertex_count());
-        let (b, k) = (poses.dims()[0], cams.len());
+        let (b, k) = (batch.poses.dims()[0], batch.cameras.len());
         let v = b * k;
         let device = &self.device;
-        let raster_values = read(raster.clone())?;
-        let posed_values = read(posed.clone().detach())?;
+        let raster_values = read(batch.raster.clone())?;
+        let posed_values = read(batch.posed.clone().detach())?;
         // Host constants per view: posed normals and unit directions from the camera.
         let mut constants = Vec::with_capacity(v * n * 6);
         for pose in 0..b {
             let points: Vec<Vec3> =
                 posed_values[pose * n * 3..][..n * 3].chunks(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
             let normals = self.character.template.vertex_normals_of(&points);
-            for cam in cams {
+            for cam in &batch.cameras {
                 let centre = cam.centre();
                 for (p, normal) in points.iter().zip(&normals) {
                     constants.extend_from_slice(&normal.to_array());
@@ -473,7 +412,7 @@ impl<'a> Trainer<'a> {
         let mut pose_index = Vec::new();
         let mut colours = Vec::new();
         for view in 0..v {
-            let data = &view_data[view];
+            let data = &batch.views[view];
             let ids = &raster_values[view * h * w * 4..][..h * w * 4];
             let candidates: Vec<usize> =
                 (0..h * w).filter(|&p| ids[p * 4 + 3] > 0.0 && data.is_foreground(p)).collect();
@@ -491,20 +430,15 @@ impl<'a> Trainer<'a> {
         let canonical = self.points.positions.clone().reshape([1, n, 3]).repeat_dim(0, v);
         let attributes =
             Tensor::cat(vec![canonical, Tensor::from_data(TensorData::new(constants, [v, n, 6]), device)], 2);
-        let image = interpolate(attributes, clip, raster, &self.topology).reshape([v * h * w, 9]);
+        let image =
+            interpolate(attributes, batch.clip.clone(), batch.raster.clone(), &self.topology).reshape([v * h * w, 9]);
         let pixels = image.select(0, int_tensor(pixel_index, device));
         let x = pixels.clone().narrow(1, 0, 3);
         let normal = pixels.clone().narrow(1, 3, 3);
         let normal = normal.clone() / (normal.clone() * normal).sum_dim(1).sqrt().clamp_min(1e-6);
         let direction = pixels.narrow(1, 6, 3);
-        let albedo = model.albedo.forward(model.spec.albedo_net.encoding.encode_tensor(x.clone()));
-        let rendered = match &model.shadow {
-            Some(shadow) => {
-                let pixel_poses = poses.select(0, int_tensor(pose_index, device));
-                albedo * shadow.forward(model.spec.shadow_net.encoding.encode_tensor(x), pixel_poses, normal, direction)
-            }
-            None => albedo,
-        };
+        let pixel_poses = batch.poses.clone().select(0, int_tensor(pose_index, device));
+        let rendered = model.colour(x, pixel_poses, normal, direction);
         let captured = Tensor::<2>::from_data(TensorData::new(colours, [m, 3]), device);
         Ok(losses::rendering_loss(rendered, captured))
     }
@@ -512,10 +446,6 @@ impl<'a> Trainer<'a> {
 
 fn read<const D: usize>(t: Tensor<D>) -> anyhow::Result<Vec<f32>> {
     t.into_data().try_into_vec::<f32>().map_err(|e| anyhow::anyhow!("reading a tensor: {e:?}"))
-}
-
-pub fn scalar(t: &Tensor<1>) -> f32 {
-    t.clone().into_scalar::<f32>()
 }
 
 fn int_tensor(values: Vec<i64>, device: &Device) -> Tensor<1, Int> {

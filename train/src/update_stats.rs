@@ -44,6 +44,11 @@ impl ParameterSnapshot {
         ParameterSnapshot { values }
     }
 
+    /// The first parameter (in visiting order) that is NaN or infinite, if any.
+    pub fn first_non_finite(&self) -> Option<(usize, f32)> {
+        self.values.iter().copied().enumerate().find(|(_, v)| !v.is_finite())
+    }
+
     /// `|after - self| / |self|` (the absolute change where the parameters are all zero).
     pub fn relative_change(&self, after: &ParameterSnapshot) -> f32 {
         let (mut change, mut norm) = (0f64, 0f64);

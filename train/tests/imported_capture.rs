@@ -12,6 +12,7 @@ use vinecs_datasets::skeletool::{BoneRule, SkeletoolCharacter, SkeletoolMotion, 
 use vinecs_train::checkpoint::parse_losses_csv;
 use vinecs_train::config::{StageConfig, TrainConfig};
 use vinecs_train::run::{TrainOptions, run_training};
+use vinecs_train::trainer::Stage;
 
 #[path = "../../datasets/tests/common/skeletool_actor.rs"]
 mod skeletool_actor;
@@ -52,7 +53,7 @@ fn training_runs_on_an_imported_dynacap_capture() {
     assert_eq!(iterations, [40, 5, 5, 5]);
     let losses = parse_losses_csv(&run.join("losses.csv")).unwrap();
     assert!(losses.iter().all(|l| l.total.is_finite()));
-    let skinning: Vec<f32> = losses.iter().filter(|l| l.stage == "skinning").map(|l| l.silhouette).collect();
+    let skinning: Vec<f32> = losses.iter().filter(|l| l.stage == Stage::Skinning).map(|l| l.silhouette).collect();
     let (first, last) = (skinning[..5].iter().sum::<f32>(), skinning[skinning.len() - 5..].iter().sum::<f32>());
     println!("silhouette loss, first 5 / last 5 skinning steps: {first:.3} -> {last:.3}");
     assert!(last < first, "the silhouette loss did not fall on the imported capture ({first} -> {last})");

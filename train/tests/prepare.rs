@@ -152,7 +152,7 @@ fn damaged_character_arrays_are_named() {
         let n = bytes.len();
         bytes[n - 4..].copy_from_slice(&f32::NAN.to_le_bytes());
         std::fs::write(&path, &bytes).unwrap();
-        let err = TrainingCharacter::read(&prepared, j).err().expect("read a damaged file").to_string();
+        let err = TrainingCharacter::read(&prepared, j).expect_err("read a damaged file").to_string();
         assert!(err.contains(file) && err.contains(expected), "{err}");
         std::fs::write(&path, &original).unwrap();
     }
@@ -162,6 +162,6 @@ fn damaged_character_arrays_are_named() {
     let n = bytes.len();
     bytes[n - 4..].copy_from_slice(&0.75f32.to_le_bytes());
     std::fs::write(&path, &bytes).unwrap();
-    let err = TrainingCharacter::read(&prepared, j).err().expect("read a damaged file").to_string();
+    let err = TrainingCharacter::read(&prepared, j).expect_err("read a damaged file").to_string();
     assert!(err.contains("weights.npy") && err.contains("sums to"), "{err}");
 }

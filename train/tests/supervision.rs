@@ -52,7 +52,7 @@ fn the_true_weights_score_better_on_the_data_term() {
             &character.template.positions,
         )
         .unwrap();
-        let device = ComputeDevice::Ndarray.burn_device().unwrap();
+        let device = ComputeDevice::default_compiled().burn_device().unwrap();
         let views = ViewCache::new(&capture, KeyOptions::default(), 1 << 28);
         let cameras: Vec<(usize, vinecs::Camera)> = capture.cameras.iter().cloned().enumerate().collect();
         let spec = ModelSpec::new(&config, Variant::Static, &character.template, j);
@@ -104,15 +104,14 @@ fn scans_supervise_the_skinning_stages_alone() {
         "scan supervision used another data term"
     );
     let mean =
-        |rows: &[vinecs_train::trainer::LossRecord]| rows.iter().map(|r| r.scan).sum::<f32>() / rows.len() as f32;
+        |rows: &[vinecs_train::objective::LossRecord]| rows.iter().map(|r| r.scan).sum::<f32>() / rows.len() as f32;
     let (first, last) = (mean(&losses[..5]), mean(&losses[25..30]));
     assert!(last < first, "the scan loss did not fall: {first} -> {last}");
 
     // Without scans of the training frames: an error naming the missing file and the flag.
     let images_only = capture(&dir.path().join("no-scans"), Deformation::Lbs, GroundTruthFrames::Test);
     let err = run_training(&options(&images_only, &dir.path().join("run-no-scans"), config))
-        .err()
-        .expect("trained from scans that do not exist");
+        .expect_err("trained from scans that do not exist");
     let text = format!("{err:#}");
     assert!(
         text.contains("000000.ply") && text.contains("--supervision scans") && text.contains("training frame 0"),

@@ -8,16 +8,17 @@ use std::time::{Duration, Instant};
 
 use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::cesium_man;
+use vinecs_datasets::error::read_json;
 use vinecs_datasets::generator::{GeneratorOptions, generate};
 use vinecs_models::ComputeDevice;
-use vinecs_models::burn::tensor::{Tensor, TensorData};
 use vinecs_train::character::TrainingCharacter;
 use vinecs_train::checkpoint::parse_losses_csv;
 use vinecs_train::config::{StageConfig, TrainConfig};
 use vinecs_train::data::frame_poses;
 use vinecs_train::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
 use vinecs_train::run::{TrainOptions, run_training};
-use vinecs_train::run_dir::{RunDir, TrainSummary, read_json};
+use vinecs_train::run_dir::{RunDir, TrainSummary};
+use vinecs_train::trainer::Stage;
 
 fn small_capture(dir: &Path) -> PathBuf {
     let options =
@@ -75,9 +76,11 @@ fn every_stage_runs_on_every_device_and_writes_the_run_directory() {
         }
         let losses = parse_losses_csv(&run.losses_csv()).unwrap();
         assert_eq!(losses.len(), 10);
-        assert!(losses.iter().filter(|r| r.stage == "skinning").all(|r| r.silhouette > 0.0 && r.rendering == 0.0));
-        assert!(losses.iter().filter(|r| r.stage == "albedo").all(|r| r.rendering > 0.0 && r.silhouette == 0.0));
-        assert!(losses.iter().filter(|r| r.stage == "refinement").all(|r| r.rendering > 0.0 && r.silhouette > 0.0));
+        assert!(losses.iter().filter(|r| r.stage == Stage::Skinning).all(|r| r.silhouette > 0.0 && r.rendering == 0.0));
+        assert!(losses.iter().filter(|r| r.stage == Stage::Albedo).all(|r| r.rendering > 0.0 && r.silhouette == 0.0));
+        assert!(
+            losses.iter().filter(|r| r.stage == Stage::Refinement).all(|r| r.rendering > 0.0 && r.silhouette > 0.0)
+        );
         // JSON round trips of f64 may differ in the last bit, so the seconds are compared
         // within a tolerance and everything else exactly.
         let written: TrainSummary = read_json(&run.summary()).unwrap();
@@ -105,9 +108,14 @@ fn every_variant_trains() {
     let data = small_capture(&dir.path().join("capture"));
     for variant in [Variant::Static, Variant::NoRend, Variant::AlbedoOnly, Variant::Displacement] {
         let out = dir.path().join(variant.name());
-        let summary =
-            run_training(&options(&data, &out, quick_config([2, 1, 1, 2], 10), ComputeDevice::Ndarray, variant))
-                .unwrap();
+        let summary = run_training(&options(
+            &data,
+            &out,
+            quick_config([2, 1, 1, 2], 10),
+            ComputeDevice::default_compiled(),
+            variant,
+        ))
+        .unwrap();
         let stages: Vec<&str> = summary.stages.iter().map(|s| s.name.as_str()).collect();
         match variant {
             Variant::NoRend => assert_eq!(stages, ["skinning", "refinement"]),
@@ -123,19 +131,25 @@ fn networks_start_from_the_initial_weights() {
     let dir = tempfile::tempdir().unwrap();
     let data = small_capture(&dir.path().join("capture"));
     let out = dir.path().join("run");
-    run_training(&options(&data, &out, quick_config([0, 0, 0, 0], 10), ComputeDevice::Ndarray, Variant::Full)).unwrap();
+    run_training(&options(
+        &data,
+        &out,
+        quick_config([0, 0, 0, 0], 10),
+        ComputeDevice::default_compiled(),
+        Variant::Full,
+    ))
+    .unwrap();
     let capture = Capture::open(&data).unwrap();
     let character = TrainingCharacter::read(&out.join("character"), capture.skeleton.len()).unwrap();
-    let device = ComputeDevice::Ndarray.burn_device().unwrap();
+    let device = ComputeDevice::default_compiled().burn_device().unwrap();
     let j = capture.skeleton.len();
-    let positions: Vec<[f32; 3]> = character.template.positions.iter().map(|p| p.to_array()).collect();
     for variant in [Variant::Full, Variant::Static, Variant::Displacement] {
         let spec = ModelSpec::new(&TrainConfig::default(), variant, &character.template, j);
-        let points = QueryPoints::new(&positions, &character.weights, j, &spec.skin_net.encoding, &device);
+        let points =
+            QueryPoints::new(&character.template.positions, &character.weights, j, &spec.skin_net.encoding, &device);
         let model = CharacterModel::new(spec, &points, &device);
         for pose in frame_poses(&capture, &capture.subject.train) {
-            let transforms = Tensor::<4>::from_data(TensorData::new(pose.transforms.clone(), [1, j, 3, 4]), &device);
-            let poses = Tensor::<2>::from_data(TensorData::new(pose.normalized.clone(), [1, 3 * j]), &device);
+            let (transforms, poses) = vinecs_train::data::pose_tensors(&[&pose], j, &device);
             let (posed, _) = model.pose(&points, transforms, poses);
             let posed = posed.into_data().try_into_vec::<f32>().unwrap();
             let reference =
@@ -201,7 +215,7 @@ fn a_killed_run_resumes_from_its_last_checkpoint() {
     let after = parse_losses_csv(&RunDir::new(&out).losses_csv()).unwrap();
     // Every iteration of every stage appears exactly once, and what the checkpoint held is
     // kept unchanged.
-    let skinning: Vec<usize> = after.iter().filter(|r| r.stage == "skinning").map(|r| r.iteration).collect();
+    let skinning: Vec<usize> = after.iter().filter(|r| r.stage == Stage::Skinning).map(|r| r.iteration).collect();
     assert_eq!(skinning, (0..400).collect::<Vec<_>>());
     assert_eq!(&after[..before.len()], &before[..]);
     assert_eq!(after.len(), 409);

@@ -48,11 +48,11 @@ fn main() -> ExitCode {
     };
     let targets = all_targets(scratch.path());
     let names: Vec<&str> = targets.iter().map(|t| t.name).collect();
-    if let Some(t) = &args.target {
-        if !names.contains(&t.as_str()) {
-            eprintln!("error: --target {t}: expected one of {}", names.join(", "));
-            return ExitCode::FAILURE;
-        }
+    if let Some(t) = &args.target
+        && !names.contains(&t.as_str())
+    {
+        eprintln!("error: --target {t}: expected one of {}", names.join(", "));
+        return ExitCode::FAILURE;
     }
     let mut reports = Vec::new();
     for target in targets.iter().filter(|t| args.target.as_deref().is_none_or(|n| n == t.name)) {

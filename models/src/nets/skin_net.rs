@@ -1,4 +1,5 @@
-//! SkinNet (Sec. 3.2): canonical point and normalised pose -> skinning weights over J joints.
+//! SkinNet (Sec. 3.2, Eq. 3): canonical point and normalised pose -> skinning weights over J
+//! joints.
 //!
 //! It predicts a correction on top of the initial bone-heat weights:
 //! `W(x, theta) = softmax(log(W_0(x) + eps) + f(gamma(x), theta))`, with `f`'s last layer

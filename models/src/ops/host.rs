@@ -12,6 +12,8 @@ use burn::tensor::TensorData;
 /// The values of a float tensor of backend `B`. ndarray tensors in standard layout are
 /// borrowed in place (burn's `into_data` copies element by element, which costs more than
 /// the skinning itself); anything else is read back.
+// Only ndarray tensors are borrowed or copied in place; other backends are read back.
+#[cfg_attr(not(feature = "ndarray"), allow(dead_code))]
 pub(crate) enum Floats<'a> {
     Borrowed(&'a [f32]),
     /// An ndarray tensor in another layout (a broadcast or transposed view), copied in

@@ -16,18 +16,20 @@
 
 use std::sync::Arc;
 
+#[cfg(feature = "ndarray")]
+use burn::backend::NdArray;
 use burn::backend::autodiff::Autodiff;
 use burn::backend::autodiff::checkpoint::{base::Checkpointer, strategy::CheckpointStrategy};
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{Backend, NdArray, TensorMetadata, backend_extension};
+use burn::backend::{Backend, TensorMetadata, backend_extension};
 use burn::tensor::Tensor;
 use rayon::prelude::*;
 
 use super::host::{Floats, Topology, shape, tensor};
 
-#[backend_extension(Autodiff, NdArray, Cube: cfg(feature = "wgpu"), Fusion: cfg(feature = "wgpu"))]
+#[backend_extension(Autodiff, NdArray: cfg(feature = "ndarray"), Cube: cfg(feature = "wgpu"), Fusion: cfg(feature = "wgpu"))]
 pub trait InterpolateBackend: Backend {
     #[fusion(dtype = clip, shape = super::interpolate::output_shape(attributes, raster))]
     fn interpolate(
@@ -44,6 +46,7 @@ pub trait InterpolateBackend: Backend {
     }
 }
 
+#[cfg(feature = "ndarray")]
 impl InterpolateBackend for NdArray {}
 
 /// `[V, H, W, A]` for attributes `[N, A]` or `[V, N, A]` and a raster `[V, H, W, 4]`.

@@ -10,21 +10,24 @@
 // burn 0.22 deprecates ndarray in favour of flex; the product card targets ndarray.
 #![allow(deprecated)]
 
+#[cfg(feature = "ndarray")]
+use burn::backend::NdArray;
 use burn::backend::autodiff::Autodiff;
 use burn::backend::autodiff::checkpoint::{base::Checkpointer, strategy::CheckpointStrategy};
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{Backend, NdArray, backend_extension};
+use burn::backend::{Backend, backend_extension};
 use burn::tensor::Tensor;
 
 #[cfg(feature = "wgpu")]
 use burn::backend::fusion::custom::TensorSpec;
 
+#[cfg(feature = "ndarray")]
 use super::host::{Floats, shape, tensor};
 pub use super::lbs_cpu::{lbs_backward_slices, lbs_forward_slices};
 
-#[backend_extension(Autodiff, NdArray, Cube: cfg(feature = "wgpu"), Fusion: cfg(feature = "wgpu"))]
+#[backend_extension(Autodiff, NdArray: cfg(feature = "ndarray"), Cube: cfg(feature = "wgpu"), Fusion: cfg(feature = "wgpu"))]
 pub trait LbsBackend: Backend {
     #[fusion(dtype = vertices, shape = super::lbs::output_shape(weights))]
     fn lbs(vertices: FloatTensor<Self>, weights: FloatTensor<Self>, transforms: FloatTensor<Self>)
@@ -81,6 +84,7 @@ pub(crate) fn output_shape(weights: &burn::tensor::Shape) -> burn::tensor::Shape
     burn::tensor::Shape::new([b, n, 3])
 }
 
+#[cfg(feature = "ndarray")]
 impl LbsBackend for NdArray {
     fn lbs(
         vertices: FloatTensor<Self>,

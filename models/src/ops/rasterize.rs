@@ -10,15 +10,17 @@
 
 use std::sync::Arc;
 
+#[cfg(feature = "ndarray")]
+use burn::backend::NdArray;
 use burn::backend::autodiff::Autodiff;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{Backend, NdArray, TensorMetadata, backend_extension};
+use burn::backend::{Backend, TensorMetadata, backend_extension};
 use burn::tensor::Tensor;
 
 use super::host::{Floats, Topology, shape, tensor};
 
-#[backend_extension(Autodiff, NdArray, Cube: cfg(feature = "wgpu"), Fusion: cfg(feature = "wgpu"))]
+#[backend_extension(Autodiff, NdArray: cfg(feature = "ndarray"), Cube: cfg(feature = "wgpu"), Fusion: cfg(feature = "wgpu"))]
 pub trait RasterizeBackend: Backend {
     #[fusion(dtype = clip, shape = burn::tensor::Shape::new([clip[0], *height, *width, 4]))]
     fn rasterize(clip: FloatTensor<Self>, topology: Arc<Topology>, height: usize, width: usize) -> FloatTensor<Self> {
@@ -32,6 +34,7 @@ pub trait RasterizeBackend: Backend {
     }
 }
 
+#[cfg(feature = "ndarray")]
 impl RasterizeBackend for NdArray {}
 
 /// No gradient flows through the raster, so autodiff runs the inner backend's forward on the

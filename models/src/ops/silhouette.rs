@@ -1,4 +1,5 @@
-//! The DDC silhouette loss (Habermann et al. 2021, "Real-time Deep Dynamic Characters") on
+//! The silhouette term of VINECS (Sec. 3.4, a term of Eq. 10): the DDC silhouette loss
+//! (Habermann et al. 2021, "Real-time Deep Dynamic Characters") on
 //! clip coordinates `[V, N, 4]`, with the model's own raster `[V, H, W, 4]` (no gradient) to
 //! tell which contour vertices lie on its outline.
 //!
@@ -31,12 +32,14 @@
 
 use std::sync::Arc;
 
+#[cfg(feature = "ndarray")]
+use burn::backend::NdArray;
 use burn::backend::autodiff::Autodiff;
 use burn::backend::autodiff::checkpoint::{base::Checkpointer, strategy::CheckpointStrategy};
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::tensor::FloatTensor;
-use burn::backend::{Backend, NdArray, TensorMetadata, backend_extension};
+use burn::backend::{Backend, TensorMetadata, backend_extension};
 use burn::tensor::Tensor;
 use rayon::prelude::*;
 use vinecs::distance_transform::SilhouetteDistances;
@@ -106,7 +109,7 @@ pub struct SilhouetteTargets {
     pub data_to_model_weight: f32,
 }
 
-#[backend_extension(Autodiff, NdArray, Cube: cfg(feature = "wgpu"), Fusion: cfg(feature = "wgpu"))]
+#[backend_extension(Autodiff, NdArray: cfg(feature = "ndarray"), Cube: cfg(feature = "wgpu"), Fusion: cfg(feature = "wgpu"))]
 pub trait SilhouetteBackend: Backend {
     #[fusion(default)]
     fn silhouette_loss(
@@ -122,6 +125,7 @@ pub trait SilhouetteBackend: Backend {
     }
 }
 
+#[cfg(feature = "ndarray")]
 impl SilhouetteBackend for NdArray {}
 
 #[cfg(feature = "wgpu")]

@@ -62,7 +62,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     let template = capture.template()?.expect("prepare needs the template");
     let given = read_weights_onto(&weights_path, &template, character.joints, &character.template.positions)?;
 
-    let device = ComputeDevice::Ndarray.burn_device()?;
+    let device = ComputeDevice::default_compiled().burn_device()?;
     let cameras: Vec<(usize, vinecs::Camera)> = capture.cameras.iter().cloned().enumerate().collect();
     let views = ViewCache::new(&capture, KeyOptions::default(), 2 << 30);
     let spec = ModelSpec::new(&config, Variant::Static, &character.template, character.joints);

@@ -171,3 +171,22 @@ fn writer_and_reader_round_trip() {
     );
     assert_eq!(back.subject.up, original.subject.up);
 }
+
+#[test]
+fn implausible_cameras_are_opened_with_a_warning_naming_the_camera_and_field() {
+    let fixture = Fixture::new();
+    assert_eq!(Capture::open(&fixture.good).unwrap().implausible_cameras(), Vec::<String>::new());
+    let odd = fixture.dir.path().join("odd-cameras");
+    copy_dir(&fixture.good, &odd);
+    edit_json(&odd.join("cameras.json"), |v| {
+        // Camera 0: K for an image ten times larger; camera 1: the subject behind it.
+        v["cameras"][0]["K"][0][2] = serde_json::json!(160.0);
+        v["cameras"][1]["t"] = serde_json::json!([0.0, 0.0, -50.0]);
+    });
+    let warnings = Capture::open(&odd).unwrap().implausible_cameras();
+    let about = |field: &str| warnings.iter().find(|w| w.contains(field)).cloned().unwrap_or_default();
+    assert_mentions(&about("cameras[0].K"), &["cameras.json", "principal point (160,", "32x32"]);
+    assert_mentions(&about("cameras[1].R/t"), &["cameras.json", "none of the 19 joints"]);
+    // (Camera 0's shifted principal point also moves the subject out of its image.)
+    assert!(!warnings.iter().any(|w| w.contains("cameras[1].K")), "{warnings:?}");
+}

@@ -1,0 +1,163 @@
+//! The objective of one iteration (Eq. 10): the weighted sum of the loss terms a stage uses,
+//! with every unweighted term kept for `losses.csv`.
+
+use serde::{Deserialize, Serialize};
+use vinecs_models::burn::tensor::{Device, Tensor};
+
+use crate::trainer::Stage;
+
+/// A loss term of Eq. 10 (and the scan term of `--supervision scans`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LossTerm {
+    Silhouette,
+    Scan,
+    Rendering,
+    Laplacian,
+    Geodesic,
+    Part,
+}
+
+/// Loss terms of one iteration (unweighted) and their weighted total.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct LossRecord {
+    pub stage: Stage,
+    pub iteration: usize,
+    pub silhouette: f32,
+    /// Scan supervision (`--supervision scans`), cm^2.
+    pub scan: f32,
+    pub rendering: f32,
+    pub laplacian: f32,
+    pub geodesic: f32,
+    pub part: f32,
+    pub total: f32,
+    /// Norm of the stepped network's gradient of `total`.
+    pub gradient_norm: f32,
+    /// `|theta_after - theta_before| / |theta_before|` of the stepped network.
+    pub update_ratio: f32,
+}
+
+impl LossRecord {
+    pub const CSV_HEADER: &'static str =
+        "stage,iteration,silhouette,scan,rendering,laplacian,geodesic,part,total,gradient_norm,update_ratio";
+
+    pub fn term(&self, term: LossTerm) -> f32 {
+        match term {
+            LossTerm::Silhouette => self.silhouette,
+            LossTerm::Scan => self.scan,
+            LossTerm::Rendering => self.rendering,
+            LossTerm::Laplacian => self.laplacian,
+            LossTerm::Geodesic => self.geodesic,
+            LossTerm::Part => self.part,
+        }
+    }
+
+    fn term_mut(&mut self, term: LossTerm) -> &mut f32 {
+        match term {
+            LossTerm::Silhouette => &mut self.silhouette,
+            LossTerm::Scan => &mut self.scan,
+            LossTerm::Rendering => &mut self.rendering,
+            LossTerm::Laplacian => &mut self.laplacian,
+            LossTerm::Geodesic => &mut self.geodesic,
+            LossTerm::Part => &mut self.part,
+        }
+    }
+
+    pub fn csv_row(&self) -> String {
+        format!(
+            "{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
+            self.stage.name(),
+            self.iteration,
+            self.silhouette,
+            self.scan,
+            self.rendering,
+            self.laplacian,
+            self.geodesic,
+            self.part,
+            self.total,
+            self.gradient_norm,
+            self.update_ratio
+        )
+    }
+
+    pub fn parse_csv_row(line: &str) -> Option<LossRecord> {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != 11 {
+            return None;
+        }
+        let n = |i: usize| f[i].parse::<f32>().ok();
+        Some(LossRecord {
+            stage: Stage::from_name(f[0])?,
+            iteration: f[1].parse().ok()?,
+            silhouette: n(2)?,
+            scan: n(3)?,
+            rendering: n(4)?,
+            laplacian: n(5)?,
+            geodesic: n(6)?,
+            part: n(7)?,
+            total: n(8)?,
+            gradient_norm: n(9)?,
+            update_ratio: n(10)?,
+        })
+    }
+}
+
+/// Eq. 10, `L = sum_k lambda_k L_k`, built one term at a time.
+pub struct Objective {
+    total: Tensor<1>,
+    record: LossRecord,
+}
+
+impl Objective {
+    pub fn new(stage: Stage, device: &Device) -> Objective {
+        Objective { total: Tensor::zeros([1], device), record: LossRecord { stage, ..LossRecord::default() } }
+    }
+
+    /// Adds `weight * loss` (`loss` a one-element tensor) and logs the unweighted `loss`.
+    pub fn add(&mut self, term: LossTerm, loss: Tensor<1>, weight: f32) {
+        *self.record.term_mut(term) = scalar(&loss);
+        self.total = self.total.clone() + loss * weight;
+    }
+
+    /// The total to differentiate and the record with the total filled in.
+    pub fn finish(self) -> (Tensor<1>, LossRecord) {
+        let mut record = self.record;
+        record.total = scalar(&self.total);
+        (self.total, record)
+    }
+}
+
+/// The value of a one-element tensor.
+pub fn scalar(t: &Tensor<1>) -> f32 {
+    t.clone().into_scalar::<f32>()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn device() -> Device {
+        vinecs_models::ComputeDevice::default_compiled().burn_device().unwrap()
+    }
+
+    #[test]
+    fn the_total_is_the_weighted_sum_and_the_record_keeps_each_term_unweighted() {
+        let device = device();
+        let mut objective = Objective::new(Stage::Refinement, &device);
+        objective.add(LossTerm::Silhouette, Tensor::from_floats([2.0], &device), 0.5);
+        objective.add(LossTerm::Rendering, Tensor::from_floats([3.0], &device), 10.0);
+        let (total, record) = objective.finish();
+        assert_eq!(scalar(&total), 31.0);
+        assert_eq!((record.total, record.silhouette, record.rendering, record.laplacian), (31.0, 2.0, 3.0, 0.0));
+        assert_eq!(record.stage, Stage::Refinement);
+    }
+
+    #[test]
+    fn csv_rows_read_back_and_unknown_stages_are_refused() {
+        let record =
+            LossRecord { stage: Stage::Shadow, iteration: 7, rendering: 0.25, total: 0.25, ..Default::default() };
+        assert_eq!(LossRecord::parse_csv_row(&record.csv_row()), Some(record.clone()));
+        let renamed = record.csv_row().replacen("shadow", "shading", 1);
+        assert_eq!(LossRecord::parse_csv_row(&renamed), None);
+        assert_eq!(LossRecord::CSV_HEADER.split(',').count(), record.csv_row().split(',').count());
+    }
+}
