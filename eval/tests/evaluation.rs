@@ -81,6 +81,16 @@ fn small_capture(dir: &Path) -> PathBuf {
     dir.to_path_buf()
 }
 
+/// A small capture in `dir/capture` and a one-iteration run on it in `dir/run`.
+fn small_run(dir: &Path) -> (PathBuf, PathBuf) {
+    let data = small_capture(&dir.join("capture"));
+    let run = dir.join("run");
+    let mut config = skinning_only(1);
+    config.vertices = 800;
+    train(&data, &run, config);
+    (data, run)
+}
+
 fn copy_dir(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).unwrap();
     for entry in std::fs::read_dir(from).unwrap() {
@@ -105,11 +115,7 @@ fn open_error(data: &Path, run: &Path) -> String {
 #[test]
 fn mismatched_runs_and_captures_are_named() {
     let dir = tempfile::tempdir().unwrap();
-    let data = small_capture(&dir.path().join("capture"));
-    let run = dir.path().join("run");
-    let mut config = skinning_only(1);
-    config.vertices = 800;
-    train(&data, &run, config);
+    let (data, run) = small_run(dir.path());
     assert_eq!(open_error(&data, &run), "");
 
     // Another capture: same files but another subject.
@@ -161,11 +167,7 @@ fn mismatched_runs_and_captures_are_named() {
 #[test]
 fn a_refused_evaluation_leaves_the_last_report_as_it_was() {
     let dir = tempfile::tempdir().unwrap();
-    let data = small_capture(&dir.path().join("capture"));
-    let run = dir.path().join("run");
-    let mut config = skinning_only(1);
-    config.vertices = 800;
-    train(&data, &run, config);
+    let (_, run) = small_run(dir.path());
     let eval = |args: &[&str]| {
         std::process::Command::new(env!("CARGO_BIN_EXE_eval"))
             .arg("--run")

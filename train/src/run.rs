@@ -125,7 +125,8 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
     for stage in STAGES.into_iter().skip(progress.state.stage.index()) {
         train_stage(&trainer, &run, options, stage, &mut progress)?;
     }
-    finish_run(&run, options, &config, progress, resumed)
+    let skipped_steps = trainer.skipped_steps.load(std::sync::atomic::Ordering::Relaxed);
+    finish_run(&run, options, &config, progress, resumed, skipped_steps)
 }
 
 /// What training has reached: the networks, their optimiser, where in the schedule, and
@@ -306,13 +307,15 @@ fn train_stage(
     Ok(())
 }
 
-/// The final networks, `losses.csv`, `losses.png` and `train_summary.json`.
+/// The final networks, `losses.csv`, `losses.png` and `train_summary.json` (with whether this
+/// process resumed the run and how many steps it skipped).
 fn finish_run(
     run: &RunDir,
     options: &TrainOptions,
     config: &TrainConfig,
     progress: Progress,
     resumed: bool,
+    skipped_steps: usize,
 ) -> anyhow::Result<TrainSummary> {
     let Progress { model, state, losses, .. } = progress;
     model.save(&run.root).with_context(|| format!("{}: cannot write the networks", run.root.display()))?;
@@ -335,6 +338,7 @@ fn finish_run(
         total_iterations: losses.len(),
         stages,
         resumed,
+        skipped_steps,
     };
     write_json(&run.summary(), &summary)?;
     Ok(summary)

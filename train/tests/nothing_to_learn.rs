@@ -62,6 +62,9 @@ fn empty_masks_train_without_panicking() {
     let summary =
         run_training(&TrainOptions::new(&data, &dir.path().join("run"), short(LossWeights::default()))).unwrap();
     assert_eq!(summary.stages.iter().map(|s| s.iterations).sum::<usize>(), 9);
+    // The appearance stages see no foreground pixel at all: each of their 4 steps is skipped
+    // (and warned about); the silhouette still reaches the network in the other stages.
+    assert_eq!(summary.skipped_steps, 4);
 }
 
 /// A run refused while preparing its character (here: initial weights from a missing file)
