@@ -12,13 +12,17 @@ use vinecs::mesh_io::{read_mesh, write_mesh};
 use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::{CESIUM_MAN_GLTF, cesium_man};
 use vinecs_datasets::distance_cache::{read_distances, write_distances};
+use vinecs_datasets::error::read_json;
 use vinecs_datasets::generator::{GeneratorOptions, UP, generate};
 use vinecs_datasets::gltf_character::Character;
 use vinecs_datasets::skeletool::{Calibration, CharacterFile, SkeletoolMotion, SkeletoolSkeleton, SkeletoolSkin};
 use vinecs_datasets::weights_file::{read_weights, write_weights};
 use vinecs_models::ComputeDevice;
+use vinecs_train::character::TrainingCharacter;
 use vinecs_train::config::{NetworkConfig, TrainConfig};
 use vinecs_train::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
+use vinecs_train::prepare::{PrepareOptions, prepare};
+use vinecs_train::run_dir::{RunInfo, capture_fingerprint};
 
 type Reader = Box<dyn Fn(&Path) -> Result<(), String> + Sync>;
 
@@ -87,6 +91,34 @@ fn seed_networks(mesh: &TriMesh) -> (ModelSpec, QueryPoints, Vec<(PathBuf, Vec<u
     (spec, points, files)
 }
 
+/// The files `eval`, `export` and `--resume` read from a run directory besides the networks:
+/// `run.json`, `model.json` and the prepared character (200 vertices) of `capture`.
+fn seed_run_files(capture: &Capture) -> Vec<(PathBuf, Vec<u8>)> {
+    let dir = tempfile::tempdir().expect("temporary folder");
+    let options = PrepareOptions { vertices: 200, ..PrepareOptions::default() };
+    let prepared = prepare(capture, &options).expect("seed character prepared");
+    prepared.write(&dir.path().join("character"), capture, &options).expect("seed character written");
+    let info = RunInfo {
+        capture: capture.root.clone(),
+        subject: capture.subject.name.clone(),
+        device: "ndarray".into(),
+        variant: Variant::Full,
+        cameras: (0..capture.cameras.len()).collect(),
+        capture_fingerprint: capture_fingerprint(capture),
+    };
+    let spec = ModelSpec::new(&TrainConfig::default(), Variant::Full, &prepared.template, capture.skeleton.len());
+    let mut files = vec![
+        (PathBuf::from("run.json"), serde_json::to_vec_pretty(&info).expect("serialisable")),
+        (PathBuf::from("model.json"), serde_json::to_vec_pretty(&spec).expect("serialisable")),
+    ];
+    for name in ["template.obj", "weights.npy", "labels.npy", "skin.npy", "rigid.npy", "geodesic.npy", "character.json"]
+    {
+        let path = Path::new("character").join(name);
+        files.push((path.clone(), std::fs::read(dir.path().join(&path)).expect("seed character file")));
+    }
+    files
+}
+
 /// Every target; `scratch` holds what the seeds are made from (the seed capture).
 pub fn all_targets(scratch: &Path) -> Vec<Target> {
     let mesh = seed_mesh();
@@ -106,6 +138,8 @@ element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0
     let (spec, points, networks) = seed_networks(&mesh);
     let capture = seed_capture(scratch);
     let opened = Capture::open(&capture).expect("seed capture opens");
+    let run_files = seed_run_files(&opened);
+    let joints = opened.skeleton.len();
     let mask_file = opened.mask_path(0, opened.subject.canonical_frame);
     let relative_mask = mask_file.strip_prefix(&capture).expect("inside the capture").to_path_buf();
     let capture_files: Vec<(PathBuf, Vec<u8>)> = ["cameras.json", "subject.json", "skeleton.json", "motion.json"]
@@ -191,6 +225,16 @@ element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0
             read: Box::new(move |dir| {
                 let device = ComputeDevice::default_compiled().burn_device().map_err(string_error)?;
                 CharacterModel::new(spec.clone(), &points, &device).load(dir).map(drop).map_err(string_error)
+            }),
+        },
+        Target {
+            name: "run",
+            files: run_files,
+            base: None,
+            read: Box::new(move |dir| {
+                read_json::<RunInfo>(&dir.join("run.json")).map_err(string_error)?;
+                read_json::<ModelSpec>(&dir.join("model.json")).map_err(string_error)?;
+                TrainingCharacter::read(&dir.join("character"), joints).map(drop).map_err(string_error)
             }),
         },
         Target {
