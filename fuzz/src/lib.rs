@@ -54,6 +54,9 @@ pub fn fuzz(target: &Target, seconds: f64, rng_seed: u64, findings: &Path, clock
         std::fs::create_dir_all(path.parent().expect("a file has a folder"))?;
         std::fs::write(&path, bytes)?;
     }
+    // Seeds the reader refuses would only reach its first error paths.
+    (target.read)(work.path())
+        .map_err(|e| anyhow::anyhow!("{}: the unmutated seed files are refused: {e}", target.name))?;
     let found = findings.join(target.name);
     std::fs::create_dir_all(&found)?;
     let current = found.join("current");

@@ -62,6 +62,22 @@ fn fixture(name: &str) -> Vec<u8> {
     std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
+/// The same character as a binary glTF (GLB, glTF 2.0 section 4.4): a 12-byte header and one
+/// JSON chunk padded with spaces to 4 bytes (the buffers stay embedded as data URIs).
+fn glb_of(json: &[u8]) -> Vec<u8> {
+    let mut chunk = json.to_vec();
+    chunk.resize(json.len().next_multiple_of(4), b' ');
+    let total = (12 + 8 + chunk.len()) as u32;
+    let mut glb = Vec::with_capacity(total as usize);
+    glb.extend_from_slice(b"glTF");
+    glb.extend_from_slice(&2u32.to_le_bytes());
+    glb.extend_from_slice(&total.to_le_bytes());
+    glb.extend_from_slice(&(chunk.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"JSON");
+    glb.extend_from_slice(&chunk);
+    glb
+}
+
 /// A capture small enough to open many times a second: 2 views of 24 pixels, 2 frames.
 fn seed_capture(dir: &Path) -> PathBuf {
     let out = dir.join("capture");
@@ -217,6 +233,12 @@ element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0
             files: vec![("character.gltf".into(), CESIUM_MAN_GLTF.to_vec())],
             base: None,
             read: Box::new(|dir| Character::from_path(&dir.join("character.gltf"), UP).map(drop).map_err(string_error)),
+        },
+        Target {
+            name: "glb",
+            files: vec![("character.glb".into(), glb_of(CESIUM_MAN_GLTF))],
+            base: None,
+            read: Box::new(|dir| Character::from_path(&dir.join("character.glb"), UP).map(drop).map_err(string_error)),
         },
         Target {
             name: "burnpack",
