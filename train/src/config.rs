@@ -41,7 +41,9 @@ impl StageConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct LossWeights {
     pub silhouette: f32,
-    /// Scan supervision (used instead of the silhouette with `supervision = "scans"`).
+    /// Scan supervision (used instead of the silhouette with `supervision = "scans"`). Dense
+    /// 3D targets need the image-era regularisers far less: 10 against their weight of 1 was
+    /// tuned on two generated DQS captures (README, Results).
     pub scan: f32,
     pub rendering: f32,
     pub laplacian: f32,
@@ -51,7 +53,7 @@ pub struct LossWeights {
 
 impl Default for LossWeights {
     fn default() -> Self {
-        LossWeights { silhouette: 1.0, scan: 1.0, rendering: 0.1, laplacian: 1.0, geodesic: 0.01, part: 1.0 }
+        LossWeights { silhouette: 1.0, scan: 10.0, rendering: 0.1, laplacian: 1.0, geodesic: 0.01, part: 1.0 }
     }
 }
 

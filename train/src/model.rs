@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use burn::module::Module;
+use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::ModuleOptimizer;
 use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
@@ -47,6 +47,14 @@ impl Variant {
             Variant::Displacement => "displacement",
         }
     }
+}
+
+/// The networks of a character, one optimised per stage.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Network {
+    Skinning,
+    Albedo,
+    Shadow,
 }
 
 /// Everything needed to rebuild the networks of a run (written as `RUN/model.json`).
@@ -97,6 +105,27 @@ impl ModelSpec {
             },
         }
     }
+}
+
+/// Draws `module`'s parameters now. burn initialises a parameter lazily, at its first use;
+/// drawing every network when the model is built keeps the random draws in one order
+/// (skinning, albedo, shadow) however the stages use them.
+fn initialise<M: Module>(module: &M) {
+    struct Initialise;
+    impl ModuleVisitor for Initialise {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let _ = param.val();
+        }
+    }
+    module.visit(&mut Initialise);
+}
+
+/// A copy of `module` whose forward pass records no graph. (`no_grad` on a parameter not yet
+/// initialised would change the lazy state that every clone shares, freezing the trained
+/// network as well; [`CharacterModel::new`] initialises them all.)
+fn frozen<M: Module>(module: &M) -> M {
+    initialise(module);
+    module.clone().no_grad()
 }
 
 /// `module`'s parameters read from the burnpack `file`, which must hold finite values.
@@ -166,9 +195,38 @@ impl CharacterModel {
             Variant::Displacement => Skinning::Displacement(spec.displacement_net.init(device)),
             _ => Skinning::Net(spec.skin_net.init(device)),
         };
+        match &skinning {
+            Skinning::Net(m) => initialise(m),
+            Skinning::Static(m) => initialise(m),
+            Skinning::Displacement(m) => initialise(m),
+        }
         let albedo = spec.albedo_net.init(device);
+        initialise(&albedo);
         let shadow = (spec.variant != Variant::AlbedoOnly).then(|| spec.shadow_net.init(device));
+        if let Some(shadow) = &shadow {
+            initialise(shadow);
+        }
         CharacterModel { spec, skinning, albedo, shadow }
+    }
+
+    /// A copy in which only `trained` records an autodiff graph. A tracked forward pass that no
+    /// backward pass consumes keeps its graph alive (burn frees a graph when its root is
+    /// differentiated), so each stage runs the networks it does not train without one: no
+    /// memory grows over the appearance stages, and no backward pass computes gradients
+    /// that no optimiser reads. Gradients still flow through frozen networks to their inputs.
+    pub fn training_only(&self, trained: Network) -> CharacterModel {
+        let freeze_skinning = trained != Network::Skinning;
+        CharacterModel {
+            spec: self.spec.clone(),
+            skinning: match &self.skinning {
+                Skinning::Net(m) if freeze_skinning => Skinning::Net(frozen(m)),
+                Skinning::Static(m) if freeze_skinning => Skinning::Static(frozen(m)),
+                Skinning::Displacement(m) if freeze_skinning => Skinning::Displacement(frozen(m)),
+                other => other.clone(),
+            },
+            albedo: if trained == Network::Albedo { self.albedo.clone() } else { frozen(&self.albedo) },
+            shadow: self.shadow.as_ref().map(|s| if trained == Network::Shadow { s.clone() } else { frozen(s) }),
+        }
     }
 
     /// Skinning weights `[B, N, J]` at `points` for normalised poses `[B, 3J]`.
@@ -276,5 +334,60 @@ impl CharacterModel {
         };
         self.skinning = skinning;
         stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::Vec3;
+
+    use super::*;
+
+    /// A full-variant model of a single triangle with two joints, on an autodiff device.
+    fn model_and_points() -> (CharacterModel, QueryPoints, Device) {
+        let device = vinecs_models::ComputeDevice::default_compiled().burn_device().unwrap().autodiff();
+        let template = vinecs::TriMesh {
+            positions: vec![Vec3::ZERO, Vec3::X, Vec3::Y],
+            faces: vec![[0, 1, 2]],
+            colors: None,
+            normals: None,
+        };
+        let spec = ModelSpec::new(&TrainConfig::default(), Variant::Full, &template, 2);
+        let initial = [1.0, 0.0, 0.5, 0.5, 0.0, 1.0];
+        let points = QueryPoints::new(&template.positions, &initial, 2, &spec.skin_net.encoding, &device);
+        (CharacterModel::new(spec, &points, &device), points, device)
+    }
+
+    #[test]
+    fn only_the_trained_network_records_a_graph() {
+        let (model, points, device) = model_and_points();
+        // Freezing copies before any parameter is used (they initialise lazily) must leave
+        // the model itself trainable.
+        let _ = model.training_only(Network::Skinning);
+        let _ = model.training_only(Network::Albedo);
+        let poses = Tensor::<2>::zeros([1, 6], &device);
+        let x = Tensor::<2>::ones([4, 3], &device);
+        let colour = |m: &CharacterModel| {
+            let normals = Tensor::<2>::ones([4, 3], &device);
+            m.colour(x.clone(), Tensor::zeros([4, 6], &device), normals.clone(), normals)
+        };
+        assert!(model.weights(&points, poses.clone()).is_tracked(), "a plain model is tracked");
+        let albedo_stage = model.training_only(Network::Albedo);
+        assert!(!albedo_stage.weights(&points, poses.clone()).is_tracked(), "skinning frozen while the albedo trains");
+        assert!(colour(&albedo_stage).is_tracked(), "the albedo trains");
+        assert!(
+            !colour(&model.training_only(Network::Skinning)).is_tracked(),
+            "appearance frozen while skinning trains"
+        );
+        assert!(model.training_only(Network::Skinning).weights(&points, poses).is_tracked());
+        assert!(colour(&model).is_tracked(), "freezing a copy froze the model's own albedo");
+        assert!(colour(&model.training_only(Network::Shadow)).is_tracked(), "the shadow trains");
+        // Frozen networks still pass gradients to their inputs (the rendering loss reaches geometry).
+        let tracked_x = x.clone().require_grad();
+        let frozen = model.training_only(Network::Skinning);
+        let normals = Tensor::<2>::ones([4, 3], &device);
+        let c = frozen.colour(tracked_x.clone(), Tensor::zeros([4, 6], &device), normals.clone(), normals);
+        let grads = c.sum().backward();
+        assert!(tracked_x.grad(&grads).is_some(), "no gradient reached the canonical points");
     }
 }

@@ -22,7 +22,7 @@ use crate::character::TrainingCharacter;
 use crate::config::{LaplacianReference, StageConfig, Supervision, TrainConfig};
 use crate::data::{FramePose, ViewCache, pose_tensors};
 use crate::losses::{self, RigidSet, UniformLaplacian};
-use crate::model::{CharacterModel, QueryPoints, Skinning, Variant};
+use crate::model::{CharacterModel, Network, QueryPoints, Skinning, Variant};
 use crate::objective::{LossRecord, LossTerm, Objective};
 use crate::sampling::{distinct, iteration_rng};
 use crate::update_stats::{ParameterSnapshot, UpdateStats, gradient_norm};
@@ -110,6 +110,15 @@ impl Stage {
         }
     }
 
+    /// The network this stage optimises.
+    pub fn network(self) -> Network {
+        match self {
+            Stage::Skinning | Stage::Refinement => Network::Skinning,
+            Stage::Albedo => Network::Albedo,
+            Stage::Shadow => Network::Shadow,
+        }
+    }
+
     fn trains_skinning(self) -> bool {
         matches!(self, Stage::Skinning | Stage::Refinement)
     }
@@ -126,15 +135,19 @@ impl Stage {
     }
 }
 
-/// A batch of frames posed and rasterised in the sampled views; views are pose-major
-/// (`b * K + k`).
-struct PosedBatch<'a> {
+/// A batch of frames posed with the skinning model.
+struct PosedBatch {
     /// `[B, N, 3]`.
     posed: Tensor<3>,
     /// `[B, N, J]`.
     skin_weights: Tensor<3>,
     /// Normalised poses `[B, 3J]`.
     poses: Tensor<2>,
+}
+
+/// A posed batch projected and rasterised in the sampled views, with what the captures show
+/// there; views are pose-major (`b * K + k`).
+struct ViewedBatch<'a> {
     /// `[B K, N, 4]`.
     clip: Tensor<3>,
     /// `[B K, H, W, 4]`.
@@ -302,36 +315,31 @@ impl<'a> Trainer<'a> {
         let config = self.config;
         let weights = &config.losses;
         let device = &self.device;
+        let model = &model.training_only(stage.network());
         let (transforms, poses) = pose_tensors(frames, self.character.joints, device);
-        let (mut posed, skin_weights) = model.pose(&self.points, transforms, poses.clone());
-        if !stage.trains_skinning() {
-            posed = posed.detach();
-        }
-        let cameras: Vec<&Camera> = views.iter().map(|(_, c)| c).collect();
-        let clip = CameraTensors::new(&cameras, NEAR, FAR, device).clip(posed.clone());
-        let raster = rasterize(clip.clone(), &self.topology, self.height, self.width);
-        let view_data: Vec<_> = frames
-            .iter()
-            .flat_map(|f| views.iter().map(move |(c, _)| (f.frame, *c)))
-            .map(|(f, c)| self.views.get(f, c))
-            .collect::<Result<_, _>>()?;
-        let batch = PosedBatch { posed, skin_weights, poses, clip, raster, cameras, views: view_data };
+        let (posed, skin_weights) = model.pose(&self.points, transforms, poses.clone());
+        let batch = PosedBatch { posed, skin_weights, poses };
+        let variant = model.spec.variant;
+        let silhouette = stage.trains_skinning() && self.scans.is_none() && weights.silhouette > 0.0;
+        let rendering = stage.uses_rendering(variant, config.supervision) && weights.rendering > 0.0;
+        // Scan supervision and the regularisers look at no image: project and rasterise only
+        // for the terms that do.
+        let viewed = if silhouette || rendering { Some(self.view(&batch, frames, views)?) } else { None };
 
         let mut objective = Objective::new(stage, device);
-        let variant = model.spec.variant;
         if stage.trains_skinning() {
             if let Some(scans) = &self.scans {
                 let frame_ids: Vec<u32> = frames.iter().map(|f| f.frame).collect();
                 let l =
                     crate::scans::scan_loss(batch.posed.clone(), &frame_ids, scans, &self.character.template, device)?;
                 objective.add(LossTerm::Scan, l, weights.scan);
-            } else if weights.silhouette > 0.0 {
+            } else if let (true, Some(viewed)) = (silhouette, &viewed) {
                 let targets = Arc::new(SilhouetteTargets {
-                    views: batch.views.iter().map(|v| v.target.clone()).collect(),
+                    views: viewed.views.iter().map(|v| v.target.clone()).collect(),
                     radius: config.silhouette_radius * self.height as f32,
                     data_to_model_weight: config.silhouette_data_to_model,
                 });
-                let l = silhouette_loss(batch.clip.clone(), batch.raster.clone(), &self.topology, &targets);
+                let l = silhouette_loss(viewed.clip.clone(), viewed.raster.clone(), &self.topology, &targets);
                 objective.add(LossTerm::Silhouette, l, weights.silhouette);
             }
             if weights.laplacian > 0.0 {
@@ -352,13 +360,31 @@ impl<'a> Trainer<'a> {
                 objective.add(LossTerm::Part, l, weights.part);
             }
         }
-        if stage.uses_rendering(variant, config.supervision) && weights.rendering > 0.0 {
-            let l = self.rendering(model, &batch, rng)?;
+        if let (true, Some(viewed)) = (rendering, &viewed) {
+            let l = self.rendering(model, &batch, viewed, rng)?;
             // The appearance stages optimise the rendering loss alone, at unit weight.
             let weight = if stage.trains_skinning() { weights.rendering } else { 1.0 };
             objective.add(LossTerm::Rendering, l, weight);
         }
         Ok(objective.finish())
+    }
+
+    /// `batch` (of `frames`) projected and rasterised in `views`, with their captured data.
+    fn view<'v>(
+        &self,
+        batch: &PosedBatch,
+        frames: &[&FramePose],
+        views: &[&'v (usize, Camera)],
+    ) -> anyhow::Result<ViewedBatch<'v>> {
+        let cameras: Vec<&Camera> = views.iter().map(|(_, c)| c).collect();
+        let clip = CameraTensors::new(&cameras, NEAR, FAR, &self.device).clip(batch.posed.clone());
+        let raster = rasterize(clip.clone(), &self.topology, self.height, self.width);
+        let views = frames
+            .iter()
+            .flat_map(|f| views.iter().map(move |(c, _)| (f.frame, *c)))
+            .map(|(f, c)| self.views.get(f, c))
+            .collect::<Result<_, _>>()?;
+        Ok(ViewedBatch { clip, raster, cameras, views })
     }
 
     /// Laplacian coordinates `[B, N, 3]` of the frames skinned with the initial weights.
@@ -384,14 +410,15 @@ impl<'a> Trainer<'a> {
     fn rendering(
         &self,
         model: &CharacterModel,
-        batch: &PosedBatch<'_>,
+        batch: &PosedBatch,
+        viewed: &ViewedBatch<'_>,
         rng: &mut impl rand::Rng,
     ) -> anyhow::Result<Tensor<1>> {
         let (h, w, n) = (self.height, self.width, self.character.template.vertex_count());
-        let (b, k) = (batch.poses.dims()[0], batch.cameras.len());
+        let (b, k) = (batch.poses.dims()[0], viewed.cameras.len());
         let v = b * k;
         let device = &self.device;
-        let raster_values = read(batch.raster.clone())?;
+        let raster_values = read(viewed.raster.clone())?;
         let posed_values = read(batch.posed.clone().detach())?;
         // Host constants per view: posed normals and unit directions from the camera.
         let mut constants = Vec::with_capacity(v * n * 6);
@@ -399,7 +426,7 @@ impl<'a> Trainer<'a> {
             let points: Vec<Vec3> =
                 posed_values[pose * n * 3..][..n * 3].chunks(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
             let normals = self.character.template.vertex_normals_of(&points);
-            for cam in &batch.cameras {
+            for cam in &viewed.cameras {
                 let centre = cam.centre();
                 for (p, normal) in points.iter().zip(&normals) {
                     constants.extend_from_slice(&normal.to_array());
@@ -412,7 +439,7 @@ impl<'a> Trainer<'a> {
         let mut pose_index = Vec::new();
         let mut colours = Vec::new();
         for view in 0..v {
-            let data = &batch.views[view];
+            let data = &viewed.views[view];
             let ids = &raster_values[view * h * w * 4..][..h * w * 4];
             let candidates: Vec<usize> =
                 (0..h * w).filter(|&p| ids[p * 4 + 3] > 0.0 && data.is_foreground(p)).collect();
@@ -431,7 +458,7 @@ impl<'a> Trainer<'a> {
         let attributes =
             Tensor::cat(vec![canonical, Tensor::from_data(TensorData::new(constants, [v, n, 6]), device)], 2);
         let image =
-            interpolate(attributes, batch.clip.clone(), batch.raster.clone(), &self.topology).reshape([v * h * w, 9]);
+            interpolate(attributes, viewed.clip.clone(), viewed.raster.clone(), &self.topology).reshape([v * h * w, 9]);
         let pixels = image.select(0, int_tensor(pixel_index, device));
         let x = pixels.clone().narrow(1, 0, 3);
         let normal = pixels.clone().narrow(1, 3, 3);
