@@ -209,11 +209,11 @@ impl CharacterModel {
         CharacterModel { spec, skinning, albedo, shadow }
     }
 
-    /// A copy in which only `trained` records an autodiff graph. A tracked forward pass that no
-    /// backward pass consumes keeps its graph alive (burn frees a graph when its root is
-    /// differentiated), so each stage runs the networks it does not train without one: no
-    /// memory grows over the appearance stages, and no backward pass computes gradients
-    /// that no optimiser reads. Gradients still flow through frozen networks to their inputs.
+    /// A copy in which only `trained` records an autodiff graph. Tracked forward passes that no
+    /// backward pass consumed stayed in memory (an albedo stage of 1000 steps grew past 18 GB),
+    /// so each stage runs the networks it does not train without a graph: no memory grows
+    /// over the appearance stages, and no backward pass computes gradients that no optimiser
+    /// reads. Gradients still flow through frozen networks to their inputs.
     pub fn training_only(&self, trained: Network) -> CharacterModel {
         let freeze_skinning = trained != Network::Skinning;
         CharacterModel {
