@@ -9,6 +9,7 @@ pub mod dynacap;
 pub mod error;
 pub mod format;
 pub mod frame_range;
+pub mod glb_container;
 pub mod gltf_character;
 pub mod mask_cleanup;
 pub mod masks;

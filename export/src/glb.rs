@@ -178,24 +178,8 @@ pub fn write_glb(c: &GlbCharacter) -> Vec<u8> {
     if !animations.is_empty() {
         gltf["animations"] = json!(animations);
     }
-    while !b.bin.len().is_multiple_of(4) {
-        b.bin.push(0);
-    }
+    b.bin.resize(b.bin.len().next_multiple_of(4), 0);
     gltf["buffers"][0]["byteLength"] = json!(b.bin.len());
-    let mut text = serde_json::to_vec(&gltf).expect("glTF JSON serialises");
-    while !text.len().is_multiple_of(4) {
-        text.push(b' ');
-    }
-    let total = 12 + 8 + text.len() + 8 + b.bin.len();
-    let mut out = Vec::with_capacity(total);
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(text.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&text);
-    out.extend_from_slice(&(b.bin.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&b.bin);
-    out
+    let text = serde_json::to_vec(&gltf).expect("glTF JSON serialises");
+    vinecs_datasets::glb_container::glb_container(&text, Some(&b.bin))
 }

@@ -14,6 +14,7 @@ use vinecs_datasets::default_capture::{CESIUM_MAN_GLTF, cesium_man};
 use vinecs_datasets::distance_cache::{read_distances, write_distances};
 use vinecs_datasets::error::read_json;
 use vinecs_datasets::generator::{GeneratorOptions, UP, generate};
+use vinecs_datasets::glb_container::glb_container;
 use vinecs_datasets::gltf_character::Character;
 use vinecs_datasets::skeletool::{Calibration, CharacterFile, SkeletoolMotion, SkeletoolSkeleton, SkeletoolSkin};
 use vinecs_datasets::weights_file::{read_weights, write_weights};
@@ -60,22 +61,6 @@ fn bytes_of(write: impl FnOnce(&Path), name: &str) -> Vec<u8> {
 fn fixture(name: &str) -> Vec<u8> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../datasets/tests/fixtures/skeletool").join(name);
     std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-/// The same character as a binary glTF (GLB, glTF 2.0 section 4.4): a 12-byte header and one
-/// JSON chunk padded with spaces to 4 bytes (the buffers stay embedded as data URIs).
-fn glb_of(json: &[u8]) -> Vec<u8> {
-    let mut chunk = json.to_vec();
-    chunk.resize(json.len().next_multiple_of(4), b' ');
-    let total = (12 + 8 + chunk.len()) as u32;
-    let mut glb = Vec::with_capacity(total as usize);
-    glb.extend_from_slice(b"glTF");
-    glb.extend_from_slice(&2u32.to_le_bytes());
-    glb.extend_from_slice(&total.to_le_bytes());
-    glb.extend_from_slice(&(chunk.len() as u32).to_le_bytes());
-    glb.extend_from_slice(b"JSON");
-    glb.extend_from_slice(&chunk);
-    glb
 }
 
 /// A capture small enough to open many times a second: 2 views of 24 pixels, 2 frames.
@@ -236,7 +221,7 @@ element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0
         },
         Target {
             name: "glb",
-            files: vec![("character.glb".into(), glb_of(CESIUM_MAN_GLTF))],
+            files: vec![("character.glb".into(), glb_container(CESIUM_MAN_GLTF, None))],
             base: None,
             read: Box::new(|dir| Character::from_path(&dir.join("character.glb"), UP).map(drop).map_err(string_error)),
         },

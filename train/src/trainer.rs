@@ -120,7 +120,7 @@ impl Stage {
     }
 
     fn trains_skinning(self) -> bool {
-        matches!(self, Stage::Skinning | Stage::Refinement)
+        self.network() == Network::Skinning
     }
 
     fn uses_rendering(self, variant: Variant, supervision: Supervision) -> bool {
@@ -281,14 +281,14 @@ impl<'a> Trainer<'a> {
             _ => schedule.learning_rate,
         };
         let rate = schedule.rate_at(iteration, base);
-        let stats = match stage {
-            Stage::Skinning | Stage::Refinement => model.step_skinning(optimizer, rate, &mut grads),
-            Stage::Albedo => {
+        let stats = match stage.network() {
+            Network::Skinning => model.step_skinning(optimizer, rate, &mut grads),
+            Network::Albedo => {
                 let (albedo, stats) = step_module(optimizer, rate, model.albedo.clone(), &mut grads);
                 model.albedo = albedo;
                 stats
             }
-            Stage::Shadow => match model.shadow.take() {
+            Network::Shadow => match model.shadow.take() {
                 Some(shadow) => {
                     let (shadow, stats) = step_module(optimizer, rate, shadow, &mut grads);
                     model.shadow = Some(shadow);
