@@ -18,6 +18,7 @@ use vinecs_train::data::{FramePose, frame_pose, pose_tensors};
 use vinecs_train::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
 use vinecs_train::run_dir::{RunDir, RunInfo};
 
+use crate::correspondence::Correspondence;
 use crate::metrics::{SAMPLES_PER_SQUARE_METRE, SurfaceMetrics, compare, sample_surface};
 
 /// A trained run loaded for evaluation (networks on the ndarray device, no autodiff).
@@ -137,6 +138,9 @@ pub struct FrameResult {
     pub frame: u32,
     pub method: String,
     pub metrics: SurfaceMetrics,
+    /// Mean distance (cm) between each template vertex and the same vertex of the ground
+    /// truth, where the ground truth has the template's vertices ([`Correspondence`]).
+    pub vertex_error: Option<f64>,
 }
 
 pub struct Evaluation {
@@ -218,6 +222,17 @@ pub fn evaluate(
     bar.set_style(
         ProgressStyle::with_template("evaluating [{bar:30}] {pos}/{len} frames, ETA {eta}")?.progress_chars("=> "),
     );
+    // Per method, as `posed` below lists them: initial and reference weights pose the first
+    // run's template.
+    let capture_template = capture.template()?;
+    let correspondence_of = |run: &LoadedRun| {
+        capture_template.as_ref().and_then(|t| Correspondence::between(&t.positions, &run.character.template.positions))
+    };
+    let mut correspondences = vec![correspondence_of(&runs[0])];
+    correspondences.extend(runs.iter().map(correspondence_of));
+    if reference.is_some() {
+        correspondences.push(correspondence_of(&runs[0]));
+    }
     let mut per_frame = Vec::new();
     let mut vertex_errors = Vec::new();
     for &frame in &frames {
@@ -243,10 +258,12 @@ pub fn evaluate(
                 )),
             ));
         }
-        for (name, mesh) in &posed {
+        for ((name, mesh), correspondence) in posed.iter().zip(&correspondences) {
             let samples = sample_surface(mesh, SAMPLES_PER_SQUARE_METRE, 1_000_000 + frame as u64);
             let metrics = compare(mesh, &samples, &gt.query, &gt.samples)?;
-            per_frame.push(FrameResult { frame, method: name.clone(), metrics });
+            let vertex_error =
+                correspondence.as_ref().and_then(|c| c.vertex_error_cm(&mesh.positions, &gt.mesh.positions));
+            per_frame.push(FrameResult { frame, method: name.clone(), metrics, vertex_error });
             vertex_errors.push((
                 name.clone(),
                 frame,
@@ -267,6 +284,13 @@ impl Evaluation {
     /// then the reference weights' row if any).
     pub fn first_run(&self) -> &str {
         &self.methods[1]
+    }
+
+    /// The mean vertex error (cm) of `method` over the test frames, when every frame has one.
+    pub fn mean_vertex_error(&self, method: &str) -> Option<f64> {
+        let errors: Option<Vec<f64>> =
+            self.per_frame.iter().filter(|r| r.method == method).map(|r| r.vertex_error).collect();
+        errors.filter(|e| !e.is_empty()).map(|e| e.iter().sum::<f64>() / e.len() as f64)
     }
 
     pub fn mean(&self, method: &str) -> SurfaceMetrics {

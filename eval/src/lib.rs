@@ -1,6 +1,7 @@
 //! Evaluation of VINECS characters (Sec. 4): surface metrics of posed meshes against
 //! ground-truth surfaces on held-out frames, the paper's tables and figures.
 
+pub mod correspondence;
 pub mod evaluate;
 pub mod figures;
 pub mod metrics;

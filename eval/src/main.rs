@@ -114,8 +114,9 @@ fn run(args: Args) -> anyhow::Result<()> {
     write_figures(&capture, &runs[0], &evaluation, &out)?;
     for name in &metrics.order {
         let m = metrics.methods[name];
+        let vertex = metrics.vertex_error.get(name).map(|e| format!(", vertex error {e:.3} cm")).unwrap_or_default();
         println!(
-            "{name:>14}: chamfer {:.3} cm (M2S {:.3}, S2M {:.3}), Hausdorff {:.2} / {:.2} cm",
+            "{name:>14}: chamfer {:.3} cm (M2S {:.3}, S2M {:.3}), Hausdorff {:.2} / {:.2} cm{vertex}",
             m.chamfer, m.m2s, m.s2m, m.hausdorff_m2s, m.hausdorff_s2m
         );
     }

@@ -1,5 +1,6 @@
 //! `RUN/eval/`: `metrics.json`, `per_frame.csv` and `table.md` (laid out like the paper's
-//! Tab. 1 / Tab. 2: one row per method, Chamfer = M2S + S2M and the Hausdorff distances, cm).
+//! Tab. 1 / Tab. 2: one row per method, Chamfer = M2S + S2M and the Hausdorff distances, cm;
+//! and the vertex error where the ground truth has the template's vertices).
 
 use anyhow::Context;
 use std::collections::BTreeMap;
@@ -19,6 +20,10 @@ pub struct MetricsFile {
     /// Methods in table order.
     pub order: Vec<String>,
     pub methods: BTreeMap<String, SurfaceMetrics>,
+    /// Mean vertex error (cm) per method, where the ground truth has the template's vertices
+    /// (`correspondence.rs`); empty otherwise.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub vertex_error: BTreeMap<String, f64>,
 }
 
 pub fn metrics_file(evaluation: &Evaluation) -> MetricsFile {
@@ -28,32 +33,48 @@ pub fn metrics_file(evaluation: &Evaluation) -> MetricsFile {
         samples_per_square_metre: SAMPLES_PER_SQUARE_METRE,
         order: evaluation.methods.clone(),
         methods: evaluation.methods.iter().map(|m| (m.clone(), evaluation.mean(m))).collect(),
+        vertex_error: evaluation
+            .methods
+            .iter()
+            .filter_map(|m| Some((m.clone(), evaluation.mean_vertex_error(m)?)))
+            .collect(),
     }
 }
 
 pub fn per_frame_csv(evaluation: &Evaluation) -> String {
-    let mut text = String::from("frame,method,chamfer,m2s,s2m,hausdorff_m2s,hausdorff_s2m\n");
+    let mut text = String::from("frame,method,chamfer,m2s,s2m,hausdorff_m2s,hausdorff_s2m,vertex_error\n");
     for r in &evaluation.per_frame {
         let m = r.metrics;
+        let vertex_error = r.vertex_error.map(|e| format!("{e:.5}")).unwrap_or_default();
         text.push_str(&format!(
-            "{},{},{:.5},{:.5},{:.5},{:.5},{:.5}\n",
+            "{},{},{:.5},{:.5},{:.5},{:.5},{:.5},{vertex_error}\n",
             r.frame, r.method, m.chamfer, m.m2s, m.s2m, m.hausdorff_m2s, m.hausdorff_s2m
         ));
     }
     text
 }
 
-/// A markdown table of `rows` (method, metrics).
-pub fn table(title: &str, rows: &[(String, SurfaceMetrics)]) -> String {
+/// A markdown table of `rows` (method, metrics), with a vertex error column when
+/// `vertex_error` has every row's.
+pub fn table(title: &str, rows: &[(String, SurfaceMetrics)], vertex_error: &BTreeMap<String, f64>) -> String {
+    let with_vertices = rows.iter().all(|(name, _)| vertex_error.contains_key(name));
+    let (vertex_header, vertex_rule) = if with_vertices { (" Vertex error (cm) |", "---:|") } else { ("", "") };
     let mut text = format!(
-        "{title}\n\n| Method | Chamfer (cm) | M2S (cm) | S2M (cm) | Hausdorff M2S (cm) | Hausdorff S2M (cm) |\n|---|---:|---:|---:|---:|---:|\n"
+        "{title}\n\n| Method | Chamfer (cm) | M2S (cm) | S2M (cm) | Hausdorff M2S (cm) | Hausdorff S2M (cm) |{vertex_header}\n|---|---:|---:|---:|---:|---:|{vertex_rule}\n"
     );
+    let bold_if = |value: f64, best: f64| if value == best { format!("**{value:.3}**") } else { format!("{value:.3}") };
     let best = rows.iter().map(|(_, m)| m.chamfer).fold(f64::INFINITY, f64::min);
+    let best_vertex = vertex_error.values().copied().fold(f64::INFINITY, f64::min);
     for (name, m) in rows {
-        let chamfer = if m.chamfer == best { format!("**{:.3}**", m.chamfer) } else { format!("{:.3}", m.chamfer) };
+        let vertex =
+            if with_vertices { format!(" {} |", bold_if(vertex_error[name], best_vertex)) } else { String::new() };
         text.push_str(&format!(
-            "| {name} | {chamfer} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
-            m.m2s, m.s2m, m.hausdorff_m2s, m.hausdorff_s2m
+            "| {name} | {} | {:.3} | {:.3} | {:.3} | {:.3} |{vertex}\n",
+            bold_if(m.chamfer, best),
+            m.m2s,
+            m.s2m,
+            m.hausdorff_m2s,
+            m.hausdorff_s2m
         ));
     }
     text
@@ -100,7 +121,7 @@ pub fn write_report(
         "Surface error on the {} test frames of {capture_name} (mean over frames; lower is better)",
         evaluation.frames.len()
     );
-    let mut text = table(&title, &rows);
+    let mut text = table(&title, &rows, &metrics.vertex_error);
     if !resolutions.is_empty() {
         std::fs::write(dir.join("resolutions.json"), serde_json::to_string_pretty(resolutions)?)?;
         text.push_str("\n\n");

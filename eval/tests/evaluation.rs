@@ -47,6 +47,11 @@ fn chamfer_of(data: &Path, run: &Path) -> (f64, f64) {
     for file in ["metrics.json", "per_frame.csv", "table.md"] {
         assert!(run.join("eval").join(file).exists(), "{file}");
     }
+    // Generated ground truth has the template's vertices: every row gets a vertex error, and
+    // the learned weights must move vertices towards their true places too.
+    let vertex = |m: &str| metrics.vertex_error.get(m).copied().unwrap_or_else(|| panic!("no vertex error for {m}"));
+    println!("vertex error: initial {:.4} cm, ours {:.4} cm", vertex("initial"), vertex("ours"));
+    assert!(vertex("ours") < 0.8 * vertex("initial"), "the learned weights do not bring vertices closer");
     (metrics.methods["initial"].chamfer, metrics.methods["ours"].chamfer)
 }
 

@@ -1,9 +1,10 @@
-//! Milliseconds per pose through vinecs-runtime (tract: SkinNet graph + LBS) against burn's
-//! ndarray forward of the same networks on the same points (SkinNet + the fused `lbs` op), in
-//! one process, on the CesiumMan template of a short run and on that template subdivided and
-//! decimated to 10 000 vertices. Prints the GFLOP/s of SkinNet's matmuls in both and the
-//! machine's single-thread and all-thread f32 matmul throughput (matrixmultiply's sgemm, the
-//! kernel burn's ndarray backend uses, at 1024^3), the limit to compare with.
+//! Milliseconds per pose through vinecs-runtime (tract: SkinNet graph + LBS, on one thread and
+//! on all, the vertices split in blocks) against burn's ndarray forward of the same networks
+//! on the same points (SkinNet + the fused `lbs` op), in one process, on the CesiumMan
+//! template of a short run and on that template subdivided and decimated to 10 000 vertices.
+//! Prints the GFLOP/s of SkinNet's matmuls in both and the machine's single-thread and
+//! all-thread f32 matmul throughput (matrixmultiply's sgemm, the kernel burn's ndarray backend
+//! uses, at 1024^3), the limit to compare with.
 //!
 //! Then the same poses from the baked GLB data (4-joint LBS + 32 morph-target correctives, the
 //! formulas a glTF viewer evaluates, in Rust on all cores) against the exact network.
@@ -121,14 +122,15 @@ fn main() {
     println!("f32 matmul (sgemm 1024^3): {single:.1} GFLOP/s on one thread, {all:.1} GFLOP/s on {threads} threads");
     println!("median of {REPEATS} runs of 8 test poses each");
     println!(
-        "| template | vertices | burn ndarray, {threads} threads (ms/pose) | tract, 1 thread (ms/pose) | tract speed-up | burn GFLOP/s (of {threads}-thread sgemm) | tract GFLOP/s (of 1-thread sgemm) |"
+        "| template | vertices | burn ndarray, {threads} threads (ms/pose) | tract, 1 thread (ms/pose) | tract, {threads} threads (ms/pose) | tract speed-up ({threads} threads) | burn GFLOP/s (of {threads}-thread sgemm) | tract GFLOP/s, 1 thread (of 1-thread sgemm) | tract GFLOP/s, {threads} threads (of {threads}-thread sgemm) |"
     );
-    println!("|---|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
     let mut baked_rows = Vec::new();
     for (name, run) in [("CesiumMan", &base), ("subdivided", &large)] {
         let export = dir.path().join(format!("export-{name}"));
         vinecs_export::export_run(run, &capture, &export).unwrap();
-        let character = Character::open(&export).unwrap();
+        let character = Character::open_with_threads(&export, 1).unwrap();
+        let threaded = Character::open_with_threads(&export, threads).unwrap();
         let runtime_poses: Vec<vinecs_runtime::Pose> = poses
             .iter()
             .map(|p| {
@@ -148,18 +150,24 @@ fn main() {
         let n = character.vertex_count();
         let flops = skin_net_flops(run, n);
         let gflops = |ms: f64| flops / (ms * 1e-3) / 1e9;
-        let tract_ms = median_ms(|| {
-            for pose in &runtime_poses {
-                std::hint::black_box(character.pose(pose).unwrap());
-            }
-        }) / poses.len() as f64;
+        let tract_ms = |character: &Character| {
+            median_ms(|| {
+                for pose in &runtime_poses {
+                    std::hint::black_box(character.pose(pose).unwrap());
+                }
+            }) / poses.len() as f64
+        };
+        let (tract_one, tract_all) = (tract_ms(&character), tract_ms(&threaded));
         println!(
-            "| {name} | {n} | {burn_ms:.2} | {tract_ms:.2} | {:.2}x | {:.1} ({:.0}%) | {:.1} ({:.0}%) |",
-            burn_ms / tract_ms,
+            "| {name} | {n} | {burn_ms:.2} | {tract_one:.2} | {tract_all:.2} ({} threads) | {:.2}x | {:.1} ({:.0}%) | {:.1} ({:.0}%) | {:.1} ({:.0}%) |",
+            threaded.threads(),
+            burn_ms / tract_all,
             gflops(burn_ms),
             100.0 * gflops(burn_ms) / all,
-            gflops(tract_ms),
-            100.0 * gflops(tract_ms) / single
+            gflops(tract_one),
+            100.0 * gflops(tract_one) / single,
+            gflops(tract_all),
+            100.0 * gflops(tract_all) / all
         );
 
         let baked = vinecs_export::gltf_export::bake_skin(run, &capture, BAKED_TARGETS).unwrap();

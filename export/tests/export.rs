@@ -220,6 +220,17 @@ fn exported_graphs_equal_burn_in_tract_and_onnxruntime() {
     }
     println!("runtime vs eval posing: max vertex distance {worst:.3e} m over {} test frames", test_poses.len());
     assert!(worst < 1e-5, "the runtime poses test frames {worst} m away from eval");
+    // SkinNet split over threads computes each vertex as one thread does.
+    let one_thread = Character::open_with_threads(&export, 1).unwrap();
+    let split = Character::open_with_threads(&export, 2).unwrap();
+    assert_eq!(
+        (one_thread.threads(), split.threads()),
+        (1, 2),
+        "the template has {} vertices",
+        character.vertex_count()
+    );
+    let pose = one_thread.checked_pose(&vec![[0.3, -0.2, 0.1]; one_thread.joint_count()], [0.0; 3]).unwrap();
+    assert_eq!(one_thread.weights(&pose).unwrap(), split.weights(&pose).unwrap());
     let posed = dir.path().join("posed");
     let files = vinecs_runtime::animate::animate(&export, &capture.root.join("motion.json"), &posed, false).unwrap();
     assert_eq!(files.len(), capture.motion.len());

@@ -2,6 +2,7 @@
 //! pose: SkinNet through tract, then linear blend skinning (Eq. 1-3 of the paper).
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use glam::Vec3;
 
@@ -15,14 +16,32 @@ use crate::skeleton::{Pose, Skeleton, linear_blend_skinning};
 /// How weights are computed for a pose.
 enum Skinning {
     /// SkinNet with the template's encoded points `[N, E]` and prior logits `[N, J]`, which
-    /// do not depend on the pose and are computed at open.
+    /// do not depend on the pose and are computed at open, in blocks of vertices shared out
+    /// over `threads` threads.
     Net {
-        graph: Graph,
+        blocks: Vec<Block>,
+        threads: usize,
         encoded: Vec<f32>,
         encoding_dims: usize,
         prior: Vec<f32>,
     },
     Fixed(Vec<f32>),
+}
+
+/// SkinNet over the vertices `start .. start + len`, typed for `len` points.
+struct Block {
+    start: usize,
+    len: usize,
+    graph: Arc<Graph>,
+}
+
+/// Vertices per SkinNet run: a block's activations (`len x hidden` floats) stay in the
+/// core's cache, which makes one thread faster too than one run over all vertices.
+const BLOCK_VERTICES: usize = 1024;
+
+/// Contiguous blocks of [`BLOCK_VERTICES`] covering `n` vertices, the last one shorter.
+fn block_ranges(n: usize) -> Vec<(usize, usize)> {
+    (0..n.div_ceil(BLOCK_VERTICES)).map(|k| (k * BLOCK_VERTICES, BLOCK_VERTICES.min(n - k * BLOCK_VERTICES))).collect()
 }
 
 pub struct Character {
@@ -54,8 +73,16 @@ fn read_weights(path: &Path, shape: [usize; 2]) -> Result<Vec<f32>, RuntimeError
 
 impl Character {
     /// Opens an export directory: reads and checks `character.json`, the template and the
-    /// weights, and loads SkinNet into tract for the template's vertex count.
+    /// weights, and loads SkinNet into tract for the template's vertex count, to run on as
+    /// many threads as the machine has.
     pub fn open(dir: &Path) -> Result<Character, RuntimeError> {
+        let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
+        Character::open_with_threads(dir, threads)
+    }
+
+    /// [`Character::open`] with SkinNet split over at most `threads` threads (1: the calling
+    /// thread only).
+    pub fn open_with_threads(dir: &Path, threads: usize) -> Result<Character, RuntimeError> {
         let manifest = Manifest::read(dir)?;
         let j = manifest.joint_count();
         let skeleton = Skeleton::new(&manifest.skeleton);
@@ -80,9 +107,23 @@ impl Character {
                 let encoding_dims = graph.encoding.dims();
                 let encoded = encode(&graph.encoding, &template.positions);
                 let prior = initial.iter().map(|w| (w + prior_epsilon).ln()).collect();
-                let shapes = [vec![n, encoding_dims], vec![1, 3 * j], vec![n, j]];
-                let graph = Graph::load(&dir.join(&graph.file), &shapes)?;
-                Skinning::Net { graph, encoded, encoding_dims, prior }
+                let path = dir.join(&graph.file);
+                let mut graphs: Vec<(usize, Arc<Graph>)> = Vec::new();
+                let mut blocks = Vec::new();
+                for (start, len) in block_ranges(n) {
+                    let graph = match graphs.iter().find(|(typed, _)| *typed == len) {
+                        Some((_, graph)) => graph.clone(),
+                        None => {
+                            let shapes = [vec![len, encoding_dims], vec![1, 3 * j], vec![len, j]];
+                            let graph = Arc::new(Graph::load(&path, &shapes)?);
+                            graphs.push((len, graph.clone()));
+                            graph
+                        }
+                    };
+                    blocks.push(Block { start, len, graph });
+                }
+                let threads = threads.clamp(1, blocks.len().max(1));
+                Skinning::Net { blocks, threads, encoded, encoding_dims, prior }
             }
             SkinningSpec::FixedWeights { file } => Skinning::Fixed(read_weights(&dir.join(file), [n, j])?),
         };
@@ -117,10 +158,37 @@ impl Character {
     pub fn weights(&self, pose: &Pose) -> Result<Vec<f32>, RuntimeError> {
         match &self.skinning {
             Skinning::Fixed(weights) => Ok(weights.clone()),
-            Skinning::Net { graph, encoded, encoding_dims, prior } => {
-                let (n, j) = (self.vertex_count(), self.joint_count());
+            Skinning::Net { blocks, threads, encoded, encoding_dims, prior } => {
+                let (e, j) = (*encoding_dims, self.joint_count());
                 let normalized = self.skeleton.normalized_pose(pose, self.up);
-                graph.run(&[(encoded, &[n, *encoding_dims]), (&normalized, &[1, 3 * j]), (prior, &[n, j])])
+                let run = |block: &Block, out: &mut [f32]| -> Result<(), RuntimeError> {
+                    let (start, len) = (block.start, block.len);
+                    let weights = block.graph.run(&[
+                        (&encoded[start * e..(start + len) * e], &[len, e]),
+                        (&normalized, &[1, 3 * j]),
+                        (&prior[start * j..(start + len) * j], &[len, j]),
+                    ])?;
+                    out.copy_from_slice(&weights);
+                    Ok(())
+                };
+                let mut weights = vec![0.0f32; self.vertex_count() * j];
+                let mut work: Vec<Vec<(&Block, &mut [f32])>> = (0..*threads).map(|_| Vec::new()).collect();
+                for (k, (block, out)) in blocks.iter().zip(weights.chunks_mut(BLOCK_VERTICES * j)).enumerate() {
+                    work[k % threads].push((block, out));
+                }
+                let run_all = |share: Vec<(&Block, &mut [f32])>| share.into_iter().try_for_each(|(b, out)| run(b, out));
+                if *threads == 1 {
+                    work.into_iter().try_for_each(run_all)?;
+                } else {
+                    std::thread::scope(|scope| {
+                        let handles: Vec<_> =
+                            work.into_iter().map(|share| scope.spawn(move || run_all(share))).collect();
+                        handles
+                            .into_iter()
+                            .try_for_each(|h| h.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+                    })?;
+                }
+                Ok(weights)
             }
         }
     }
@@ -135,9 +203,37 @@ impl Character {
             .collect())
     }
 
+    /// How many threads SkinNet runs on.
+    pub fn threads(&self) -> usize {
+        match &self.skinning {
+            Skinning::Net { threads, .. } => *threads,
+            Skinning::Fixed(_) => 1,
+        }
+    }
+
     /// [`Character::pose`] from plain arrays: one axis-angle rotation per joint (skeleton
     /// order, radians) and the root translation.
     pub fn pose_from(&self, rotations: &[[f32; 3]], root_translation: [f32; 3]) -> Result<Vec<[f32; 3]>, RuntimeError> {
         self.pose(&self.checked_pose(rotations, root_translation)?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blocks_cover_every_vertex_once() {
+        for n in [1, 1023, 1024, 1025, 2338, 9800] {
+            let blocks = block_ranges(n);
+            let mut next = 0;
+            for (k, (start, len)) in blocks.iter().enumerate() {
+                assert_eq!(*start, next, "{n}: {blocks:?}");
+                assert!(*len > 0 && (k + 1 == blocks.len() || *len == BLOCK_VERTICES), "{n}: {blocks:?}");
+                next += len;
+            }
+            assert_eq!(next, n);
+        }
+        assert_eq!(block_ranges(2338), vec![(0, 1024), (1024, 1024), (2048, 290)]);
     }
 }
