@@ -53,7 +53,7 @@ pub struct LossWeights {
 
 impl Default for LossWeights {
     fn default() -> Self {
-        LossWeights { silhouette: 1.0, scan: 10.0, rendering: 0.1, laplacian: 1.0, geodesic: 0.01, part: 1.0 }
+        LossWeights { silhouette: 1.0, scan: 10.0, rendering: 5.0, laplacian: 1.0, geodesic: 0.01, part: 1.0 }
     }
 }
 
@@ -76,6 +76,18 @@ pub enum LaplacianReference {
     /// The same pose skinned with the initial weights (keeps their local detail, but also
     /// pulls the weights back towards them).
     Initial,
+}
+
+/// The frames the albedo stage fits AlbedoNet on.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum AlbedoFrames {
+    /// The canonical frame alone: any weights pose the template exactly there, so AlbedoNet
+    /// learns the template's own colours, and the refinement's rendering loss then measures
+    /// vertices that slide in the other frames instead of a texture fitted to where they slid.
+    Canonical,
+    /// The training frames, posed with the skinning stage's weights.
+    Training,
 }
 
 /// Width, depth and positional-encoding frequencies of one network.
@@ -123,6 +135,7 @@ pub struct TrainConfig {
     pub losses: LossWeights,
     /// What the Laplacian term compares the posed mesh with.
     pub laplacian_reference: LaplacianReference,
+    pub albedo_frames: AlbedoFrames,
     pub skin_net: NetworkConfig,
     pub albedo_net: NetworkConfig,
     pub shadow_net: NetworkConfig,
@@ -148,11 +161,12 @@ impl Default for TrainConfig {
             silhouette_data_to_model: 1.0,
             skinning: StageConfig { iterations: 600, learning_rate: 1e-3, decay: 0.05 },
             scan_skinning: StageConfig { iterations: 1500, learning_rate: 1e-2, decay: 0.05 },
-            albedo: StageConfig::new(150, 2e-3),
+            albedo: StageConfig { iterations: 600, learning_rate: 3e-3, decay: 0.1 },
             shadow: StageConfig::new(100, 1e-3),
-            refinement: StageConfig::new(150, 2e-4),
+            refinement: StageConfig { iterations: 300, learning_rate: 1e-3, decay: 0.1 },
             losses: LossWeights::default(),
             laplacian_reference: LaplacianReference::None,
+            albedo_frames: AlbedoFrames::Canonical,
             skin_net: NetworkConfig { hidden: 128, depth: 4, frequencies: 6 },
             albedo_net: NetworkConfig { hidden: 128, depth: 4, frequencies: 8 },
             shadow_net: NetworkConfig { hidden: 64, depth: 3, frequencies: 4 },

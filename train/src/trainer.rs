@@ -1,7 +1,8 @@
 //! The four-stage schedule of Sec. 3.4 and one optimisation step of each stage.
 //!
 //! 1. `skinning`: SkinNet with the silhouette, Laplacian, geodesic and part-wise losses.
-//! 2. `albedo`: AlbedoNet alone with the rendering loss (geometry detached, shadow at 1).
+//! 2. `albedo`: AlbedoNet alone with the rendering loss (geometry detached, shadow at 1), on
+//!    the canonical frame by default (`albedo_frames`).
 //! 3. `shadow`: ShadowNet alone with the rendering loss.
 //! 4. `refinement`: SkinNet again with every loss; the rendering loss reaches geometry
 //!    through the interpolated canonical points (`interpolate`'s position gradient).
@@ -19,7 +20,7 @@ use vinecs_models::ops::{SilhouetteTargets, Topology, interpolate, rasterize, si
 use vinecs_models::projection::CameraTensors;
 
 use crate::character::TrainingCharacter;
-use crate::config::{LaplacianReference, StageConfig, Supervision, TrainConfig};
+use crate::config::{AlbedoFrames, LaplacianReference, StageConfig, Supervision, TrainConfig};
 use crate::data::{FramePose, ViewCache, pose_tensors};
 use crate::losses::{self, RigidSet, UniformLaplacian};
 use crate::model::{CharacterModel, Network, QueryPoints, Skinning, Variant};
@@ -169,6 +170,8 @@ pub struct Trainer<'a> {
     pub geodesic_penalty: Tensor<2>,
     pub rigid: Option<RigidSet>,
     pub frames: Vec<FramePose>,
+    /// The canonical frame (for [`AlbedoFrames::Canonical`]).
+    pub canonical: FramePose,
     pub cameras: Vec<(usize, Camera)>,
     pub views: &'a ViewCache<'a>,
     /// Scans of the training frames, when they supervise instead of the images.
@@ -223,6 +226,7 @@ impl<'a> Trainer<'a> {
             geodesic_penalty: losses::geodesic_penalty(&character.geodesic, character.max_geodesic, &device),
             rigid: RigidSet::new(&character.rigid, &character.weights, j, &device),
             frames: crate::data::frame_poses(capture, &capture.subject.train),
+            canonical: crate::data::frame_pose(capture, capture.subject.canonical_frame, capture.canonical_pose()),
             device,
             character,
             cameras,
@@ -246,10 +250,13 @@ impl<'a> Trainer<'a> {
     ) -> anyhow::Result<LossRecord> {
         let config = self.config;
         let mut rng = iteration_rng(config.seed, stage.index(), iteration);
-        let frames: Vec<&FramePose> = distinct(&mut rng, self.frames.len(), config.frames_per_iteration)
+        let mut frames: Vec<&FramePose> = distinct(&mut rng, self.frames.len(), config.frames_per_iteration)
             .into_iter()
             .map(|i| &self.frames[i])
             .collect();
+        if stage == Stage::Albedo && config.albedo_frames == AlbedoFrames::Canonical {
+            frames = vec![&self.canonical];
+        }
         let views: Vec<&(usize, Camera)> = distinct(&mut rng, self.cameras.len(), config.views_per_iteration)
             .into_iter()
             .map(|i| &self.cameras[i])
