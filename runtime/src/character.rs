@@ -35,8 +35,8 @@ struct Block {
     graph: Arc<Graph>,
 }
 
-/// Vertices per SkinNet run: a block's activations (`len x hidden` floats) stay in the
-/// core's cache, which makes one thread faster too than one run over all vertices.
+/// Vertices per SkinNet run: small enough for a block's activations (`len x hidden` floats)
+/// to stay in a core's cache, large enough for tract's matmul kernels to run at full width.
 const BLOCK_VERTICES: usize = 1024;
 
 /// Contiguous blocks of [`BLOCK_VERTICES`] covering `n` vertices, the last one shorter.
