@@ -254,6 +254,8 @@ impl<'a> Trainer<'a> {
             .into_iter()
             .map(|i| &self.frames[i])
             .collect();
+        // Training frames are drawn anyway, so that the views and pixels drawn next are those
+        // `albedo_frames = "training"` would draw.
         if stage == Stage::Albedo && config.albedo_frames == AlbedoFrames::Canonical {
             frames = vec![&self.canonical];
         }
