@@ -238,6 +238,22 @@ impl<'a> Trainer<'a> {
         }
     }
 
+    /// The frames `stage` sees in one iteration: `frames_per_iteration` training frames drawn
+    /// from `rng`, or the canonical frame alone in the albedo stage with
+    /// `albedo_frames = "canonical"`.
+    pub fn iteration_frames(&self, stage: Stage, rng: &mut impl rand::Rng) -> Vec<&FramePose> {
+        let drawn: Vec<&FramePose> = distinct(rng, self.frames.len(), self.config.frames_per_iteration)
+            .into_iter()
+            .map(|i| &self.frames[i])
+            .collect();
+        // Training frames are drawn anyway, so that the views and pixels drawn next are those
+        // `albedo_frames = "training"` would draw.
+        if stage == Stage::Albedo && self.config.albedo_frames == AlbedoFrames::Canonical {
+            return vec![&self.canonical];
+        }
+        drawn
+    }
+
     /// One iteration of `stage`: draws frames, views and pixels, evaluates the stage's losses,
     /// steps the stage's network and returns the loss terms with the step's gradient norm and
     /// relative update size.
@@ -250,15 +266,7 @@ impl<'a> Trainer<'a> {
     ) -> anyhow::Result<LossRecord> {
         let config = self.config;
         let mut rng = iteration_rng(config.seed, stage.index(), iteration);
-        let mut frames: Vec<&FramePose> = distinct(&mut rng, self.frames.len(), config.frames_per_iteration)
-            .into_iter()
-            .map(|i| &self.frames[i])
-            .collect();
-        // Training frames are drawn anyway, so that the views and pixels drawn next are those
-        // `albedo_frames = "training"` would draw.
-        if stage == Stage::Albedo && config.albedo_frames == AlbedoFrames::Canonical {
-            frames = vec![&self.canonical];
-        }
+        let frames = self.iteration_frames(stage, &mut rng);
         let views: Vec<&(usize, Camera)> = distinct(&mut rng, self.cameras.len(), config.views_per_iteration)
             .into_iter()
             .map(|i| &self.cameras[i])

@@ -10,13 +10,14 @@ use vinecs_datasets::{Capture, KeyOptions};
 use vinecs_models::ComputeDevice;
 use vinecs_train::character::TrainingCharacter;
 use vinecs_train::checkpoint::parse_losses_csv;
-use vinecs_train::config::{StageConfig, Supervision, TrainConfig};
+use vinecs_train::config::{AlbedoFrames, StageConfig, Supervision, TrainConfig};
 use vinecs_train::data::ViewCache;
 use vinecs_train::model::{ModelSpec, Variant};
 use vinecs_train::prepare::{PrepareOptions, prepare};
 use vinecs_train::probe::probe_losses;
 use vinecs_train::run::{TrainOptions, run_training};
-use vinecs_train::trainer::Trainer;
+use vinecs_train::sampling::iteration_rng;
+use vinecs_train::trainer::{Stage, Trainer};
 
 fn capture(dir: &Path, deform: Deformation, gt_frames: GroundTruthFrames) -> std::path::PathBuf {
     let options = GeneratorOptions {
@@ -117,4 +118,52 @@ fn scans_supervise_the_skinning_stages_alone() {
         text.contains("000000.ply") && text.contains("--supervision scans") && text.contains("training frame 0"),
         "{text}"
     );
+}
+
+#[test]
+fn the_albedo_stage_fits_the_canonical_frame_unless_told_otherwise() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = capture(&dir.path().join("capture"), Deformation::Lbs, GroundTruthFrames::Test);
+    let mut capture = Capture::open(&data).unwrap();
+    // A canonical frame outside the training split, so that no draw can pick it by chance.
+    let canonical = capture.subject.test[0];
+    capture.subject.canonical_frame = canonical;
+    let options = PrepareOptions { vertices: 800, ..PrepareOptions::default() };
+    let prepared_dir = dir.path().join("prepared");
+    prepare(&capture, &options).unwrap().write(&prepared_dir, &capture, &options).unwrap();
+    let character = TrainingCharacter::read(&prepared_dir, capture.skeleton.len()).unwrap();
+    let device = ComputeDevice::default_compiled().burn_device().unwrap();
+    let views = ViewCache::new(&capture, KeyOptions::default(), 1 << 26);
+    let cameras: Vec<(usize, vinecs::Camera)> = capture.cameras.iter().cloned().enumerate().collect();
+    for albedo_frames in [AlbedoFrames::Canonical, AlbedoFrames::Training] {
+        let config = TrainConfig { vertices: 800, albedo_frames, ..TrainConfig::default() };
+        let spec = ModelSpec::new(&config, Variant::Full, &character.template, character.joints);
+        let trainer = Trainer::new(
+            &config,
+            device.clone(),
+            &character,
+            &capture,
+            cameras.clone(),
+            &views,
+            &spec.skin_net.encoding,
+        );
+        for stage in [Stage::Skinning, Stage::Albedo, Stage::Shadow, Stage::Refinement] {
+            for iteration in 0..5 {
+                let frames: Vec<u32> = trainer
+                    .iteration_frames(stage, &mut iteration_rng(config.seed, stage.index(), iteration))
+                    .iter()
+                    .map(|f| f.frame)
+                    .collect();
+                if stage == Stage::Albedo && albedo_frames == AlbedoFrames::Canonical {
+                    assert_eq!(frames, [canonical]);
+                } else {
+                    assert_eq!(frames.len(), config.frames_per_iteration, "{stage:?}");
+                    assert!(
+                        frames.iter().all(|f| capture.subject.train.contains(f)),
+                        "{stage:?} {albedo_frames:?}: {frames:?}"
+                    );
+                }
+            }
+        }
+    }
 }
