@@ -9,6 +9,7 @@ use glam::Vec3;
 
 /// The run's template vertex that each capture template vertex became (the prepared template
 /// welds seams, so several capture vertices can share one).
+#[derive(Clone)]
 pub struct Correspondence {
     prepared_index: Vec<usize>,
 }

@@ -149,7 +149,7 @@ pub struct Evaluation {
     pub per_frame: Vec<FrameResult>,
     /// Per method and test frame, the per-vertex distances (cm) of its posed template to the
     /// ground truth (the error maps of Fig. 5).
-    pub vertex_errors: Vec<(String, u32, Vec<f32>)>,
+    pub surface_distances: Vec<(String, u32, Vec<f32>)>,
 }
 
 /// The ground truth of a test frame: its mesh, samples and query structure.
@@ -228,13 +228,14 @@ pub fn evaluate(
     let correspondence_of = |run: &LoadedRun| {
         capture_template.as_ref().and_then(|t| Correspondence::between(&t.positions, &run.character.template.positions))
     };
-    let mut correspondences = vec![correspondence_of(&runs[0])];
-    correspondences.extend(runs.iter().map(correspondence_of));
+    let first = correspondence_of(&runs[0]);
+    let mut correspondences = vec![first.clone(), first.clone()];
+    correspondences.extend(runs[1..].iter().map(correspondence_of));
     if reference.is_some() {
-        correspondences.push(correspondence_of(&runs[0]));
+        correspondences.push(first);
     }
     let mut per_frame = Vec::new();
-    let mut vertex_errors = Vec::new();
+    let mut surface_distances = Vec::new();
     for &frame in &frames {
         let gt = ground_truth(capture, frame)?;
         let pose = frame_pose(
@@ -264,7 +265,7 @@ pub fn evaluate(
             let vertex_error =
                 correspondence.as_ref().and_then(|c| c.vertex_error_cm(&mesh.positions, &gt.mesh.positions));
             per_frame.push(FrameResult { frame, method: name.clone(), metrics, vertex_error });
-            vertex_errors.push((
+            surface_distances.push((
                 name.clone(),
                 frame,
                 gt.query.distances(&mesh.positions).into_iter().map(|d| 100.0 * d).collect(),
@@ -273,7 +274,7 @@ pub fn evaluate(
         bar.inc(1);
     }
     bar.finish_and_clear();
-    Ok(Evaluation { frames, methods, per_frame, vertex_errors })
+    Ok(Evaluation { frames, methods, per_frame, surface_distances })
 }
 
 /// The method name of the baseline row: the template posed with the initial weights.

@@ -54,7 +54,7 @@ fn write_figures(
     // The error maps show the test frame where the initial weights do worst.
     let mean = |e: &[f32]| e.iter().sum::<f32>() / e.len().max(1) as f32;
     let (_, worst, _) = evaluation
-        .vertex_errors
+        .surface_distances
         .iter()
         .filter(|(m, _, _)| m == INITIAL)
         .max_by(|a, b| mean(&a.2).total_cmp(&mean(&b.2)))
@@ -62,7 +62,7 @@ fn write_figures(
     let worst = *worst;
     let pose = vinecs_train::data::frame_pose(capture, worst, capture.pose(worst).expect("test frames have poses"));
     let meshes: Vec<(String, vinecs::TriMesh, Vec<f32>)> = evaluation
-        .vertex_errors
+        .surface_distances
         .iter()
         .filter(|(name, frame, _)| *frame == worst && (name == INITIAL || name == evaluation.first_run()))
         .map(|(name, _, errors)| {
