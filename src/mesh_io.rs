@@ -80,6 +80,18 @@ pub fn write_mesh(path: &Path, mesh: &TriMesh) -> Result<(), MeshIoError> {
     }
 }
 
+/// A vertex colour in [0, 1], with a little slack for writers that round 1.0 upwards: colours
+/// of 0-255 in a float field are an error, not clamped to white.
+fn unit_colour(colour: Vec3) -> Result<Vec3, String> {
+    match colour.to_array().iter().all(|c| (-1e-3..=1.0 + 1e-3).contains(c)) {
+        true => Ok(colour),
+        false => Err(format!(
+            "vertex colour ({}, {}, {}) outside [0, 1]; expected sRGB in [0, 1] (colours of 0-255 are to be divided by 255)",
+            colour.x, colour.y, colour.z
+        )),
+    }
+}
+
 pub fn read_obj(path: &Path) -> Result<TriMesh, MeshIoError> {
     let mut reader = BufReader::new(File::open(path).map_err(io_err(path))?);
     let mut positions = Vec::new();
@@ -107,7 +119,7 @@ pub fn read_obj(path: &Path) -> Result<TriMesh, MeshIoError> {
                 let values = floats(&rest)?;
                 match values.len() {
                     3 | 4 => {}
-                    6 => colors.push(Vec3::new(values[3], values[4], values[5])),
+                    6 => colors.push(unit_colour(Vec3::new(values[3], values[4], values[5])).map_err(parse)?),
                     n => {
                         return Err(parse(format!("vertex has {n} numbers, expected 'v x y z' or 'v x y z r g b'")));
                     }
@@ -362,7 +374,8 @@ pub fn read_ply(path: &Path) -> Result<TriMesh, MeshIoError> {
                             .iter()
                             .any(|p| matches!(p, PlyProperty::Scalar { name, ty: PlyType::U8 } if name == "red"));
                         let scale = if is_byte { 1.0 / 255.0 } else { 1.0 };
-                        colors.push(Vec3::new((r * scale) as f32, (g * scale) as f32, (b * scale) as f32));
+                        let colour = Vec3::new((r * scale) as f32, (g * scale) as f32, (b * scale) as f32);
+                        colors.push(unit_colour(colour).map_err(|m| parse(line_no, m))?);
                     }
                 }
                 "face" => {
@@ -553,6 +566,14 @@ mod tests {
         std::fs::write(&path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n").unwrap();
         let err = read_mesh(&path).unwrap_err().to_string();
         assert!(err.contains("quad.obj:4") && err.contains("bad vertex index"), "{err}");
+        // Colours of 0-255 where [0, 1] is the format's range.
+        std::fs::write(&path, "v 0 0 0 1 1 1\nv 1 0 0 255 0 0\nv 0 1 0 0 0 0\nf 1 2 3\n").unwrap();
+        let err = read_mesh(&path).unwrap_err().to_string();
+        assert!(err.contains("quad.obj:2") && err.contains("outside [0, 1]"), "{err}");
+        let ply = dir.path().join("colours.ply");
+        std::fs::write(&ply, "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nproperty float red\nproperty float green\nproperty float blue\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0 0 0 0\n1 0 0 200 10 10\n0 1 0 0 0 0\n3 0 1 2\n").unwrap();
+        let err = read_mesh(&ply).unwrap_err().to_string();
+        assert!(err.contains("colours.ply") && err.contains("outside [0, 1]"), "{err}");
     }
 
     /// A binary PLY whose faces hold `index` as a signed int.

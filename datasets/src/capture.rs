@@ -44,11 +44,24 @@ pub struct Capture {
     pub has_parsing: bool,
 }
 
+/// Every number must stay finite once it is an f32, which is how the pipeline holds it (1e300 is a
+/// finite f64 but an infinite f32).
 fn finite(file: &Path, field: &str, values: &[f64]) -> Result<(), CaptureError> {
-    match values.iter().find(|v| !v.is_finite()) {
-        Some(v) => Err(CaptureError::field(file, field, "finite numbers", v)),
+    match values.iter().find(|v| !finite_f32(**v)) {
+        Some(v) => {
+            Err(CaptureError::field(file, field, "finite numbers within the f32 range (|x| < 3.4e38)", number(*v)))
+        }
         None => Ok(()),
     }
+}
+
+fn finite_f32(v: f64) -> bool {
+    (v as f32).is_finite()
+}
+
+/// A number as an error shows it: 1e300 rather than its 301 digits.
+fn number(v: f64) -> String {
+    if v.abs() >= 1e9 { format!("{v:e}") } else { v.to_string() }
 }
 
 fn vec3(v: [f64; 3]) -> Vec3 {
@@ -85,7 +98,7 @@ impl Capture {
         let capture = Capture { root: root.to_path_buf(), subject, cameras, skeleton, motion, has_masks, has_parsing };
         capture.check_camera_folders()?;
         capture.check_images()?;
-        for warning in capture.implausible_cameras() {
+        for warning in capture.implausible_cameras().into_iter().chain(capture.implausible_frames()) {
             tracing::warn!("{warning}");
         }
         Ok(capture)
@@ -127,6 +140,32 @@ impl Capture {
             }
         }
         warnings
+    }
+
+    /// Frames of the splits whose root joint lies far outside the space the cameras surround
+    /// (twice their farthest distance from their centroid): a root translation in other units
+    /// or another world frame, which would train on poses the images do not show.
+    pub fn implausible_frames(&self) -> Vec<String> {
+        if self.cameras.len() < 2 {
+            return Vec::new();
+        }
+        let centres: Vec<Vec3> = self.cameras.iter().map(|c| c.centre()).collect();
+        let centroid = centres.iter().copied().sum::<Vec3>() / centres.len() as f32;
+        let reach = centres.iter().map(|c| c.distance(centroid)).fold(0.0, f32::max);
+        let far: Vec<(u32, f32)> = self
+            .used_frames()
+            .into_iter()
+            .map(|f| (f, self.skeleton.joint_positions(&self.motion[&f])[0].distance(centroid)))
+            .filter(|&(_, d)| d > 2.0 * reach)
+            .collect();
+        match far.as_slice() {
+            [] => Vec::new(),
+            [(frame, distance), ..] => vec![format!(
+                "{}: frame {frame}{}: the root joint lies {distance:.1} m from the centre of the cameras, which stand at most {reach:.1} m from it; is root_translation in metres, in the world frame of cameras.json?",
+                self.root.join("motion.json").display(),
+                if far.len() > 1 { format!(" and {} more frames", far.len() - 1) } else { String::new() },
+            )],
+        }
     }
 
     /// Every frame the splits use, plus the canonical frame, sorted.
@@ -207,7 +246,16 @@ impl Capture {
         ["ply", "obj"].iter().map(|ext| self.root.join("gt").join(format!("{frame:06}.{ext}"))).find(|p| p.exists())
     }
 
+    /// The ground-truth surface of a frame; both a `.ply` and an `.obj` of one frame is an
+    /// error, since which of them is the truth cannot be told.
     pub fn gt(&self, frame: u32) -> Result<Option<TriMesh>, CaptureError> {
+        let [ply, obj] = ["ply", "obj"].map(|ext| self.root.join("gt").join(format!("{frame:06}.{ext}")));
+        if ply.exists() && obj.exists() {
+            return Err(CaptureError::content(
+                &obj,
+                format!("{} exists too; keep one ground-truth surface per frame", ply.display()),
+            ));
+        }
         match self.gt_path(frame) {
             None => Ok(None),
             Some(path) => read_mesh(&path).map(Some).map_err(|e| CaptureError::content(&path, e.to_string())),
@@ -307,8 +355,8 @@ fn read_subject(file: &Path, motion: &BTreeMap<u32, Pose>) -> Result<Subject, Ca
     if up.length() < 1e-6 {
         return Err(CaptureError::field(file, "up", "a non-zero direction", format!("{:?}", s.up)));
     }
-    if !(s.fps.is_finite() && s.fps > 0.0) {
-        return Err(CaptureError::field(file, "fps", "a positive number", s.fps));
+    if !(finite_f32(s.fps) && s.fps > 0.0) {
+        return Err(CaptureError::field(file, "fps", "a positive number within the f32 range", number(s.fps)));
     }
     if !motion.contains_key(&s.canonical_frame) {
         return Err(CaptureError::field(file, "canonical_frame", "a frame listed in motion.json", s.canonical_frame));

@@ -28,3 +28,12 @@ pub fn run_main(run: impl FnOnce() -> anyhow::Result<()> + Send) -> ExitCode {
         }
     }
 }
+
+/// The machine's physical memory (`MemTotal` of /proc/meminfo), `None` where that cannot be
+/// read: the bound of memory budgets a user gives on the command line.
+pub fn physical_memory_bytes() -> Option<usize> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kib: usize = line.split_whitespace().nth(1)?.parse().ok()?;
+    kib.checked_mul(1024)
+}

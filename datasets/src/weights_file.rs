@@ -27,7 +27,8 @@ pub fn write_weights(path: &Path, weights: &[f32], joints: usize) -> Result<(), 
     std::fs::write(path, bytes).map_err(|e| CaptureError::io(path, e))
 }
 
-/// Reads skinning weights `[N, J]` from a float32 `.npy` file, checking the shape.
+/// Reads skinning weights `[N, J]` from a float32 `.npy` file, checking the shape, that every
+/// weight is finite and non-negative, and that every row sums to one.
 pub fn read_weights(path: &Path, rows: usize, joints: usize) -> Result<Vec<f32>, CaptureError> {
     let bytes = std::fs::read(path).map_err(|e| CaptureError::io(path, e))?;
     let file =
@@ -54,6 +55,19 @@ pub fn read_weights(path: &Path, rows: usize, joints: usize) -> Result<Vec<f32>,
             ),
         ));
     }
+    // Skinning weights blend the joints' transforms: a row that does not sum to one scales
+    // the vertex towards the origin (or away from it).
+    if let Some((v, sum)) = weights
+        .chunks(joints.max(1))
+        .map(|row| row.iter().sum::<f32>())
+        .enumerate()
+        .find(|(_, sum)| (sum - 1.0).abs() > 1e-3)
+    {
+        return Err(CaptureError::content(
+            path,
+            format!("row {v} sums to {sum}; expected rows that sum to 1 (to 1e-3)"),
+        ));
+    }
     Ok(weights)
 }
 
@@ -68,4 +82,23 @@ pub fn read_weights_onto(
     let weights = read_weights(path, source.vertex_count(), joints)?;
     vinecs::weight_transfer::transfer_weights(source, &weights, joints, points)
         .map_err(|e| CaptureError::content(path, format!("cannot carry the weights onto the template: {e}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_that_do_not_sum_to_one_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("w.npy");
+        write_weights(&path, &[0.25, 0.75, 1.0, 0.0], 2).unwrap();
+        assert_eq!(read_weights(&path, 2, 2).unwrap(), vec![0.25, 0.75, 1.0, 0.0]);
+        // A vertex bound to no joint (an unskinned vertex of a rig), and one counted twice.
+        for (values, row, sum) in [([0.25, 0.75, 0.0, 0.0], 1, "0"), ([0.5, 1.5, 1.0, 0.0], 0, "2")] {
+            write_weights(&path, &values, 2).unwrap();
+            let err = read_weights(&path, 2, 2).unwrap_err().to_string();
+            assert!(err.contains("w.npy") && err.contains(&format!("row {row} sums to {sum}")), "{err}");
+        }
+    }
 }

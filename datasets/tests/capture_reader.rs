@@ -190,3 +190,56 @@ fn implausible_cameras_are_opened_with_a_warning_naming_the_camera_and_field() {
     // (Camera 0's shifted principal point also moves the subject out of its image.)
     assert!(!warnings.iter().any(|w| w.contains("cameras[1].K")), "{warnings:?}");
 }
+
+/// Numbers are held as f32: a value that is a finite f64 but overflows f32 (1e300) is refused
+/// where it is read, naming the file and field, not found later as a non-finite loss.
+#[test]
+fn numbers_beyond_the_f32_range_are_refused_naming_the_field() {
+    let f = Fixture::new();
+    let huge = serde_json::json!(1e300);
+    let distortion = serde_json::json!([1e300, 0, 0, 0, 0]);
+    let cases = [
+        ("fps", "subject.json", "/fps", &huge, "`fps`"),
+        ("t", "cameras.json", "/cameras/0/t/0", &huge, "cameras[0].t"),
+        ("distortion", "cameras.json", "/cameras/1/distortion", &distortion, "cameras[1].distortion"),
+        ("offset", "skeleton.json", "/joints/1/offset/0", &huge, "joints[1].offset"),
+        ("rotation", "motion.json", "/frames/1/rotations/2/0", &huge, "frames[1].rotations[2]"),
+    ];
+    for (name, file, pointer, value, field) in cases {
+        let set = |v: &mut Value| {
+            // The last segment may be an optional field the generator left out.
+            let (parent, key) = pointer.rsplit_once('/').unwrap();
+            match v.pointer_mut(parent).unwrap() {
+                Value::Array(items) => items[key.parse::<usize>().unwrap()] = value.clone(),
+                object => object[key] = value.clone(),
+            }
+        };
+        let e = f.error_after(name, |d| edit_json(&d.join(file), set));
+        assert_mentions(&e, &[file, field, "f32 range", "1e300"]);
+    }
+}
+
+#[test]
+fn frames_far_outside_the_cameras_are_opened_with_a_warning() {
+    let fixture = Fixture::new();
+    assert_eq!(Capture::open(&fixture.good).unwrap().implausible_frames(), Vec::<String>::new());
+    let odd = fixture.dir.path().join("odd-motion");
+    copy_dir(&fixture.good, &odd);
+    // Frame 1's root translation in millimetres, as some exporters write it.
+    edit_json(&odd.join("motion.json"), |v| v["frames"][1]["root_translation"] = serde_json::json!([0.0, 900.0, 0.0]));
+    let warnings = Capture::open(&odd).unwrap().implausible_frames();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert_mentions(&warnings[0], &["motion.json", "frame 1:", "root joint lies", "root_translation in metres"]);
+}
+
+#[test]
+fn a_frame_with_both_a_ply_and_an_obj_ground_truth_is_an_error() {
+    let fixture = Fixture::new();
+    let capture = Capture::open(&fixture.good).unwrap();
+    let frame = capture.subject.test[0];
+    assert!(capture.gt(frame).unwrap().is_some());
+    let obj = fixture.good.join("gt").join(format!("{frame:06}.obj"));
+    std::fs::write(&obj, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let e = capture.gt(frame).unwrap_err().to_string();
+    assert_mentions(&e, &[&format!("{frame:06}.obj"), &format!("{frame:06}.ply"), "keep one"]);
+}

@@ -27,7 +27,7 @@ struct Args {
     compare: Vec<PathBuf>,
     /// Also evaluate the run's skinning on the template re-decimated to these multiples of
     /// its vertex count (queried without retraining).
-    #[arg(long, value_delimiter = ',', default_value = "0.5,2")]
+    #[arg(long, value_delimiter = ',', default_value = "0.5,2", allow_negative_numbers = true)]
     resolutions: Vec<f32>,
     /// Skip the other resolutions.
     #[arg(long)]

@@ -71,16 +71,16 @@ pub fn export_skin_net(
     net: &SkinNet,
     encoding: &PositionalEncoding,
     joints: usize,
+    device: &Device,
     dir: &Path,
 ) -> anyhow::Result<GraphSpec> {
     let e = encoding.dims();
-    let device = Device::default();
     let (a, b) = trace_sizes(&[e, 3 * joints, joints]);
     let inputs = |n: usize| {
         (
-            Tensor::<2>::zeros([n, e], &device),
-            Tensor::<2>::zeros([1, 3 * joints], &device),
-            Tensor::<2>::zeros([n, joints], &device),
+            Tensor::<2>::zeros([n, e], device),
+            Tensor::<2>::zeros([1, 3 * joints], device),
+            Tensor::<2>::zeros([n, joints], device),
         )
     };
     let specs = [dynamic_rows(), InputSpec::new([AxisSpec::Static, AxisSpec::Static]), dynamic_rows()];
@@ -106,11 +106,15 @@ pub fn export_skin_net(
 }
 
 /// AlbedoNet: `encoded_points [P, E]` -> `albedo [P, 3]`.
-pub fn export_albedo_net(net: &AlbedoNet, encoding: &PositionalEncoding, dir: &Path) -> anyhow::Result<GraphSpec> {
+pub fn export_albedo_net(
+    net: &AlbedoNet,
+    encoding: &PositionalEncoding,
+    device: &Device,
+    dir: &Path,
+) -> anyhow::Result<GraphSpec> {
     let e = encoding.dims();
-    let device = Device::default();
     let (a, b) = trace_sizes(&[e, 3]);
-    let input = |n: usize| Tensor::<2>::zeros([n, e], &device);
+    let input = |n: usize| Tensor::<2>::zeros([n, e], device);
     let model = OnnxExporter::new()
         .export_dynamic(net, input(a), input(b), &[dynamic_rows()], |net, p| net.forward(p))
         .map_err(|e| anyhow::anyhow!("AlbedoNet cannot be exported: {e}"))?;
@@ -133,17 +137,17 @@ pub fn export_shadow_net(
     net: &ShadowNet,
     encoding: &PositionalEncoding,
     joints: usize,
+    device: &Device,
     dir: &Path,
 ) -> anyhow::Result<GraphSpec> {
     let e = encoding.dims();
-    let device = Device::default();
     let (a, b) = trace_sizes(&[e, 3 * joints, 3, 1]);
     let inputs = |n: usize| {
         (
-            Tensor::<2>::zeros([n, e], &device),
-            Tensor::<2>::zeros([n, 3 * joints], &device),
-            Tensor::<2>::zeros([n, 3], &device),
-            Tensor::<2>::zeros([n, 3], &device),
+            Tensor::<2>::zeros([n, e], device),
+            Tensor::<2>::zeros([n, 3 * joints], device),
+            Tensor::<2>::zeros([n, 3], device),
+            Tensor::<2>::zeros([n, 3], device),
         )
     };
     let specs = [dynamic_rows(), dynamic_rows(), dynamic_rows(), dynamic_rows()];
@@ -205,6 +209,12 @@ pub fn skeleton_entries(capture: &Capture) -> Vec<JointEntry> {
 
 /// Writes the export of `run` (trained on `capture`) into `dir`, which is created.
 pub fn export_run(run: &LoadedRun, capture: &Capture, dir: &Path) -> anyhow::Result<ExportSummary> {
+    if let Skinning::Displacement(_) = &run.model.skinning {
+        anyhow::bail!(
+            "{}: a `displacement` run poses displaced vertices, which this export format (weights for linear blend skinning) cannot hold; export a full, no-rend, albedo-only or static run",
+            run.dir.display()
+        );
+    }
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the export directory", dir.display()))?;
     let spec = &run.model.spec;
     let joints = spec.joints;
@@ -213,7 +223,7 @@ pub fn export_run(run: &LoadedRun, capture: &Capture, dir: &Path) -> anyhow::Res
         Skinning::Net(net) => {
             files.push(SKIN_NET_FILE.to_string());
             SkinningSpec::SkinNet {
-                graph: export_skin_net(net, &spec.skin_net.encoding, joints, dir)?,
+                graph: export_skin_net(net, &spec.skin_net.encoding, joints, &run.device, dir)?,
                 prior_epsilon: PRIOR_EPSILON,
             }
         }
@@ -224,17 +234,14 @@ pub fn export_run(run: &LoadedRun, capture: &Capture, dir: &Path) -> anyhow::Res
             files.push(FIXED_WEIGHTS_FILE.to_string());
             SkinningSpec::FixedWeights { file: FIXED_WEIGHTS_FILE.into() }
         }
-        Skinning::Displacement(_) => anyhow::bail!(
-            "{}: a `displacement` run poses displaced vertices, which this export format (weights for linear blend skinning) cannot hold; export a full, no-rend, albedo-only or static run",
-            run.dir.display()
-        ),
+        Skinning::Displacement(_) => unreachable!("refused above, before the directory was created"),
     };
-    let albedo_net = export_albedo_net(&run.model.albedo, &spec.albedo_net.encoding, dir)?;
+    let albedo_net = export_albedo_net(&run.model.albedo, &spec.albedo_net.encoding, &run.device, dir)?;
     files.push(ALBEDO_NET_FILE.to_string());
     let shadow_net = match &run.model.shadow {
         Some(net) => {
             files.push(SHADOW_NET_FILE.to_string());
-            Some(export_shadow_net(net, &spec.shadow_net.encoding, joints, dir)?)
+            Some(export_shadow_net(net, &spec.shadow_net.encoding, joints, &run.device, dir)?)
         }
         None => None,
     };

@@ -43,18 +43,6 @@ fn read_npy<T: npyz::Deserialize>(path: &Path, shape: &[u64]) -> Result<Vec<T>, 
     file.into_vec::<T>().map_err(|e| file_error(path, format!("unexpected element type: {e}")))
 }
 
-/// Rows that sum to one (to 1e-3), as `prepare` writes them: a row that does not has been
-/// damaged since. Finiteness and signs are checked by the weights reader.
-fn check_row_sums(path: &Path, weights: &[f32], joints: usize) -> Result<(), CharacterError> {
-    for (v, row) in weights.chunks(joints).enumerate() {
-        let sum: f32 = row.iter().sum();
-        if (sum - 1.0).abs() > 1e-3 {
-            return Err(file_error(path, format!("weights[{v}] sums to {sum}; expected rows that sum to 1")));
-        }
-    }
-    Ok(())
-}
-
 impl TrainingCharacter {
     /// Reads `dir`; `joints` is the capture skeleton's joint count, which every file must match.
     pub fn read(dir: &Path, joints: usize) -> Result<TrainingCharacter, CharacterError> {
@@ -75,7 +63,6 @@ impl TrainingCharacter {
         let weights_path = dir.join("weights.npy");
         let weights = vinecs_datasets::weights_file::read_weights(&weights_path, n as usize, joints)
             .map_err(PrepareError::from)?;
-        check_row_sums(&weights_path, &weights, joints)?;
         let rigid: Vec<u8> = read_npy(&dir.join("rigid.npy"), &[n])?;
         let geodesic_path = dir.join("geodesic.npy");
         let geodesic: Vec<f32> = read_npy(&geodesic_path, &[j, n])?;

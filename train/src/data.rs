@@ -69,9 +69,26 @@ pub struct ViewData {
     pub rgb: Vec<f32>,
 }
 
+/// What a view's silhouette covers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Silhouette {
+    Empty,
+    Partial,
+    Full,
+}
+
 impl ViewData {
     pub fn is_foreground(&self, pixel: usize) -> bool {
         self.target.signed[pixel] < 0.0
+    }
+
+    pub fn silhouette(&self) -> Silhouette {
+        let foreground = self.target.signed.iter().filter(|&&d| d < 0.0).count();
+        match foreground {
+            0 => Silhouette::Empty,
+            n if n == self.target.signed.len() => Silhouette::Full,
+            _ => Silhouette::Partial,
+        }
     }
 
     fn bytes(&self) -> usize {
@@ -103,6 +120,62 @@ impl<'a> ViewCache<'a> {
         }
     }
 
+    /// Loads every view of `frames` x `cameras` once before training, so that an unreadable
+    /// image or mask is refused before the run folder is written, and says what the
+    /// silhouettes hold: views without a foreground pixel (an error when no view has one: then
+    /// nothing can be learned) and views without a background pixel (an inverted mask?).
+    pub fn survey(&self, frames: &[u32], cameras: &[usize]) -> anyhow::Result<()> {
+        use rayon::prelude::*;
+        let views: Vec<(u32, usize)> = frames.iter().flat_map(|&f| cameras.iter().map(move |&c| (f, c))).collect();
+        let kinds: Vec<Silhouette> = views
+            .par_iter()
+            .map(|&(frame, camera)| {
+                // Reported here, in one line, rather than once per view by `get`.
+                self.empty.lock().unwrap().insert((frame, camera));
+                self.get(frame, camera).map(|view| view.silhouette())
+            })
+            .collect::<Result<_, _>>()?;
+        let of_kind = |kind: Silhouette| -> Vec<(u32, usize)> {
+            views.iter().zip(&kinds).filter(|(_, k)| **k == kind).map(|(v, _)| *v).collect()
+        };
+        let (empty, full) = (of_kind(Silhouette::Empty), of_kind(Silhouette::Full));
+        let first = |list: &[(u32, usize)]| self.silhouette_source(list[0].1, list[0].0).display().to_string();
+        anyhow::ensure!(
+            empty.len() < views.len(),
+            "{}: none of the {} training views ({} frames x {} cameras) has a foreground pixel (first: {}); nothing can be learned from these silhouettes",
+            if self.capture.has_masks { "masks" } else { "colour keying" },
+            views.len(),
+            frames.len(),
+            cameras.len(),
+            first(&empty)
+        );
+        if !empty.is_empty() {
+            tracing::warn!(
+                "{} of {} training views have no foreground pixel (first: {}); their silhouettes pull the model away and they teach no colour",
+                empty.len(),
+                views.len(),
+                first(&empty)
+            );
+        }
+        if !full.is_empty() {
+            tracing::warn!(
+                "{} of {} training views have no background pixel (first: {}); is the mask inverted (foreground is > 127), or the subject filling the image?",
+                full.len(),
+                views.len(),
+                first(&full)
+            );
+        }
+        Ok(())
+    }
+
+    fn silhouette_source(&self, camera: usize, frame: u32) -> std::path::PathBuf {
+        if self.capture.has_masks {
+            self.capture.mask_path(camera, frame)
+        } else {
+            self.capture.image_path(camera, frame)
+        }
+    }
+
     pub fn get(&self, frame: u32, camera: usize) -> Result<Arc<ViewData>, CaptureError> {
         if let Some(view) = self.cached.lock().unwrap().0.get(&(frame, camera)) {
             return Ok(view.clone());
@@ -113,15 +186,10 @@ impl<'a> ViewCache<'a> {
             target: Arc::new(SilhouetteTarget::new(&distances)),
             rgb: image.into_raw().into_iter().map(|c| c as f32 / 255.0).collect(),
         });
-        if !view.target.signed.iter().any(|&d| d < 0.0) && self.empty.lock().unwrap().insert((frame, camera)) {
-            let source = if self.capture.has_masks {
-                self.capture.mask_path(camera, frame)
-            } else {
-                self.capture.image_path(camera, frame)
-            };
+        if view.silhouette() == Silhouette::Empty && self.empty.lock().unwrap().insert((frame, camera)) {
             tracing::warn!(
                 "{}: no foreground pixel (frame {frame}, camera {}); its silhouette pulls the model away and it teaches no colour",
-                source.display(),
+                self.silhouette_source(camera, frame).display(),
                 self.capture.cameras[camera].name
             );
         }

@@ -12,16 +12,19 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use clap::builder::{PossibleValue, TypedValueParser};
+use vinecs_datasets::error::read_json;
 use vinecs_datasets::{KeyOptions, default_capture};
 use vinecs_models::ComputeDevice;
 use vinecs_train::config::{Supervision, TrainConfig};
 use vinecs_train::model::Variant;
 use vinecs_train::run::{TrainOptions, run_training};
+use vinecs_train::run_dir::{RunDir, RunInfo};
 
 #[derive(Parser, Debug)]
 #[command(about = "Train VINECS on a multi-view capture (default: the embedded CesiumMan capture)")]
 struct Args {
-    /// Capture folder in the VINECS format (docs/DATASET.md); the default capture when omitted.
+    /// Capture folder in the VINECS format (docs/DATASET.md); the default capture when omitted
+    /// (with --resume: the capture the run was trained on).
     #[arg(long)]
     data: Option<PathBuf>,
     /// Run directory to create (or, with --resume, to continue).
@@ -33,21 +36,22 @@ struct Args {
     /// Continue the run in --out from its last checkpoint.
     #[arg(long)]
     resume: bool,
-    /// Train one of the ablation variants of Tab. 2 instead of the full method.
+    /// Train one of the ablation variants of Tab. 2 instead of the full method (with --resume:
+    /// the run's own variant when omitted).
     #[arg(long, value_enum)]
     ablation: Option<Variant>,
     /// Train on K cameras only, evenly spread over the capture's.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     views: Option<usize>,
     /// Compute backend: ndarray (CPU) or wgpu (GPU, or Mesa's lavapipe on CPU-only machines);
     /// only the backends compiled into this build are offered.
     #[arg(long, default_value_t = ComputeDevice::default_compiled(), value_parser = DeviceParser)]
     device: ComputeDevice,
-    /// Colour-keying tolerance (RGB distance, 0-255) for captures without masks/.
-    #[arg(long, default_value_t = KeyOptions::default().tolerance)]
-    key_tolerance: f32,
+    /// Colour-keying tolerance (RGB distance, 0-255) for captures without masks/ [default: 30].
+    #[arg(long, allow_negative_numbers = true)]
+    key_tolerance: Option<f32>,
     /// Memory for cached silhouettes and images, in MiB.
-    #[arg(long, default_value_t = 2048)]
+    #[arg(long, default_value_t = 2048, allow_negative_numbers = true)]
     cache_mib: usize,
     /// Initial weights [V, J] (float32 .npy) on the vertices of the capture's template/mesh.obj,
     /// instead of bone heat (an artist's rig, another tool's skinning).
@@ -83,14 +87,31 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let data = default_capture::data_or_default(args.data.as_deref(), true)?;
-    let variant = args.ablation.unwrap_or(Variant::Full);
-    let out = args.out.unwrap_or_else(|| {
+    let tolerance = args.key_tolerance.unwrap_or(KeyOptions::default().tolerance);
+    // The largest RGB distance is 255 * sqrt(3): a tolerance above it keys every pixel away.
+    anyhow::ensure!(
+        tolerance.is_finite() && (0.0..=441.0).contains(&tolerance),
+        "--key-tolerance {tolerance}: expected an RGB distance from 0 to 441 (255 * sqrt(3) keys every pixel as background)"
+    );
+    let cache_bytes = cache_budget(args.cache_mib)?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        let variant = args.ablation.unwrap_or(Variant::Full);
         PathBuf::from("runs").join(format!(
             "cesiumman{}",
             if variant == Variant::Full { String::new() } else { format!("-{}", variant.name()) }
         ))
     });
+    // A resumed run continues on its own capture and variant unless the flags say otherwise
+    // (and then `run_training` checks that they match the run).
+    let recorded: Option<RunInfo> = match args.resume {
+        true if RunDir::new(&out).info().exists() => Some(read_json(&RunDir::new(&out).info())?),
+        _ => None,
+    };
+    let data = match (&args.data, &recorded) {
+        (None, Some(info)) => info.capture.clone(),
+        _ => default_capture::data_or_default(args.data.as_deref(), true)?,
+    };
+    let variant = args.ablation.or(recorded.as_ref().map(|info| info.variant)).unwrap_or(Variant::Full);
     let mut config = match &args.config {
         Some(path) => TrainConfig::read(path)?,
         None => TrainConfig::default(),
@@ -107,11 +128,17 @@ fn run(args: Args) -> anyhow::Result<()> {
         variant,
         views: args.views,
         device: args.device,
-        key: KeyOptions { tolerance: args.key_tolerance, ..KeyOptions::default() },
+        key: KeyOptions { tolerance, ..KeyOptions::default() },
         progress: true,
-        cache_bytes: args.cache_mib << 20,
+        cache_bytes,
         initial_weights: args.initial_weights.clone(),
     };
+    if args.key_tolerance.is_some() && options.data.join("masks").is_dir() {
+        tracing::warn!(
+            "--key-tolerance: {} has masks/, so no colour keying is done and the tolerance is not used",
+            options.data.display()
+        );
+    }
     let summary = run_training(&options)?;
     println!(
         "trained {} ({}) on {} in {:.1} s; run directory {}",
@@ -122,4 +149,21 @@ fn run(args: Args) -> anyhow::Result<()> {
         out.display()
     );
     Ok(())
+}
+
+/// `--cache-mib` in bytes, at most the machine's memory (a larger budget is lowered, with a
+/// warning, so that a large capture cannot fill the machine through the cache).
+fn cache_budget(mib: usize) -> anyhow::Result<usize> {
+    let bytes = mib.saturating_mul(1 << 20);
+    match vinecs_datasets::cli::physical_memory_bytes() {
+        Some(total) if bytes > total => {
+            tracing::warn!(
+                "--cache-mib {mib}: more than this machine's {} MiB of memory; caching at most {} MiB",
+                total >> 20,
+                (total / 2) >> 20
+            );
+            Ok(total / 2)
+        }
+        _ => Ok(bytes),
+    }
 }

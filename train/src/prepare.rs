@@ -109,6 +109,46 @@ pub enum PrepareError {
     Write { path: PathBuf, message: String },
 }
 
+/// A template too small to be a body surface is refused; one whose extent or place differs
+/// from the canonical frame's skeleton by far (other units, another world frame) gets the
+/// warning returned, since bone heat would then weight every vertex by the nearest of
+/// far-away bones.
+pub fn check_template_against_skeleton(capture: &Capture, template: &TriMesh) -> Result<Option<String>, PrepareError> {
+    let path = capture.template_path();
+    let path = if path.exists() { path } else { capture.root.join("cache").join("template").join("mesh.obj") };
+    if template.vertex_count() < 100 {
+        return Err(PrepareError::Template {
+            path,
+            message: format!(
+                "{} vertices after welding seams; expected a body surface of at least 100 (the least `vertices` allows)",
+                template.vertex_count()
+            ),
+        });
+    }
+    let joints = capture.skeleton.joint_positions(capture.canonical_pose());
+    let box_of = |points: &[Vec3]| {
+        points
+            .iter()
+            .fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(lo, hi), &p| (lo.min(p), hi.max(p)))
+    };
+    let (t_lo, t_hi) = box_of(&template.positions);
+    let (j_lo, j_hi) = box_of(&joints);
+    let (t_size, j_size) = ((t_hi - t_lo).length(), (j_hi - j_lo).length());
+    let inside =
+        joints.iter().filter(|j| j.cmpge(t_lo - 0.1 * t_size).all() && j.cmple(t_hi + 0.1 * t_size).all()).count();
+    if (joints.len() > 1 && !(0.2..=5.0).contains(&(t_size / j_size.max(1e-9)))) || inside * 2 < joints.len() {
+        return Ok(Some(format!(
+            "{}: the template's box ({:.3} m across) and the canonical frame's skeleton ({:.3} m across, {} of {} joints inside the template's box) do not match; is the template in metres, in the pose of canonical_frame and the world frame of cameras.json?",
+            path.display(),
+            t_size,
+            j_size,
+            inside,
+            joints.len()
+        )));
+    }
+    Ok(None)
+}
+
 /// Prepares the canonical character of `capture`.
 pub fn prepare(capture: &Capture, options: &PrepareOptions) -> Result<PreparedCharacter, PrepareError> {
     if options.vertices < 100 {
@@ -124,6 +164,9 @@ pub fn prepare(capture: &Capture, options: &PrepareOptions) -> Result<PreparedCh
         }
     };
     let welded = weld(&raw).mesh;
+    if let Some(warning) = check_template_against_skeleton(capture, &welded)? {
+        tracing::warn!("{warning}");
+    }
     let mut template = decimate(&welded, options.vertices).mesh;
     template.compute_normals();
     let n = template.vertex_count();

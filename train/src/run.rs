@@ -19,6 +19,7 @@ use crate::model::{CharacterModel, ModelSpec, Variant};
 use crate::objective::LossRecord;
 use crate::prepare::{PrepareOptions, prepare};
 use crate::run_dir::{RunDir, RunInfo, StageSummary, TrainSummary, capture_fingerprint, check_same_capture};
+use crate::scans::Scans;
 use crate::trainer::{STAGES, Stage, Trainer, new_optimizer};
 
 pub struct TrainOptions {
@@ -75,27 +76,70 @@ fn is_empty_dir(path: &Path) -> bool {
 /// Trains (or, with `options.resume`, continues) a run: the run folder, the prepared
 /// character, the four stages with checkpoints, and the final networks and records.
 pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
+    // `TrainConfig::read` checks a file's configuration; library callers build theirs.
+    options.config.validate().map_err(|e| anyhow::anyhow!("configuration: {e}"))?;
     let capture = Capture::open(&options.data)?;
     let run = RunDir::new(&options.out);
-    let (config, info) =
-        if options.resume { reopen_run(options, &run, &capture)? } else { start_run(options, &run, &capture)? };
-    if options.resume && run.is_complete() {
-        tracing::info!("{}: training is already complete", run.root.display());
-        return Ok(read_json(&run.summary())?);
+    let views = ViewCache::new(&capture, options.key, options.cache_bytes);
+    if options.resume {
+        let (config, info) = reopen_run(options, &run, &capture)?;
+        if run.is_complete() {
+            tracing::info!("{}: training is already complete", run.root.display());
+            return Ok(read_json(&run.summary())?);
+        }
+        return train_run(options, &run, &capture, &views, config, info, None);
     }
+    let existed = run.root.exists();
+    let (config, info, scans) = start_run(options, &run, &capture, &views)?;
+    let result = train_run(options, &run, &capture, &views, config, info, scans);
+    if result.is_err() {
+        discard_unresumable(&run, existed);
+    }
+    result
+}
+
+/// After a failure: a run folder without a checkpoint has nothing to resume from, so it is put
+/// back as it was before (absent, or empty), and a retry is not refused as an existing run.
+/// A folder with a checkpoint is kept for `--resume`.
+fn discard_unresumable(run: &RunDir, existed: bool) {
+    if checkpoint::latest(run).is_some() {
+        return;
+    }
+    let removed = std::fs::remove_dir_all(&run.root).and_then(|()| match existed {
+        true => std::fs::create_dir(&run.root),
+        false => Ok(()),
+    });
+    match removed {
+        Ok(()) => tracing::info!("{}: removed the run folder, which had no checkpoint yet", run.root.display()),
+        Err(e) => tracing::warn!("{}: cannot remove the failed run's folder: {e}", run.root.display()),
+    }
+}
+
+/// The stages of a run whose folder is written, from its last checkpoint when resumed.
+fn train_run(
+    options: &TrainOptions,
+    run: &RunDir,
+    capture: &Capture,
+    views: &ViewCache,
+    config: TrainConfig,
+    info: RunInfo,
+    scans: Option<Scans>,
+) -> anyhow::Result<TrainSummary> {
     let j = capture.skeleton.len();
-    let character = read_character(&run, &capture)?;
-    let cameras = training_cameras(&info, &capture)?;
+    let character = read_character(run, capture)?;
+    let cameras = training_cameras(&info, capture)?;
 
     let device = options.device.burn_device()?.autodiff();
     device.seed(config.seed);
     let spec = ModelSpec::new(&config, options.variant, &character.template, j);
     write_json(&run.model(), &spec)?;
-    let views = ViewCache::new(&capture, options.key, options.cache_bytes);
     let mut trainer =
-        Trainer::new(&config, device.clone(), &character, &capture, cameras, &views, &spec.skin_net.encoding);
+        Trainer::new(&config, device.clone(), &character, capture, cameras, views, &spec.skin_net.encoding);
     if config.supervision == Supervision::Scans {
-        let scans = crate::scans::Scans::load(&capture, &capture.subject.train)?;
+        let scans = match scans {
+            Some(scans) => scans,
+            None => Scans::load(capture, &capture.subject.train)?,
+        };
         tracing::info!("scan supervision: {} training scans", scans.len());
         trainer.scans = Some(scans);
     }
@@ -109,7 +153,7 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
     };
     let mut resumed = false;
     if options.resume
-        && let Some(dir) = checkpoint::latest(&run)
+        && let Some(dir) = checkpoint::latest(run)
     {
         let restored = checkpoint::load(&dir, progress.model, progress.optimizer)?;
         progress = Progress {
@@ -123,10 +167,10 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
     }
 
     for stage in STAGES.into_iter().skip(progress.state.stage.index()) {
-        train_stage(&trainer, &run, options, stage, &mut progress)?;
+        train_stage(&trainer, run, options, stage, &mut progress)?;
     }
     let skipped_steps = trainer.skipped_steps.load(std::sync::atomic::Ordering::Relaxed);
-    finish_run(&run, options, &config, progress, resumed, skipped_steps)
+    finish_run(run, options, &config, progress, resumed, skipped_steps)
 }
 
 /// What training has reached: the networks, their optimiser, where in the schedule, and
@@ -165,9 +209,15 @@ fn reopen_run(options: &TrainOptions, run: &RunDir, capture: &Capture) -> anyhow
     Ok((config, info))
 }
 
-/// A new run: everything that can be refused is checked, and the character prepared, before
-/// the run folder gets its first file, so a refused run leaves nothing that blocks a retry.
-fn start_run(options: &TrainOptions, run: &RunDir, capture: &Capture) -> anyhow::Result<(TrainConfig, RunInfo)> {
+/// A new run: everything that can be refused is checked (every training view read once, the
+/// scans loaded), and the character prepared, before the run folder gets its first file, so a
+/// refused run leaves nothing that blocks a retry.
+fn start_run(
+    options: &TrainOptions,
+    run: &RunDir,
+    capture: &Capture,
+    views: &ViewCache,
+) -> anyhow::Result<(TrainConfig, RunInfo, Option<Scans>)> {
     if run.root.exists() && !is_empty_dir(&run.root) {
         anyhow::bail!(
             "{}: already exists and is not empty; continue it with --resume, or choose another --out",
@@ -184,6 +234,16 @@ fn start_run(options: &TrainOptions, run: &RunDir, capture: &Capture) -> anyhow:
             spread_cameras(capture.cameras.len(), k)
         }
         None => (0..capture.cameras.len()).collect(),
+    };
+    check_training_cameras(capture, &cameras)?;
+    let mut surveyed = capture.subject.train.clone();
+    if !surveyed.contains(&capture.subject.canonical_frame) {
+        surveyed.push(capture.subject.canonical_frame);
+    }
+    views.survey(&surveyed, &cameras)?;
+    let scans = match options.config.supervision {
+        Supervision::Scans => Some(Scans::load(capture, &capture.subject.train)?),
+        Supervision::Images => None,
     };
     let info = RunInfo {
         capture: capture.root.clone(),
@@ -205,7 +265,7 @@ fn start_run(options: &TrainOptions, run: &RunDir, capture: &Capture) -> anyhow:
     prepared.write(&run.character(), capture, &prepare_options)?;
     write_atomically(&run.config(), options.config.to_toml().as_bytes())?;
     write_json(&run.info(), &info)?;
-    Ok((options.config.clone(), info))
+    Ok((options.config.clone(), info, scans))
 }
 
 /// The prepared character of the run, checked against the capture's skeleton.
@@ -223,17 +283,27 @@ fn read_character(run: &RunDir, capture: &Capture) -> anyhow::Result<TrainingCha
     Ok(character)
 }
 
-/// The run's training cameras, all of one image size, and a non-empty train split.
+/// The run's training cameras, checked as `start_run` checked them (a resumed run's capture
+/// may have changed since).
 fn training_cameras(info: &RunInfo, capture: &Capture) -> anyhow::Result<Vec<(usize, vinecs::Camera)>> {
-    let cameras: Vec<(usize, vinecs::Camera)> = info.cameras.iter().map(|&c| (c, capture.cameras[c].clone())).collect();
-    let (width, height) = (cameras[0].1.width as usize, cameras[0].1.height as usize);
-    if let Some((_, odd)) = cameras.iter().find(|(_, c)| (c.width as usize, c.height as usize) != (width, height)) {
+    check_training_cameras(capture, &info.cameras)?;
+    Ok(info.cameras.iter().map(|&c| (c, capture.cameras[c].clone())).collect())
+}
+
+/// Training cameras all of one image size, and a non-empty train split.
+fn check_training_cameras(capture: &Capture, cameras: &[usize]) -> anyhow::Result<()> {
+    let first = &capture.cameras[cameras[0]];
+    if let Some(odd) =
+        cameras.iter().map(|&c| &capture.cameras[c]).find(|c| (c.width, c.height) != (first.width, first.height))
+    {
         anyhow::bail!(
-            "cameras.json: camera {} is {}x{} but {} is {width}x{height}; training needs one image size for all cameras",
+            "cameras.json: camera {} is {}x{} but {} is {}x{}; training needs one image size for all cameras",
             odd.name,
             odd.width,
             odd.height,
-            cameras[0].1.name
+            first.name,
+            first.width,
+            first.height
         );
     }
     anyhow::ensure!(
@@ -241,7 +311,7 @@ fn training_cameras(info: &RunInfo, capture: &Capture) -> anyhow::Result<Vec<(us
         "{}: the train split is empty",
         capture.root.join("subject.json").display()
     );
-    Ok(cameras)
+    Ok(())
 }
 
 /// The iterations of `stage` still to run, with a progress bar and a checkpoint every
@@ -342,4 +412,30 @@ fn finish_run(
     };
     write_json(&run.summary(), &summary)?;
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_failed_run_without_checkpoint_is_put_back_as_it_was() {
+        let dir = tempfile::tempdir().unwrap();
+        for existed in [false, true] {
+            let run = RunDir::new(&dir.path().join(format!("run-{existed}")));
+            std::fs::create_dir_all(run.character()).unwrap();
+            std::fs::write(run.config(), "seed = 1\n").unwrap();
+            discard_unresumable(&run, existed);
+            assert_eq!(run.root.exists(), existed);
+            assert!(!existed || std::fs::read_dir(&run.root).unwrap().next().is_none());
+        }
+        // With a checkpoint there is something to resume: kept.
+        let run = RunDir::new(&dir.path().join("checkpointed"));
+        let checkpoint = run.checkpoint();
+        std::fs::create_dir_all(&checkpoint).unwrap();
+        std::fs::write(checkpoint.join("state.json"), "{}").unwrap();
+        assert!(checkpoint::latest(&run).is_some());
+        discard_unresumable(&run, false);
+        assert!(checkpoint.join("state.json").exists());
+    }
 }

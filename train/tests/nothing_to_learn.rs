@@ -1,6 +1,7 @@
 //! Steps and stages with nothing to learn never panic: a configuration whose rendering weight
-//! is 0 skips the appearance stages with a warning, and a capture whose masks are all empty
-//! trains to the end, skipping the steps that see no foreground.
+//! is 0 skips the appearance stages with a warning, a capture whose masks are empty in some
+//! frames trains to the end, skipping the steps that see no foreground, and one whose masks
+//! are all empty is refused before anything is written.
 
 use std::path::Path;
 
@@ -47,39 +48,60 @@ fn zero_rendering_weight_skips_the_appearance_stages() {
     );
 }
 
+/// Sets the masks of every frame except `keep` to no foreground.
+fn empty_masks(data: &Path, keep: Option<u32>) {
+    for camera in std::fs::read_dir(data.join("masks")).unwrap() {
+        for mask in std::fs::read_dir(camera.unwrap().path()).unwrap() {
+            let path = mask.unwrap().path();
+            if keep.is_some_and(|frame| path.ends_with(format!("{frame:06}.png"))) {
+                continue;
+            }
+            let (w, h) = image::image_dimensions(&path).unwrap();
+            image::GrayImage::new(w, h).save(&path).unwrap();
+        }
+    }
+}
+
 #[test]
 fn empty_masks_train_without_panicking() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("capture");
     small_capture(&data);
-    for camera in std::fs::read_dir(data.join("masks")).unwrap() {
-        for mask in std::fs::read_dir(camera.unwrap().path()).unwrap() {
-            let path = mask.unwrap().path();
-            let (w, h) = image::image_dimensions(&path).unwrap();
-            image::GrayImage::new(w, h).save(&path).unwrap();
-        }
-    }
+    // Only the canonical frame keeps its silhouettes: the other training frames' steps see
+    // no foreground pixel in the appearance stages and are skipped (and warned about).
+    empty_masks(&data, Some(0));
     let summary =
         run_training(&TrainOptions::new(&data, &dir.path().join("run"), short(LossWeights::default()))).unwrap();
     assert_eq!(summary.stages.iter().map(|s| s.iterations).sum::<usize>(), 9);
-    // The appearance stages see no foreground pixel at all: each of their 4 steps is skipped
-    // (and warned about); the silhouette still reaches the network in the other stages.
-    assert_eq!(summary.skipped_steps, 4);
+    assert!(summary.skipped_steps <= 4, "{}", summary.skipped_steps);
 }
 
-/// A run refused while preparing its character (here: initial weights from a missing file)
-/// writes nothing into its folder, so the corrected command runs there without `--resume`.
+/// With no foreground in any training view nothing can be learned: refused before the run
+/// folder is written, naming a mask.
 #[test]
-fn a_refused_preparation_leaves_nothing_behind() {
+fn every_mask_empty_is_refused_before_the_run_folder_is_written() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("capture");
     small_capture(&data);
+    empty_masks(&data, None);
     let out = dir.path().join("run");
-    let mut options = TrainOptions::new(&data, &out, short(LossWeights::default()));
-    options.initial_weights = Some(dir.path().join("missing.npy"));
-    let err = run_training(&options).unwrap_err().to_string();
-    assert!(err.contains("missing.npy"), "{err}");
-    assert!(!out.exists() || std::fs::read_dir(&out).unwrap().next().is_none(), "the refused run left files");
-    options.initial_weights = None;
-    run_training(&options).unwrap();
+    let err = run_training(&TrainOptions::new(&data, &out, short(LossWeights::default()))).unwrap_err().to_string();
+    assert!(err.contains("has a foreground pixel") && err.contains("masks/cam00/000000.png"), "{err}");
+    assert!(!out.exists(), "the refused run left its folder");
+}
+
+/// Every training view is read before the run folder is written: an image that cannot be
+/// decoded is refused first, not found at the iteration that samples it.
+#[test]
+fn an_unreadable_image_is_refused_before_the_run_folder_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("capture");
+    small_capture(&data);
+    let image = data.join("images/cam01/000002.png");
+    let bytes = std::fs::read(&image).unwrap();
+    std::fs::write(&image, &bytes[..bytes.len() / 2]).unwrap();
+    let out = dir.path().join("run");
+    let err = run_training(&TrainOptions::new(&data, &out, short(LossWeights::default()))).unwrap_err().to_string();
+    assert!(err.contains("images/cam01/000002.png") && err.contains("decode"), "{err}");
+    assert!(!out.exists(), "the refused run left its folder");
 }

@@ -5,7 +5,7 @@ use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::cesium_man;
 use vinecs_datasets::generator::{GeneratorOptions, generate};
 use vinecs_reconstruct::ReconstructOptions;
-use vinecs_train::prepare::{PrepareOptions, UNLABELLED, prepare, read_template};
+use vinecs_train::prepare::{PrepareOptions, UNLABELLED, check_template_against_skeleton, prepare, read_template};
 
 fn capture(dir: &std::path::Path) -> Capture {
     let options =
@@ -164,4 +164,21 @@ fn damaged_character_arrays_are_named() {
     std::fs::write(&path, &bytes).unwrap();
     let err = TrainingCharacter::read(&prepared, j).expect_err("read a damaged file").to_string();
     assert!(err.contains("weights.npy") && err.contains("sums to"), "{err}");
+}
+
+/// A template that cannot be a body is refused; one in other units than the skeleton's is
+/// warned about (bone heat would weight it by far-away bones).
+#[test]
+fn templates_that_do_not_fit_the_skeleton_are_refused_or_warned_about() {
+    let dir = tempfile::tempdir().unwrap();
+    let capture = capture(&dir.path().join("capture"));
+    let template = capture.template().unwrap().unwrap();
+    assert_eq!(check_template_against_skeleton(&capture, &template).unwrap(), None);
+    let mut centimetres = template.clone();
+    centimetres.positions.iter_mut().for_each(|p| *p *= 100.0);
+    let warning = check_template_against_skeleton(&capture, &centimetres).unwrap().expect("a warning");
+    assert!(warning.contains("template/mesh.obj") && warning.contains("in metres"), "{warning}");
+    let triangle = vinecs::TriMesh::new(template.positions[..3].to_vec(), vec![[0, 1, 2]]);
+    let err = check_template_against_skeleton(&capture, &triangle).unwrap_err().to_string();
+    assert!(err.contains("template/mesh.obj") && err.contains("at least 100"), "{err}");
 }

@@ -173,12 +173,13 @@ fn a_killed_run_resumes_from_its_last_checkpoint() {
     std::fs::write(&config_path, quick_config([400, 3, 3, 3], every).to_toml()).unwrap();
     let out = dir.path().join("run");
     let train = env!("CARGO_BIN_EXE_train");
+    // Resuming names the run only: its capture and configuration are the run's own.
     let args = |resume: bool| {
         let mut command = Command::new(train);
-        command.arg("--data").arg(&data).arg("--out").arg(&out).arg("--config").arg(&config_path);
-        if resume {
-            command.arg("--resume");
-        }
+        match resume {
+            false => command.arg("--data").arg(&data).arg("--out").arg(&out).arg("--config").arg(&config_path),
+            true => command.arg("--out").arg(&out).arg("--resume"),
+        };
         command
     };
     let mut child =
@@ -207,7 +208,6 @@ fn a_killed_run_resumes_from_its_last_checkpoint() {
         before.len()
     );
 
-    // Resume with a shorter first stage, so the test finishes; the configuration must match.
     let status = args(true).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped()).output().unwrap();
     assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
     let summary: TrainSummary = read_json(&RunDir::new(&out).summary()).unwrap();
@@ -219,4 +219,24 @@ fn a_killed_run_resumes_from_its_last_checkpoint() {
     assert_eq!(skinning, (0..400).collect::<Vec<_>>());
     assert_eq!(&after[..before.len()], &before[..]);
     assert_eq!(after.len(), 409);
+}
+
+/// Flags out of their range are refused before anything is read or written.
+#[test]
+fn flags_out_of_range_are_refused_naming_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    for (flag, value, expected) in
+        [("--key-tolerance", "500", "expected an RGB distance"), ("--views", "-1", "invalid value '-1'")]
+    {
+        let output = Command::new(env!("CARGO_BIN_EXE_train"))
+            .args(["--data", "no-capture-needed", "--out"])
+            .arg(&out)
+            .args([flag, value])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success() && stderr.contains(flag) && stderr.contains(expected), "{stderr}");
+        assert!(!out.exists());
+    }
 }
