@@ -109,19 +109,21 @@ pub enum PrepareError {
     Write { path: PathBuf, message: String },
 }
 
-/// A template too small to be a body surface is refused; one whose extent or place differs
+/// A template that cannot be a closed surface is refused; one whose extent or place differs
 /// from the canonical frame's skeleton by far (other units, another world frame) gets the
 /// warning returned, since bone heat would then weight every vertex by the nearest of
 /// far-away bones.
 pub fn check_template_against_skeleton(capture: &Capture, template: &TriMesh) -> Result<Option<String>, PrepareError> {
     let path = capture.template_path();
     let path = if path.exists() { path } else { capture.root.join("cache").join("template").join("mesh.obj") };
-    if template.vertex_count() < 100 {
+    // A closed surface has at least a tetrahedron's 4 vertices and 4 triangles.
+    if template.vertex_count() < 4 || template.faces.len() < 4 {
         return Err(PrepareError::Template {
             path,
             message: format!(
-                "{} vertices after welding seams; expected a body surface of at least 100 (the least `vertices` allows)",
-                template.vertex_count()
+                "{} vertices and {} triangles after welding seams; expected a closed body surface",
+                template.vertex_count(),
+                template.faces.len()
             ),
         });
     }

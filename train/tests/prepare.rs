@@ -180,5 +180,5 @@ fn templates_that_do_not_fit_the_skeleton_are_refused_or_warned_about() {
     assert!(warning.contains("template/mesh.obj") && warning.contains("in metres"), "{warning}");
     let triangle = vinecs::TriMesh::new(template.positions[..3].to_vec(), vec![[0, 1, 2]]);
     let err = check_template_against_skeleton(&capture, &triangle).unwrap_err().to_string();
-    assert!(err.contains("template/mesh.obj") && err.contains("at least 100"), "{err}");
+    assert!(err.contains("template/mesh.obj") && err.contains("closed body surface"), "{err}");
 }
