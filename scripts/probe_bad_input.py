@@ -532,6 +532,13 @@ def register(ctx: Context) -> None:
 
         return change
 
+    def then(change: Callable[[Path], None], command: Callable[[], list[str]]):
+        def damage(ws: Path) -> list[str]:
+            change(ws)
+            return command()
+
+        return damage
+
     def replace(rel: str, content: bytes | Callable[[Path], bytes] | None):
         def change(ws: Path) -> None:
             path = ws / rel
@@ -614,7 +621,7 @@ def register(ctx: Context) -> None:
     add("--resume with losses.csv garbage", "5", "error", ["losses.csv"], resume(replace("run/checkpoint/losses.csv", b"stage,iteration\nx,y,z\n")))
 
     # --- export and animate ---------------------------------------------------------------------
-    add("export of a damaged run", "5", "error", ["skinning.bpk"], lambda ws: (overwrite_middle("run/skinning.bpk")(ws), ctx.export())[1])
+    add("export of a damaged run", "5", "error", ["skinning.bpk"], then(overwrite_middle("run/skinning.bpk"), ctx.export))
 
     def motion_file(change: Callable[[dict], None]):
         def damage(ws: Path) -> list[str]:
@@ -625,8 +632,8 @@ def register(ctx: Context) -> None:
 
     add("animate a motion of one joint fewer", "4", "error", ["rotations"], motion_file(lambda v: [f["rotations"].pop() for f in v["frames"]]))
     add("animate a rotation beyond f32", "4", "error", ["rotations"], motion_file(lambda v: v["frames"][0]["rotations"][1].__setitem__(0, 1e300)))
-    add("animate a motion that is no motion", "4", "error", ["motion.json"], lambda ws: ((ws / "capture/motion.json").write_text("[]"), ctx.animate())[1])
-    add("animate a GLB that is garbage", "4", "error", ["clip.glb"], lambda ws: ((ws / "clip.glb").write_bytes(b"glTF" + bytes(40)), ctx.animate("clip.glb"))[1])
+    add("animate a motion that is no motion", "4", "error", ["motion.json"], then(replace("capture/motion.json", b"[]"), ctx.animate))
+    add("animate a GLB that is garbage", "4", "error", ["clip.glb"], then(replace("clip.glb", b"glTF" + bytes(40)), lambda: ctx.animate("clip.glb")))
 
     def manifest(change: Callable[[dict], None]):
         def damage(ws: Path) -> list[str]:
@@ -637,9 +644,9 @@ def register(ctx: Context) -> None:
 
     add("animate an export of format version 99", "4", "error", ["character.json", "version"], manifest(lambda v: v.__setitem__("version", 99)))
     add("animate a non-unit rest rotation", "4", "error", ["character.json", "rotation"], manifest(lambda v: v["skeleton"][1].__setitem__("rotation", [0, 0, 0, 3])))
-    add("animate without skin_net.onnx", "4", "error", ["skin_net.onnx"], lambda ws: ((ws / "export/skin_net.onnx").unlink(), ctx.animate())[1])
-    add("animate a garbage skin_net.onnx", "5", "error", ["skin_net.onnx"], lambda ws: ((ws / "export/skin_net.onnx").write_bytes(b"\x08\x07garbage"), ctx.animate())[1])
-    add("animate a template.ply cut short", "5", "error", ["template.ply"], lambda ws: (truncate("export/template.ply", 0.5)(ws), ctx.animate())[1])
+    add("animate without skin_net.onnx", "4", "error", ["skin_net.onnx"], then(replace("export/skin_net.onnx", None), ctx.animate))
+    add("animate a garbage skin_net.onnx", "5", "error", ["skin_net.onnx"], then(replace("export/skin_net.onnx", b"\x08\x07garbage"), ctx.animate))
+    add("animate a template.ply cut short", "5", "error", ["template.ply"], then(truncate("export/template.ply", 0.5), ctx.animate))
 
 
 # ---------------------------------------------------------------------------------------------
