@@ -141,7 +141,7 @@ impl<'a> ViewCache<'a> {
         let (empty, full) = (of_kind(Silhouette::Empty), of_kind(Silhouette::Full));
         let first = |list: &[(u32, usize)]| self.silhouette_source(list[0].1, list[0].0).display().to_string();
         anyhow::ensure!(
-            empty.len() < views.len(),
+            empty.is_empty() || empty.len() < views.len(),
             "{}: none of the {} training views ({} frames x {} cameras) has a foreground pixel (first: {}); nothing can be learned from these silhouettes",
             if self.capture.has_masks { "masks" } else { "colour keying" },
             views.len(),

@@ -47,7 +47,7 @@ struct Args {
     /// only the backends compiled into this build are offered.
     #[arg(long, default_value_t = ComputeDevice::default_compiled(), value_parser = DeviceParser)]
     device: ComputeDevice,
-    /// Colour-keying tolerance (RGB distance, 0-255) for captures without masks/ [default: 30].
+    /// Colour-keying tolerance (RGB distance, 0 to 441) for captures without masks/ [default: 30].
     #[arg(long, allow_negative_numbers = true)]
     key_tolerance: Option<f32>,
     /// Memory for cached silhouettes and images, in MiB.

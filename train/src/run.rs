@@ -209,8 +209,8 @@ fn reopen_run(options: &TrainOptions, run: &RunDir, capture: &Capture) -> anyhow
     Ok((config, info))
 }
 
-/// A new run: everything that can be refused is checked (every training view read once, the
-/// scans loaded), and the character prepared, before the run folder gets its first file, so a
+/// A new run: everything that can be refused is checked (every training view read once, or
+/// the scans loaded), and the character prepared, before the run folder gets its first file, so a
 /// refused run leaves nothing that blocks a retry.
 fn start_run(
     options: &TrainOptions,
@@ -236,14 +236,18 @@ fn start_run(
         None => (0..capture.cameras.len()).collect(),
     };
     check_training_cameras(capture, &cameras)?;
-    let mut surveyed = capture.subject.train.clone();
-    if !surveyed.contains(&capture.subject.canonical_frame) {
-        surveyed.push(capture.subject.canonical_frame);
-    }
-    views.survey(&surveyed, &cameras)?;
+    // Scan supervision reads no image; image supervision reads the training frames' views and
+    // the canonical frame's (the albedo stage's).
     let scans = match options.config.supervision {
         Supervision::Scans => Some(Scans::load(capture, &capture.subject.train)?),
-        Supervision::Images => None,
+        Supervision::Images => {
+            let mut surveyed = capture.subject.train.clone();
+            if !surveyed.contains(&capture.subject.canonical_frame) {
+                surveyed.push(capture.subject.canonical_frame);
+            }
+            views.survey(&surveyed, &cameras)?;
+            None
+        }
     };
     let info = RunInfo {
         capture: capture.root.clone(),
