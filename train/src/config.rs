@@ -5,6 +5,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::objective::LossTerm;
+
 /// One optimisation stage of Sec. 3.4.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -54,6 +56,20 @@ pub struct LossWeights {
 impl Default for LossWeights {
     fn default() -> Self {
         LossWeights { silhouette: 1.0, scan: 10.0, rendering: 5.0, laplacian: 1.0, geodesic: 0.01, part: 1.0 }
+    }
+}
+
+impl LossWeights {
+    /// The weight of one term of Eq. 10.
+    pub fn of(&self, term: LossTerm) -> f32 {
+        match term {
+            LossTerm::Silhouette => self.silhouette,
+            LossTerm::Scan => self.scan,
+            LossTerm::Rendering => self.rendering,
+            LossTerm::Laplacian => self.laplacian,
+            LossTerm::Geodesic => self.geodesic,
+            LossTerm::Part => self.part,
+        }
     }
 }
 

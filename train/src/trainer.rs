@@ -75,27 +75,23 @@ impl Stage {
 
     /// The loss terms with a non-zero weight that this stage would optimise; empty when the
     /// configuration leaves it nothing to learn (then the run skips it with a warning).
-    pub fn active_terms(self, config: &TrainConfig, variant: Variant) -> Vec<&'static str> {
-        let w = &config.losses;
+    pub fn active_terms(self, config: &TrainConfig, variant: Variant) -> Vec<LossTerm> {
         let mut terms = Vec::new();
         if self.trains_skinning() {
-            match config.supervision {
-                Supervision::Scans if w.scan > 0.0 => terms.push("scan"),
-                Supervision::Images if w.silhouette > 0.0 => terms.push("silhouette"),
-                _ => {}
-            }
-            let per_vertex = variant != Variant::Displacement;
-            for (name, weight, applies) in
-                [("laplacian", w.laplacian, true), ("geodesic", w.geodesic, per_vertex), ("part", w.part, per_vertex)]
-            {
-                if weight > 0.0 && applies {
-                    terms.push(name);
-                }
+            terms.push(match config.supervision {
+                Supervision::Scans => LossTerm::Scan,
+                Supervision::Images => LossTerm::Silhouette,
+            });
+            terms.push(LossTerm::Laplacian);
+            // The displacement variant has no weights for these to regularise.
+            if variant != Variant::Displacement {
+                terms.extend([LossTerm::Geodesic, LossTerm::Part]);
             }
         }
-        if self.uses_rendering(variant, config.supervision) && w.rendering > 0.0 {
-            terms.push("rendering");
+        if self.uses_rendering(variant, config.supervision) {
+            terms.push(LossTerm::Rendering);
         }
+        terms.retain(|&term| config.losses.of(term) > 0.0);
         terms
     }
 
