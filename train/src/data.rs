@@ -126,6 +126,7 @@ impl<'a> ViewCache<'a> {
     /// nothing can be learned) and views without a background pixel (an inverted mask?).
     pub fn survey(&self, frames: &[u32], cameras: &[usize]) -> anyhow::Result<()> {
         use rayon::prelude::*;
+        let started = std::time::Instant::now();
         let views: Vec<(u32, usize)> = frames.iter().flat_map(|&f| cameras.iter().map(move |&c| (f, c))).collect();
         let kinds: Vec<Silhouette> = views
             .par_iter()
@@ -139,6 +140,7 @@ impl<'a> ViewCache<'a> {
             views.iter().zip(&kinds).filter(|(_, k)| **k == kind).map(|(v, _)| *v).collect()
         };
         let (empty, full) = (of_kind(Silhouette::Empty), of_kind(Silhouette::Full));
+        tracing::info!("read the {} training views in {:.1} s", views.len(), started.elapsed().as_secs_f32());
         let first = |list: &[(u32, usize)]| self.silhouette_source(list[0].1, list[0].0).display().to_string();
         anyhow::ensure!(
             empty.is_empty() || empty.len() < views.len(),
