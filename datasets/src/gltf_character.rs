@@ -93,12 +93,7 @@ impl Character {
         let up_axis = Affine3A::from_quat(gltf_to_capture(up));
 
         let node_count = document.nodes().count();
-        let mut node_parents = vec![None; node_count];
-        for node in document.nodes() {
-            for child in node.children() {
-                node_parents[child.index()] = Some(node.index());
-            }
-        }
+        let node_parents = node_parents(&document).map_err(err)?;
         let node_defaults: Vec<(Vec3, Quat, Vec3)> = document
             .nodes()
             .map(|n| {
@@ -444,6 +439,36 @@ impl Character {
     }
 }
 
+/// Each node's parent. glTF's node hierarchy is a forest (glTF 2.0, section 3.5.3: no node is
+/// the child of two nodes, and no node is its own ancestor); a file that breaks that is an
+/// error, since every walk up the hierarchy would otherwise never end.
+fn node_parents(document: &gltf::Document) -> Result<Vec<Option<usize>>, String> {
+    let count = document.nodes().count();
+    let mut parents = vec![None; count];
+    for node in document.nodes() {
+        for child in node.children() {
+            if let Some(other) = parents[child.index()].replace(node.index()) {
+                return Err(format!(
+                    "node {} is a child of both node {other} and node {}; the node hierarchy must be a forest",
+                    child.index(),
+                    node.index()
+                ));
+            }
+        }
+    }
+    for start in 0..count {
+        let (mut at, mut steps) = (parents[start], 0);
+        while let Some(n) = at {
+            steps += 1;
+            if steps > count {
+                return Err(format!("node {start} is its own ancestor; the node hierarchy must be a forest"));
+            }
+            at = parents[n];
+        }
+    }
+    Ok(parents)
+}
+
 /// Default world transform of a glTF node (product of its ancestors' local transforms).
 fn node_world_default(node: usize, defaults: &[(Vec3, Quat, Vec3)], parents: &[Option<usize>]) -> Affine3A {
     let mut world = Affine3A::IDENTITY;
@@ -537,5 +562,29 @@ mod tests {
         assert_ne!(spoilt, text);
         let error = Character::from_slice(spoilt.as_bytes(), "bad.gltf", Vec3::Z).expect_err("read a bad glTF");
         assert!(error.to_string().contains("bad.gltf"), "{error}");
+    }
+
+    /// A fuzz finding: a node made its own ancestor sent the walk up the hierarchy round for
+    /// ever. A hierarchy that is not a forest is the file's error now.
+    #[test]
+    fn a_node_hierarchy_with_a_cycle_or_two_parents_is_an_error() {
+        let text = std::str::from_utf8(crate::default_capture::CESIUM_MAN_GLTF).unwrap();
+        let original: serde_json::Value = serde_json::from_str(text).unwrap();
+        let nodes = original["nodes"].as_array().unwrap();
+        let (parent, child) = nodes
+            .iter()
+            .enumerate()
+            .find_map(|(i, n)| Some((i, n["children"].as_array()?.first()?.as_u64()? as usize)))
+            .unwrap();
+        let other = (0..nodes.len()).find(|&n| n != parent && n != child).unwrap();
+        for (edit, expected) in [((child, parent), "its own ancestor"), ((other, child), "a child of both")] {
+            let mut spoilt = original.clone();
+            let children =
+                spoilt["nodes"][edit.0].as_object_mut().unwrap().entry("children").or_insert(serde_json::json!([]));
+            children.as_array_mut().unwrap().push(serde_json::json!(edit.1));
+            let bytes = serde_json::to_vec(&spoilt).unwrap();
+            let error = Character::from_slice(&bytes, "bad.gltf", Vec3::Z).expect_err("read a bad glTF");
+            assert!(error.to_string().contains("bad.gltf") && error.to_string().contains(expected), "{error}");
+        }
     }
 }
