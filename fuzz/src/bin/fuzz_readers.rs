@@ -59,7 +59,20 @@ fn main() -> ExitCode {
     for target in targets.iter().filter(|t| args.target.as_deref().is_none_or(|n| n == t.name)) {
         eprintln!("fuzzing {} for {} s", target.name, args.seconds);
         match fuzz(target, args.seconds, args.seed, &args.findings, clock) {
-            Ok(report) => reports.push(report),
+            Ok(report) => {
+                // Each target's numbers as soon as it is done: an abort in a later target (a
+                // hang, an allocation over the limit) does not lose them.
+                eprintln!(
+                    "{}: {} executions ({:.0}/s), {} refused, {} accepted, {} panics",
+                    report.target,
+                    report.executions,
+                    report.per_second(),
+                    report.refused,
+                    report.accepted,
+                    report.panics.len()
+                );
+                reports.push(report);
+            }
             Err(e) => {
                 eprintln!("error: {}: {e}", target.name);
                 return ExitCode::FAILURE;
