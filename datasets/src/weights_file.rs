@@ -27,10 +27,30 @@ pub fn write_weights(path: &Path, weights: &[f32], joints: usize) -> Result<(), 
     std::fs::write(path, bytes).map_err(|e| CaptureError::io(path, e))
 }
 
+/// The .npy preamble checked before a reader trusts it: the magic, a known version, and a
+/// header length (2 bytes in version 1, 4 in versions 2 and 3) within the file, since the
+/// `npyz` reader allocates what that length claims (a fuzz finding: 1.6 GB for a 148-byte
+/// file).
+pub fn check_npy_preamble(bytes: &[u8]) -> Result<(), String> {
+    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+        return Err("not a .npy file (no \\x93NUMPY magic)".into());
+    }
+    let (start, length) = match bytes[6] {
+        1 => (10, u16::from_le_bytes([bytes[8], bytes[9]]) as usize),
+        2 | 3 if bytes.len() >= 12 => (12, u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize),
+        version => return Err(format!("not a .npy file of a known version (version {version})")),
+    };
+    match start + length <= bytes.len() {
+        true => Ok(()),
+        false => Err(format!("the .npy header claims {length} bytes, but the file has {}", bytes.len())),
+    }
+}
+
 /// Reads skinning weights `[N, J]` from a float32 `.npy` file, checking the shape, that every
 /// weight is finite and non-negative, and that every row sums to one.
 pub fn read_weights(path: &Path, rows: usize, joints: usize) -> Result<Vec<f32>, CaptureError> {
     let bytes = std::fs::read(path).map_err(|e| CaptureError::io(path, e))?;
+    check_npy_preamble(&bytes).map_err(|e| CaptureError::content(path, e))?;
     let file =
         npyz::NpyFile::new(&bytes[..]).map_err(|e| CaptureError::content(path, format!("not a .npy file: {e}")))?;
     if file.shape() != [rows as u64, joints as u64] {
@@ -87,6 +107,20 @@ pub fn read_weights_onto(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A fuzz finding: a version-3 preamble whose header length claims 1.6 GB.
+    #[test]
+    fn a_header_length_beyond_the_file_is_refused_before_reading() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("w.npy");
+        write_weights(&path, &[0.25, 0.75, 1.0, 0.0], 2).unwrap();
+        let mut bytes = std::fs::read(&path).unwrap();
+        bytes.splice(6..10, [3, 0, 0x3a, 0x20]);
+        bytes.splice(10..10, [0x46, 0x61]);
+        std::fs::write(&path, &bytes).unwrap();
+        let err = read_weights(&path, 2, 2).unwrap_err().to_string();
+        assert!(err.contains("w.npy") && err.contains("header claims"), "{err}");
+    }
 
     #[test]
     fn rows_that_do_not_sum_to_one_are_named() {

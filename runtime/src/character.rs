@@ -56,8 +56,27 @@ pub struct Character {
     skinning: Skinning,
 }
 
+/// The .npy preamble checked before `npyz` reads it, which allocates what the header length
+/// claims (as `vinecs_datasets::weights_file::check_npy_preamble`; this crate depends on none
+/// of ours).
+fn check_npy_preamble(bytes: &[u8]) -> Result<(), String> {
+    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+        return Err("not a .npy file (no \\x93NUMPY magic)".into());
+    }
+    let (start, length) = match bytes[6] {
+        1 => (10, u16::from_le_bytes([bytes[8], bytes[9]]) as usize),
+        2 | 3 if bytes.len() >= 12 => (12, u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize),
+        version => return Err(format!("not a .npy file of a known version (version {version})")),
+    };
+    match start + length <= bytes.len() {
+        true => Ok(()),
+        false => Err(format!("the .npy header claims {length} bytes, but the file has {}", bytes.len())),
+    }
+}
+
 fn read_weights(path: &Path, shape: [usize; 2]) -> Result<Vec<f32>, RuntimeError> {
     let bytes = std::fs::read(path).map_err(|e| RuntimeError::file(path, format!("cannot read: {e}")))?;
+    check_npy_preamble(&bytes).map_err(|e| RuntimeError::file(path, e))?;
     let file = npyz::NpyFile::new(&bytes[..]).map_err(|e| RuntimeError::file(path, format!("not a .npy file: {e}")))?;
     let expected = [shape[0] as u64, shape[1] as u64];
     if file.shape() != expected {
