@@ -31,7 +31,7 @@ pub fn write_weights(path: &Path, weights: &[f32], joints: usize) -> Result<(), 
 /// header length (2 bytes in version 1, 4 in versions 2 and 3) within the file, since the
 /// `npyz` reader allocates what that length claims (a fuzz finding: 1.6 GB for a 148-byte
 /// file).
-pub fn check_npy_preamble(bytes: &[u8]) -> Result<(), String> {
+fn check_npy_preamble(bytes: &[u8]) -> Result<(), String> {
     if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
         return Err("not a .npy file (no \\x93NUMPY magic)".into());
     }
@@ -46,13 +46,18 @@ pub fn check_npy_preamble(bytes: &[u8]) -> Result<(), String> {
     }
 }
 
+/// An .npy file's reader, after its preamble was checked: what every .npy reader of ours opens
+/// files with.
+pub fn open_npy(bytes: &[u8]) -> Result<npyz::NpyFile<&[u8]>, String> {
+    check_npy_preamble(bytes)?;
+    npyz::NpyFile::new(bytes).map_err(|e| format!("not a .npy file: {e}"))
+}
+
 /// Reads skinning weights `[N, J]` from a float32 `.npy` file, checking the shape, that every
 /// weight is finite and non-negative, and that every row sums to one.
 pub fn read_weights(path: &Path, rows: usize, joints: usize) -> Result<Vec<f32>, CaptureError> {
     let bytes = std::fs::read(path).map_err(|e| CaptureError::io(path, e))?;
-    check_npy_preamble(&bytes).map_err(|e| CaptureError::content(path, e))?;
-    let file =
-        npyz::NpyFile::new(&bytes[..]).map_err(|e| CaptureError::content(path, format!("not a .npy file: {e}")))?;
+    let file = open_npy(&bytes).map_err(|e| CaptureError::content(path, e))?;
     if file.shape() != [rows as u64, joints as u64] {
         return Err(CaptureError::content(
             path,

@@ -57,7 +57,7 @@ pub struct Character {
 }
 
 /// The .npy preamble checked before `npyz` reads it, which allocates what the header length
-/// claims (as `vinecs_datasets::weights_file::check_npy_preamble`; this crate depends on none
+/// claims (as `vinecs_datasets::weights_file::open_npy` does; this crate depends on none
 /// of ours).
 fn check_npy_preamble(bytes: &[u8]) -> Result<(), String> {
     if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {

@@ -36,8 +36,7 @@ fn file_error(path: &Path, message: impl Into<String>) -> CharacterError {
 
 fn read_npy<T: npyz::Deserialize>(path: &Path, shape: &[u64]) -> Result<Vec<T>, CharacterError> {
     let bytes = std::fs::read(path).map_err(|e| file_error(path, format!("cannot read: {e}")))?;
-    vinecs_datasets::weights_file::check_npy_preamble(&bytes).map_err(|e| file_error(path, e))?;
-    let file = npyz::NpyFile::new(&bytes[..]).map_err(|e| file_error(path, format!("not a .npy file: {e}")))?;
+    let file = vinecs_datasets::weights_file::open_npy(&bytes).map_err(|e| file_error(path, e))?;
     if file.shape() != shape {
         return Err(file_error(path, format!("expected shape {shape:?}, found {:?}", file.shape())));
     }
