@@ -8,7 +8,7 @@ use burn::tensor::{Tensor, TensorData};
 use vinecs_models::ComputeDevice;
 use vinecs_models::burn;
 use vinecs_models::nets::skin_net::prior_logits;
-use vinecs_models::nets::{PositionalEncoding, SkinNetConfig};
+use vinecs_models::nets::{PoseConditioning, PositionalEncoding, SkinNetConfig};
 
 #[test]
 fn skin_net_moves_weight_onto_a_joint_with_zero_initial_weight() {
@@ -30,7 +30,15 @@ fn skin_net_moves_weight_onto_a_joint_with_zero_initial_weight() {
     let target_a: Vec<f32> = (0..n).flat_map(|_| [0.5, 0.5, 0.0, 0.0]).collect();
     let target_b: Vec<f32> = (0..n).flat_map(|_| [1.0, 0.0, 0.0, 0.0]).collect();
     let target = Tensor::<3>::from_data(TensorData::new([target_a, target_b].concat(), [2, n, j]), &device);
-    let mut net = SkinNetConfig { encoding, joints: j, pose_dims, hidden: 128, depth: 4 }.init(&device);
+    let mut net = SkinNetConfig {
+        encoding,
+        joints: j,
+        pose_dims,
+        hidden: 128,
+        depth: 4,
+        pose_conditioning: PoseConditioning::Global,
+    }
+    .init(&device);
     let first = net.forward(encoded.clone(), poses.clone(), prior.clone());
     let start = (first - target.clone()).abs().max().into_scalar::<f32>();
     assert!(start > 0.49, "SkinNet does not start at the initial weights: error {start}");

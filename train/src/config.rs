@@ -6,6 +6,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::objective::LossTerm;
+use vinecs_models::nets::PoseConditioning;
 
 /// One optimisation stage of Sec. 3.4.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -153,6 +154,13 @@ pub struct TrainConfig {
     pub laplacian_reference: LaplacianReference,
     pub albedo_frames: AlbedoFrames,
     pub skin_net: NetworkConfig,
+    /// How the pose reaches SkinNet's points (README, Results).
+    pub pose_conditioning: PoseConditioning,
+    /// Standard deviation (radians) of Gaussian noise added to the normalised pose SkinNet sees
+    /// in the stages that train it (not to the pose that drives LBS): its weights must then hold
+    /// for every pose near a training pose, which keeps a network fitted on a few hundred poses
+    /// from learning corrections that do not carry over to novel ones (README, Results).
+    pub pose_noise: f64,
     pub albedo_net: NetworkConfig,
     pub shadow_net: NetworkConfig,
     /// The `static` ablation's per-vertex logits step at this multiple of each skinning
@@ -184,6 +192,8 @@ impl Default for TrainConfig {
             laplacian_reference: LaplacianReference::None,
             albedo_frames: AlbedoFrames::Canonical,
             skin_net: NetworkConfig { hidden: 128, depth: 4, frequencies: 6 },
+            pose_conditioning: PoseConditioning::Local,
+            pose_noise: 0.3,
             albedo_net: NetworkConfig { hidden: 128, depth: 4, frequencies: 8 },
             shadow_net: NetworkConfig { hidden: 64, depth: 3, frequencies: 4 },
             static_learning_rate_scale: 20.0,
@@ -214,6 +224,24 @@ impl TrainConfig {
         };
         let config = TrainConfig::from_partial(given).map_err(invalid)?;
         config.validate().map_err(invalid)?;
+        Ok(config)
+    }
+
+    /// A run's resolved `RUN/config.toml`, which holds every field of the build that wrote it.
+    /// A field added since takes the value older builds trained with, not today's default, so
+    /// that a resumed run goes on as it started.
+    pub fn read_resolved(path: &Path) -> Result<TrainConfig, ConfigError> {
+        let mut config = TrainConfig::read(path)?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ConfigError::Read { path: path.display().to_string(), source })?;
+        let fields: toml::Table = toml::from_str(&text).unwrap_or_default();
+        let has = |field: &str| fields.contains_key(field);
+        if !has("pose_conditioning") {
+            config.pose_conditioning = PoseConditioning::Global;
+        }
+        if !has("pose_noise") {
+            config.pose_noise = 0.0;
+        }
         Ok(config)
     }
 
@@ -317,6 +345,9 @@ impl TrainConfig {
                 return Err(format!("field `losses.{field}` must be a non-negative number, got {value}"));
             }
         }
+        if !(self.pose_noise >= 0.0 && self.pose_noise <= std::f64::consts::PI) {
+            return Err(format!("field `pose_noise` must be in [0, pi] radians, got {}", self.pose_noise));
+        }
         if !(self.silhouette_radius > 0.0 && self.silhouette_radius <= 1.0) {
             return Err(format!("field `silhouette_radius` must be in (0, 1], got {}", self.silhouette_radius));
         }
@@ -374,5 +405,24 @@ mod tests {
         std::fs::write(&json, r#"{"skinning": {"iterations": "many"}}"#).unwrap();
         let err = TrainConfig::read(&json).unwrap_err().to_string();
         assert!(err.contains("skinning.iterations"), "{err}");
+    }
+
+    #[test]
+    fn a_resolved_file_from_before_the_pose_fields_resumes_as_it_was_trained() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("config.toml");
+        let current = TrainConfig::default();
+        std::fs::write(&path, current.to_toml()).unwrap();
+        assert_eq!(TrainConfig::read_resolved(&path).unwrap(), current);
+        let older: String = current
+            .to_toml()
+            .lines()
+            .filter(|line| !line.starts_with("pose_conditioning") && !line.starts_with("pose_noise"))
+            .map(|line| format!("{line}\n"))
+            .collect();
+        std::fs::write(&path, older).unwrap();
+        let resumed = TrainConfig::read_resolved(&path).unwrap();
+        assert_eq!((resumed.pose_conditioning, resumed.pose_noise), (PoseConditioning::Global, 0.0));
+        assert_eq!(TrainConfig::read(&path).unwrap(), current, "a user's file that omits them gets the defaults");
     }
 }

@@ -84,6 +84,7 @@ impl ModelSpec {
                 pose_dims,
                 hidden: config.skin_net.hidden,
                 depth: config.skin_net.depth,
+                pose_conditioning: config.pose_conditioning,
             },
             displacement_net: DisplacementNetConfig {
                 encoding: encoding(config.skin_net.frequencies),

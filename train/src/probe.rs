@@ -47,7 +47,7 @@ pub fn probe_losses(trainer: &Trainer, spec: &ModelSpec, weights: &[f32]) -> any
     let mut batches = 0usize;
     let mut rng = crate::sampling::iteration_rng(0, 0, 0);
     for batch in frames.chunks(trainer.config.frames_per_iteration.max(1)) {
-        let (_, record) = trainer.losses(&model, Stage::Skinning, batch, &views, &mut rng)?;
+        let (_, record) = trainer.losses(&model, Stage::Skinning, batch, &views, &mut rng, None)?;
         let (transforms, poses) = crate::data::pose_tensors(batch, trainer.character.joints, &trainer.device);
         let (posed, _) = model.pose(&trainer.points, transforms, poses);
         let plain = scalar(&losses::laplacian_loss(posed.clone(), None, &trainer.laplacian));

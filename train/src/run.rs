@@ -190,7 +190,7 @@ fn reopen_run(options: &TrainOptions, run: &RunDir, capture: &Capture) -> anyhow
         "{}: no run to resume here (config.toml missing); start one without --resume",
         run.root.display()
     );
-    let config = TrainConfig::read(&run.config())?;
+    let config = TrainConfig::read_resolved(&run.config())?;
     if options.config_given && config != options.config {
         anyhow::bail!(
             "{}: the run was started with another configuration; resume without --config, or start a new run",

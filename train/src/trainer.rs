@@ -25,7 +25,7 @@ use crate::data::{FramePose, ViewCache, pose_tensors};
 use crate::losses::{self, RigidSet, UniformLaplacian};
 use crate::model::{CharacterModel, Network, QueryPoints, Skinning, Variant};
 use crate::objective::{LossRecord, LossTerm, Objective};
-use crate::sampling::{distinct, iteration_rng};
+use crate::sampling::{distinct, iteration_rng, pose_noise};
 use crate::update_stats::{ParameterSnapshot, UpdateStats, gradient_norm};
 
 /// Near and far planes of the rasteriser's depth.
@@ -267,7 +267,8 @@ impl<'a> Trainer<'a> {
             .into_iter()
             .map(|i| &self.cameras[i])
             .collect();
-        let (total, mut record) = self.losses(model, stage, &frames, &views, &mut rng)?;
+        let noise = self.pose_noise(stage, iteration, frames.len());
+        let (total, mut record) = self.losses(model, stage, &frames, &views, &mut rng, noise.as_deref())?;
         record.iteration = iteration;
         anyhow::ensure!(
             record.total.is_finite(),
@@ -315,8 +316,19 @@ impl<'a> Trainer<'a> {
         Ok(record)
     }
 
+    /// Noise `[B * 3J]` of `pose_noise` radians for SkinNet's pose input in a stage that trains
+    /// it; None in the other stages or when the noise is off.
+    fn pose_noise(&self, stage: Stage, iteration: usize, frames: usize) -> Option<Vec<f32>> {
+        let len = frames * 3 * self.character.joints;
+        stage
+            .trains_skinning()
+            .then(|| pose_noise(self.config.pose_noise, self.config.seed, stage.index(), iteration, len))?
+    }
+
     /// The loss terms of `stage` on `frames` seen from `views` (pixels for the rendering loss
     /// drawn from `rng`): the weighted total to differentiate and the unweighted terms.
+    /// `pose_noise` (`[B * 3J]`) is added to the pose SkinNet sees, not to the one that poses
+    /// the template.
     pub fn losses(
         &self,
         model: &CharacterModel,
@@ -324,13 +336,18 @@ impl<'a> Trainer<'a> {
         frames: &[&FramePose],
         views: &[&(usize, Camera)],
         rng: &mut impl rand::Rng,
+        pose_noise: Option<&[f32]>,
     ) -> anyhow::Result<(Tensor<1>, LossRecord)> {
         let config = self.config;
         let weights = &config.losses;
         let device = &self.device;
         let model = &model.training_only(stage.network());
         let (transforms, poses) = pose_tensors(frames, self.character.joints, device);
-        let (posed, skin_weights) = model.pose(&self.points, transforms, poses.clone());
+        let network_poses = match pose_noise {
+            Some(noise) => poses.clone() + Tensor::from_data(TensorData::new(noise.to_vec(), poses.dims()), device),
+            None => poses.clone(),
+        };
+        let (posed, skin_weights) = model.pose(&self.points, transforms, network_poses);
         let batch = PosedBatch { posed, skin_weights, poses };
         let variant = model.spec.variant;
         let silhouette = stage.trains_skinning() && self.scans.is_none() && weights.silhouette > 0.0;

@@ -15,5 +15,5 @@ pub use albedo_net::{AlbedoNet, AlbedoNetConfig};
 pub use displacement_net::{DisplacementNet, DisplacementNetConfig};
 pub use encoding::PositionalEncoding;
 pub use shadow_net::{ShadowNet, ShadowNetConfig};
-pub use skin_net::{SkinNet, SkinNetConfig};
+pub use skin_net::{PoseConditioning, SkinNet, SkinNetConfig};
 pub use static_weights::StaticWeights;

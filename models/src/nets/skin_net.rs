@@ -8,6 +8,11 @@
 //! smooth field over canonical space. `W_0` is given per query point: the template's own
 //! bone-heat weights at its vertices, or interpolated from the template's surface at the
 //! points of another mesh resolution.
+//!
+//! How the pose enters is [`PoseConditioning`]: every joint's rotation at every point (Eq. 3
+//! as written), or each joint's rotation weighted by its initial weight at the point, so that
+//! a point's weights depend on the joints that move it and not on spurious correlations with
+//! the rest of the body in a few hundred training poses (SCANimate's localised pose encoding).
 
 use burn::module::Module;
 use burn::nn::{Linear, LinearConfig};
@@ -23,6 +28,18 @@ use super::mlp::Mlp;
 /// `eps` of the prior logits `log(W_0 + eps)`.
 pub const PRIOR_EPSILON: f32 = 1e-6;
 
+/// What part of the normalised pose reaches a point's hidden features.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum PoseConditioning {
+    /// The whole pose at every point. Runs saved before the choice existed used it.
+    #[default]
+    Global,
+    /// Joint `j`'s rotation scaled by the point's initial weight `W_0j(x)`: the first layer's
+    /// pose half becomes `sum_j W_0j(x) A_j theta_j`.
+    Local,
+}
+
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct SkinNetConfig {
     pub encoding: PositionalEncoding,
@@ -31,6 +48,8 @@ pub struct SkinNetConfig {
     pub pose_dims: usize,
     pub hidden: usize,
     pub depth: usize,
+    #[serde(default)]
+    pub pose_conditioning: PoseConditioning,
 }
 
 #[derive(Module, Debug)]
@@ -40,6 +59,8 @@ pub struct SkinNet {
     point_in: Linear,
     pose_in: Linear,
     body: Mlp,
+    #[module(skip)]
+    pose_conditioning: PoseConditioning,
 }
 
 impl SkinNetConfig {
@@ -49,6 +70,7 @@ impl SkinNetConfig {
             pose_in: LinearConfig::new(self.pose_dims, self.hidden).with_bias(false).init(device),
             body: Mlp::new(self.hidden, self.hidden, self.depth.saturating_sub(1), self.joints, device)
                 .with_constant_output(0.0),
+            pose_conditioning: self.pose_conditioning,
         }
     }
 }
@@ -62,14 +84,20 @@ impl SkinNet {
     /// Weights `[B, N, J]` for encoded points `[N, E]`, normalised poses `[B, 3J]` and prior
     /// logits `[N, J]`.
     pub fn forward(&self, points: Tensor<2>, poses: Tensor<2>, prior: Tensor<2>) -> Tensor<3> {
-        let [n, _] = points.dims();
+        let [n, j] = prior.dims();
         let [b, _] = poses.dims();
         let hidden_points = self.point_in.forward(points);
-        let hidden_poses = self.pose_in.forward(poses);
         let h = hidden_points.dims()[1];
-        let x = relu(hidden_points.reshape([1, n, h]) + hidden_poses.reshape([b, 1, h]));
+        let hidden_poses = match self.pose_conditioning {
+            PoseConditioning::Global => self.pose_in.forward(poses).reshape([b, 1, h]),
+            PoseConditioning::Local => {
+                // [B, J, H] per-joint contributions, then mixed per point by W_0: [B, N, H].
+                let per_joint = self.per_joint_pose_features(poses.reshape([b, j, 3]).swap_dims(0, 1)).swap_dims(0, 1);
+                initial_weights(prior.clone()).reshape([1, n, j]).repeat_dim(0, b).matmul(per_joint)
+            }
+        };
+        let x = relu(hidden_points.reshape([1, n, h]) + hidden_poses);
         let correction = self.body.forward(x);
-        let j = correction.dims()[2];
         softmax(correction + prior.reshape([1, n, j]), 2)
     }
 
@@ -77,7 +105,130 @@ impl SkinNet {
     /// written in ops ONNX exporters lower (no reshape of the point axis, which stays dynamic,
     /// and the softmax spelled out).
     pub fn forward_one_pose(&self, points: Tensor<2>, pose: Tensor<2>, prior: Tensor<2>) -> Tensor<2> {
-        let x = relu(self.point_in.forward(points) + self.pose_in.forward(pose));
+        let hidden_pose = match self.pose_conditioning {
+            PoseConditioning::Global => self.pose_in.forward(pose),
+            PoseConditioning::Local => {
+                let j = prior.dims()[1];
+                let per_joint = self.per_joint_pose_features(pose.reshape([j, 1, 3]));
+                let h = per_joint.dims()[2];
+                initial_weights(prior.clone()).matmul(per_joint.reshape([j, h]))
+            }
+        };
+        let x = relu(self.point_in.forward(points) + hidden_pose);
         softmax_last_axis(self.body.forward(x) + prior)
+    }
+
+    /// `A_j theta_j`, `[J, B, H]`, for per-joint rotations `[J, B, 3]`: the pose half of the
+    /// first layer applied to one joint's three inputs at a time.
+    fn per_joint_pose_features(&self, rotations: Tensor<3>) -> Tensor<3> {
+        let [j, _, _] = rotations.dims();
+        let weight = self.pose_in.weight.val();
+        let h = weight.dims()[1];
+        rotations.matmul(weight.reshape([j, 3, h]))
+    }
+}
+
+/// `W_0 (+ eps)` back from the prior logits `log(W_0 + eps)`: the per-point joint influences of
+/// [`PoseConditioning::Local`], which needs no input beyond the prior.
+fn initial_weights(prior: Tensor<2>) -> Tensor<2> {
+    prior.exp()
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::module::Param;
+    use burn::tensor::{Distribution, TensorData};
+
+    use super::*;
+    use crate::ComputeDevice;
+
+    const JOINTS: usize = 4;
+
+    /// A SkinNet whose last layer is random, so that its correction depends on its inputs.
+    fn random_net(pose_conditioning: PoseConditioning, device: &Device) -> SkinNet {
+        device.seed(5);
+        let encoding = PositionalEncoding::for_bounds([0.0; 3], [1.0; 3], 2);
+        let config =
+            SkinNetConfig { encoding, joints: JOINTS, pose_dims: 3 * JOINTS, hidden: 16, depth: 3, pose_conditioning };
+        let mut net = config.init(device);
+        let last = net.body.layers.last_mut().unwrap();
+        let shape = last.weight.val().dims();
+        last.weight = Param::from_tensor(Tensor::random(shape, Distribution::Normal(0.0, 1.0), device));
+        net
+    }
+
+    /// Encoded points and the prior of initial weights all on joint 0 (first half) or split
+    /// between joints 1 and 2 (second half).
+    fn inputs(device: &Device) -> (Tensor<2>, Tensor<2>) {
+        let n = 8;
+        let points: Vec<[f32; 3]> = (0..n).map(|i| [i as f32 / n as f32, 0.3, 0.6]).collect();
+        let encoded = PositionalEncoding::for_bounds([0.0; 3], [1.0; 3], 2).encode(&points, device);
+        let initial: Vec<f32> =
+            (0..n).flat_map(|i| if i < n / 2 { [1.0, 0.0, 0.0, 0.0] } else { [0.0, 0.5, 0.5, 0.0] }).collect();
+        (encoded, prior_logits(Tensor::from_data(TensorData::new(initial, [n, JOINTS]), device)))
+    }
+
+    fn pose_with(joint: usize, rotation: [f32; 3], device: &Device) -> Tensor<2> {
+        let mut pose = vec![0.1f32; 3 * JOINTS];
+        pose[3 * joint..3 * joint + 3].copy_from_slice(&rotation);
+        Tensor::from_data(TensorData::new(pose, [1, 3 * JOINTS]), device)
+    }
+
+    fn values(t: Tensor<2>) -> Vec<f32> {
+        t.into_data().try_into_vec::<f32>().unwrap()
+    }
+
+    #[test]
+    fn the_batched_and_the_exported_forward_agree_for_both_conditionings() {
+        let device = ComputeDevice::default_compiled().burn_device().unwrap();
+        let (encoded, prior) = inputs(&device);
+        for conditioning in [PoseConditioning::Global, PoseConditioning::Local] {
+            let net = random_net(conditioning, &device);
+            let poses = [pose_with(1, [0.4, -0.2, 0.3], &device), pose_with(3, [-0.7, 0.5, 0.1], &device)];
+            let batched = net.forward(encoded.clone(), Tensor::cat(poses.to_vec(), 0), prior.clone());
+            let [b, n, j] = batched.dims();
+            for (k, pose) in poses.into_iter().enumerate() {
+                let one = values(net.forward_one_pose(encoded.clone(), pose, prior.clone()));
+                let from_batch = values(batched.clone().narrow(0, k, 1).reshape([n, j]));
+                let gap = one.iter().zip(&from_batch).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+                assert!(gap < 1e-5, "{conditioning:?}, pose {k} of {b}: the two forwards differ by {gap}");
+            }
+        }
+    }
+
+    #[test]
+    fn local_conditioning_ignores_joints_that_do_not_move_a_point() {
+        let device = ComputeDevice::default_compiled().burn_device().unwrap();
+        let (encoded, prior) = inputs(&device);
+        let weights = |net: &SkinNet, joint: usize, rotation: [f32; 3]| {
+            values(net.forward_one_pose(encoded.clone(), pose_with(joint, rotation, &device), prior.clone()))
+        };
+        // Points 0..4 are moved by joint 0 alone, points 4..8 by joints 1 and 2.
+        let change = |a: &[f32], b: &[f32], points: std::ops::Range<usize>| {
+            points
+                .flat_map(|i| (0..JOINTS).map(move |j| i * JOINTS + j))
+                .map(|k| (a[k] - b[k]).abs())
+                .fold(0.0f32, f32::max)
+        };
+        let local = random_net(PoseConditioning::Local, &device);
+        let rest = weights(&local, 3, [0.0; 3]);
+        let joint_3_turned = weights(&local, 3, [0.9, -0.6, 0.4]);
+        assert!(
+            change(&rest, &joint_3_turned, 0..8) < 1e-6,
+            "joint 3 moves no point, yet its rotation changed the weights"
+        );
+        let joint_1_turned = weights(&local, 1, [0.9, -0.6, 0.4]);
+        assert!(
+            change(&rest, &joint_1_turned, 0..4) < 1e-6,
+            "joint 1 changed the weights of points only joint 0 moves"
+        );
+        assert!(
+            change(&rest, &joint_1_turned, 4..8) > 1e-3,
+            "joint 1 did not change the weights of the points it moves"
+        );
+        // Global conditioning lets any joint reach any point.
+        let global = random_net(PoseConditioning::Global, &device);
+        let (rest, turned) = (weights(&global, 3, [0.0; 3]), weights(&global, 3, [0.9, -0.6, 0.4]));
+        assert!(change(&rest, &turned, 0..8) > 1e-3);
     }
 }
