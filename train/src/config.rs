@@ -214,6 +214,20 @@ impl TrainConfig {
     /// Reads a `.toml` or `.json` file; fields left out keep their defaults, unknown fields
     /// are errors (a misspelt field must not silently fall back to its default).
     pub fn read(path: &Path) -> Result<TrainConfig, ConfigError> {
+        TrainConfig::read_over(path, TrainConfig::default())
+    }
+
+    /// A run's resolved `RUN/config.toml`, which holds every field of the build that wrote it.
+    /// A field added since takes the value older builds trained with, not today's default, so
+    /// that a resumed run goes on as it started.
+    pub fn read_resolved(path: &Path) -> Result<TrainConfig, ConfigError> {
+        let before_pose_fields =
+            TrainConfig { pose_conditioning: PoseConditioning::Global, pose_noise: 0.0, ..TrainConfig::default() };
+        TrainConfig::read_over(path, before_pose_fields)
+    }
+
+    /// `path`'s fields over `base`, validated.
+    fn read_over(path: &Path, base: TrainConfig) -> Result<TrainConfig, ConfigError> {
         let name = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: name.clone(), source })?;
         let invalid = |message: String| ConfigError::Invalid { path: name.clone(), message };
@@ -222,26 +236,8 @@ impl TrainConfig {
         } else {
             toml::from_str(&text).map_err(|e| invalid(e.to_string()))?
         };
-        let config = TrainConfig::from_partial(given).map_err(invalid)?;
+        let config = TrainConfig::overlay(base, given).map_err(invalid)?;
         config.validate().map_err(invalid)?;
-        Ok(config)
-    }
-
-    /// A run's resolved `RUN/config.toml`, which holds every field of the build that wrote it.
-    /// A field added since takes the value older builds trained with, not today's default, so
-    /// that a resumed run goes on as it started.
-    pub fn read_resolved(path: &Path) -> Result<TrainConfig, ConfigError> {
-        let mut config = TrainConfig::read(path)?;
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ConfigError::Read { path: path.display().to_string(), source })?;
-        let fields: toml::Table = toml::from_str(&text).unwrap_or_default();
-        let has = |field: &str| fields.contains_key(field);
-        if !has("pose_conditioning") {
-            config.pose_conditioning = PoseConditioning::Global;
-        }
-        if !has("pose_noise") {
-            config.pose_noise = 0.0;
-        }
         Ok(config)
     }
 
@@ -249,18 +245,23 @@ impl TrainConfig {
     /// table that sets only `learning_rate` keeps the skinning stage's default iteration count.
     /// Unknown fields are errors naming their path.
     pub fn from_partial(given: serde_json::Value) -> Result<TrainConfig, String> {
-        fn overlay(base: &mut serde_json::Value, given: serde_json::Value) {
+        TrainConfig::overlay(TrainConfig::default(), given)
+    }
+
+    /// `base` with every field that `given` sets replaced, at any depth.
+    fn overlay(base: TrainConfig, given: serde_json::Value) -> Result<TrainConfig, String> {
+        fn overlay_value(base: &mut serde_json::Value, given: serde_json::Value) {
             match (base, given) {
                 (serde_json::Value::Object(base), serde_json::Value::Object(given)) => {
                     for (key, value) in given {
-                        overlay(base.entry(key).or_insert(serde_json::Value::Null), value);
+                        overlay_value(base.entry(key).or_insert(serde_json::Value::Null), value);
                     }
                 }
                 (base, given) => *base = given,
             }
         }
-        let mut merged = serde_json::to_value(TrainConfig::default()).expect("the configuration serialises");
-        overlay(&mut merged, given);
+        let mut merged = serde_json::to_value(base).expect("the configuration serialises");
+        overlay_value(&mut merged, given);
         serde_path_to_error::deserialize(merged).map_err(|e| format!("field `{}`: {}", e.path(), e.inner()))
     }
 

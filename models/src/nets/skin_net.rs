@@ -91,9 +91,8 @@ impl SkinNet {
         let hidden_poses = match self.pose_conditioning {
             PoseConditioning::Global => self.pose_in.forward(poses).reshape([b, 1, h]),
             PoseConditioning::Local => {
-                // [B, J, H] per-joint contributions, then mixed per point by W_0: [B, N, H].
-                let per_joint = self.per_joint_pose_features(poses.reshape([b, j, 3]).swap_dims(0, 1)).swap_dims(0, 1);
-                initial_weights(prior.clone()).reshape([1, n, j]).repeat_dim(0, b).matmul(per_joint)
+                let mixed = self.local_pose_features(prior.clone(), poses.reshape([b, j, 3]).swap_dims(0, 1));
+                mixed.reshape([n, b, h]).swap_dims(0, 1)
             }
         };
         let x = relu(hidden_points.reshape([1, n, h]) + hidden_poses);
@@ -109,22 +108,23 @@ impl SkinNet {
             PoseConditioning::Global => self.pose_in.forward(pose),
             PoseConditioning::Local => {
                 let j = prior.dims()[1];
-                let per_joint = self.per_joint_pose_features(pose.reshape([j, 1, 3]));
-                let h = per_joint.dims()[2];
-                initial_weights(prior.clone()).matmul(per_joint.reshape([j, h]))
+                self.local_pose_features(prior.clone(), pose.reshape([j, 1, 3]))
             }
         };
         let x = relu(self.point_in.forward(points) + hidden_pose);
         softmax_last_axis(self.body.forward(x) + prior)
     }
 
-    /// `A_j theta_j`, `[J, B, H]`, for per-joint rotations `[J, B, 3]`: the pose half of the
-    /// first layer applied to one joint's three inputs at a time.
-    fn per_joint_pose_features(&self, rotations: Tensor<3>) -> Tensor<3> {
-        let [j, _, _] = rotations.dims();
+    /// `sum_j W_0j(x) A_j theta_j`, `[N, B * H]`, for prior logits `[N, J]` and per-joint
+    /// rotations `[J, B, 3]`: the pose half of the first layer applied to one joint's three
+    /// inputs at a time (`[J, B, H]`), then mixed per point by its initial weights in one
+    /// matmul. The point axis is never reshaped, so the one-pose graph keeps it dynamic.
+    fn local_pose_features(&self, prior: Tensor<2>, rotations: Tensor<3>) -> Tensor<2> {
+        let [j, b, _] = rotations.dims();
         let weight = self.pose_in.weight.val();
         let h = weight.dims()[1];
-        rotations.matmul(weight.reshape([j, 3, h]))
+        let per_joint = rotations.matmul(weight.reshape([j, 3, h]));
+        initial_weights(prior).matmul(per_joint.reshape([j, b * h]))
     }
 }
 
