@@ -1,6 +1,7 @@
 //! Posing a run's character on the capture's test frames and measuring it against the
 //! ground-truth surfaces, with the initial (bone-heat) weights as the baseline row.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use burn::tensor::Device;
@@ -20,6 +21,7 @@ use vinecs_train::run_dir::{RunDir, RunInfo};
 
 use crate::correspondence::Correspondence;
 use crate::metrics::{SAMPLES_PER_SQUARE_METRE, SurfaceMetrics, compare, sample_surface};
+use crate::pose_dependence::pose_dependence;
 
 /// A trained run loaded for evaluation (networks on the ndarray device, no autodiff).
 pub struct LoadedRun {
@@ -150,6 +152,8 @@ pub struct Evaluation {
     /// Per method and test frame, the per-vertex distances (cm) of its posed template to the
     /// ground truth (the error maps of Fig. 5).
     pub surface_distances: Vec<(String, u32, Vec<f32>)>,
+    /// Per run, how much its weights change over the test frames ([`pose_dependence`]).
+    pub pose_dependence: BTreeMap<String, f64>,
 }
 
 /// The ground truth of a test frame: its mesh, samples and query structure.
@@ -234,19 +238,24 @@ pub fn evaluate(
     if reference.is_some() {
         correspondences.push(first);
     }
+    let poses: Vec<FramePose> = frames
+        .iter()
+        .map(|&frame| {
+            frame_pose(
+                capture,
+                frame,
+                capture.pose(frame).expect("the capture reader checks every split frame has a pose"),
+            )
+        })
+        .collect();
     let mut per_frame = Vec::new();
     let mut surface_distances = Vec::new();
-    for &frame in &frames {
+    for (&frame, pose) in frames.iter().zip(&poses) {
         let gt = ground_truth(capture, frame)?;
-        let pose = frame_pose(
-            capture,
-            frame,
-            capture.pose(frame).expect("the capture reader checks every split frame has a pose"),
-        );
         let mut posed: Vec<(String, TriMesh)> =
-            vec![(methods[0].clone(), runs[0].character.template.with_positions(runs[0].pose_initial(&pose)))];
+            vec![(methods[0].clone(), runs[0].character.template.with_positions(runs[0].pose_initial(pose)))];
         for (run, name) in runs.iter().zip(&methods[1..]) {
-            posed.push((name.clone(), run.character.template.with_positions(run.pose(&pose))));
+            posed.push((name.clone(), run.character.template.with_positions(run.pose(pose))));
         }
         if let Some(reference) = reference {
             let template = &runs[0].character.template;
@@ -274,7 +283,9 @@ pub fn evaluate(
         bar.inc(1);
     }
     bar.finish_and_clear();
-    Ok(Evaluation { frames, methods, per_frame, surface_distances })
+    let pose_dependence =
+        runs.iter().zip(&methods[1..]).map(|(run, name)| (name.clone(), pose_dependence(run, &poses))).collect();
+    Ok(Evaluation { frames, methods, per_frame, surface_distances, pose_dependence })
 }
 
 /// The method name of the baseline row: the template posed with the initial weights.

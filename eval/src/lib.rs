@@ -5,5 +5,6 @@ pub mod correspondence;
 pub mod evaluate;
 pub mod figures;
 pub mod metrics;
+pub mod pose_dependence;
 pub mod report;
 pub mod resolution;

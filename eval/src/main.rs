@@ -120,6 +120,7 @@ fn run(args: Args) -> anyhow::Result<()> {
             m.chamfer, m.m2s, m.s2m, m.hausdorff_m2s, m.hausdorff_s2m
         );
     }
+    print!("{}", vinecs_eval::report::pose_dependence_line(&metrics));
     println!("wrote {}", out.display());
     Ok(())
 }

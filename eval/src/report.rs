@@ -24,6 +24,10 @@ pub struct MetricsFile {
     /// (`correspondence.rs`); empty otherwise.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub vertex_error: BTreeMap<String, f64>,
+    /// Per run, the mean fraction of a vertex's weight that moves over the test frames
+    /// (`pose_dependence.rs`): 0 for static weights.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub pose_dependence: BTreeMap<String, f64>,
 }
 
 pub fn metrics_file(evaluation: &Evaluation) -> MetricsFile {
@@ -38,6 +42,7 @@ pub fn metrics_file(evaluation: &Evaluation) -> MetricsFile {
             .iter()
             .filter_map(|m| Some((m.clone(), evaluation.mean_vertex_error(m)?)))
             .collect(),
+        pose_dependence: evaluation.pose_dependence.clone(),
     }
 }
 
@@ -78,6 +83,19 @@ pub fn table(title: &str, rows: &[(String, SurfaceMetrics)], vertex_error: &BTre
         ));
     }
     text
+}
+
+/// One line under the table: how much each run's weights move over the test frames.
+pub fn pose_dependence_line(metrics: &MetricsFile) -> String {
+    let runs: Vec<String> =
+        metrics.order.iter().filter_map(|m| Some(format!("{m} {:.4}", metrics.pose_dependence.get(m)?))).collect();
+    if runs.is_empty() {
+        return String::new();
+    }
+    format!(
+        "\nPose dependence of the weights (mean over vertices and test frames of the total-variation distance of a vertex's weights from their mean over the frames; 0 = static): {}\n",
+        runs.join(", ")
+    )
 }
 
 /// The first run at other template resolutions beside its trained one (`trained_vertices`).
@@ -122,6 +140,7 @@ pub fn write_report(
         evaluation.frames.len()
     );
     let mut text = table(&title, &rows, &metrics.vertex_error);
+    text.push_str(&pose_dependence_line(&metrics));
     if !resolutions.is_empty() {
         std::fs::write(dir.join("resolutions.json"), serde_json::to_string_pretty(resolutions)?)?;
         text.push_str("\n\n");

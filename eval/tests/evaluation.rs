@@ -52,6 +52,14 @@ fn chamfer_of(data: &Path, run: &Path) -> (f64, f64) {
     let vertex = |m: &str| metrics.vertex_error.get(m).copied().unwrap_or_else(|| panic!("no vertex error for {m}"));
     println!("vertex error: initial {:.4} cm, ours {:.4} cm", vertex("initial"), vertex("ours"));
     assert!(vertex("ours") < 0.8 * vertex("initial"), "the learned weights do not bring vertices closer");
+    // SkinNet's weights must depend on the pose (a pose input cut off on the way in gives 0),
+    // by a fraction of their mass: the initial weights' prior dominates.
+    let dependence = metrics.pose_dependence["ours"];
+    println!("pose dependence of ours: {dependence:.5}");
+    assert!(dependence > 1e-5 && dependence < 0.5, "pose dependence {dependence}");
+    assert!(!metrics.pose_dependence.contains_key("initial"), "the initial weights are no run");
+    let table = std::fs::read_to_string(run.join("eval").join("table.md")).unwrap();
+    assert!(table.contains("Pose dependence of the weights") && table.contains("ours 0."), "{table}");
     (metrics.methods["initial"].chamfer, metrics.methods["ours"].chamfer)
 }
 

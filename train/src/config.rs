@@ -184,7 +184,7 @@ impl Default for TrainConfig {
             silhouette_radius: 0.05,
             silhouette_data_to_model: 1.0,
             skinning: StageConfig { iterations: 600, learning_rate: 1e-3, decay: 0.05 },
-            scan_skinning: StageConfig { iterations: 1500, learning_rate: 1e-2, decay: 0.05 },
+            scan_skinning: StageConfig { iterations: 3000, learning_rate: 1e-2, decay: 0.05 },
             albedo: StageConfig { iterations: 600, learning_rate: 3e-3, decay: 0.1 },
             shadow: StageConfig::new(100, 1e-3),
             refinement: StageConfig { iterations: 300, learning_rate: 1e-3, decay: 0.1 },
