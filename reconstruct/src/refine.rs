@@ -58,7 +58,7 @@ impl Default for RefineOptions {
             levels: vec![(64, 300), (128, 600)],
             rays_per_iteration: 4096,
             samples_per_ray: 32,
-            band: 3.0,
+            band: 8.0,
             dilate_pixels: 8.0,
             colour_weight: 1.0,
             mask_weight: 1.0,
