@@ -34,7 +34,7 @@ mod tests {
     use super::weight_spread;
 
     #[test]
-    fn static_weights_spread_zero_and_a_vertex_swapping_joints_spreads_half() {
+    fn static_weights_spread_zero_and_a_vertex_swapping_joints_moves_half_its_weight() {
         let rest = vec![1.0, 0.0, 0.5, 0.5];
         assert_eq!(weight_spread(&[rest.clone(), rest.clone(), rest.clone()], 2), 0.0);
         // Vertex 0 goes from joint 0 to joint 1 and back: half its weight is away from the
