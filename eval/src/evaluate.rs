@@ -82,7 +82,7 @@ impl LoadedRun {
         );
         let model = CharacterModel::new(spec.clone(), &points, &device).load(dir)?;
         let mut name = method_name(spec.variant);
-        let config = vinecs_train::config::TrainConfig::read(&run.config())?;
+        let config = vinecs_train::config::TrainConfig::read_resolved(&run.config())?;
         if config.supervision == vinecs_train::config::Supervision::Scans {
             name = format!("{name} from scans");
         }

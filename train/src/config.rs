@@ -241,14 +241,9 @@ impl TrainConfig {
         Ok(config)
     }
 
-    /// The defaults with every field that `given` sets replaced, at any depth: a `[skinning]`
-    /// table that sets only `learning_rate` keeps the skinning stage's default iteration count.
-    /// Unknown fields are errors naming their path.
-    pub fn from_partial(given: serde_json::Value) -> Result<TrainConfig, String> {
-        TrainConfig::overlay(TrainConfig::default(), given)
-    }
-
-    /// `base` with every field that `given` sets replaced, at any depth.
+    /// `base` with every field that `given` sets replaced, at any depth: a `[skinning]` table
+    /// that sets only `learning_rate` keeps the base's skinning iteration count. Unknown fields
+    /// are errors naming their path.
     fn overlay(base: TrainConfig, given: serde_json::Value) -> Result<TrainConfig, String> {
         fn overlay_value(base: &mut serde_json::Value, given: serde_json::Value) {
             match (base, given) {
@@ -369,7 +364,8 @@ mod tests {
 
     #[test]
     fn sizes_beyond_any_machine_are_refused() {
-        let config = TrainConfig::from_partial(
+        let config = TrainConfig::overlay(
+            TrainConfig::default(),
             toml::from_str("[skin_net]\nhidden = 1000000000\ndepth = 4\nfrequencies = 6\n").unwrap(),
         )
         .unwrap();
@@ -382,8 +378,11 @@ mod tests {
     fn defaults_round_trip_and_partial_files_keep_defaults() {
         let config = TrainConfig::default();
         assert_eq!(toml::from_str::<TrainConfig>(&config.to_toml()).unwrap(), config);
-        let partial =
-            TrainConfig::from_partial(toml::from_str("seed = 7\n[skinning]\nlearning_rate = 3e-3\n").unwrap()).unwrap();
+        let partial = TrainConfig::overlay(
+            TrainConfig::default(),
+            toml::from_str("seed = 7\n[skinning]\nlearning_rate = 3e-3\n").unwrap(),
+        )
+        .unwrap();
         assert_eq!(partial.seed, 7);
         assert_eq!(partial.skinning.learning_rate, 3e-3);
         // A stage table that sets one field keeps the stage's other defaults, not the generic ones.
