@@ -55,6 +55,11 @@ impl LoadedRun {
         let joint_names: Vec<String> = capture.skeleton.joints.iter().map(|j| j.name.clone()).collect();
         vinecs_train::run_dir::check_same_capture(&info, &run.info(), capture)?;
         let character = TrainingCharacter::read(&run.character(), capture.skeleton.len())?;
+        vinecs_train::character::check_character_frame(
+            capture,
+            &character.summary,
+            &run.character().join("character.json"),
+        )?;
         anyhow::ensure!(
             character.summary.joints == joint_names,
             "{}: the run's skeleton joints {:?} differ from the capture's {:?}",
@@ -92,14 +97,16 @@ impl LoadedRun {
         Ok(LoadedRun { dir: dir.to_path_buf(), name, info, character, model, points, device })
     }
 
-    /// Opens the capture the run was trained on (or `data`, which must be the same capture)
-    /// and the run.
+    /// Opens the capture the run was trained on (or `data`, which must be the same capture),
+    /// with the canonical frame of the run's character, and the run.
     pub fn open_with_capture(dir: &Path, data: Option<&Path>) -> anyhow::Result<(Capture, LoadedRun)> {
         let data = match data {
             Some(d) => d.to_path_buf(),
             None => read_json::<RunInfo>(&RunDir::new(dir).info())?.capture,
         };
-        let capture = Capture::open(&data)?;
+        let mut capture = Capture::open(&data)?;
+        // A run whose template was reconstructed may be in the pose of another frame.
+        vinecs_train::character::adopt_character_frame(&mut capture, &RunDir::new(dir).character())?;
         let run = LoadedRun::open(dir, &capture)?;
         Ok((capture, run))
     }

@@ -4,7 +4,7 @@
 //! template of a short run and on that template subdivided and decimated to 10 000 vertices.
 //! Prints the GFLOP/s of SkinNet's matmuls in both and the machine's single-thread and
 //! all-thread f32 matmul throughput (matrixmultiply's sgemm, the kernel burn's ndarray backend
-//! uses, at 1024^3), the limit to compare with.
+//! uses, at 1024^3 and at the shape of SkinNet's hidden layers), the limit to compare with.
 //!
 //! Then the same poses from the baked GLB data (4-joint LBS + 32 morph-target correctives, the
 //! formulas a glTF viewer evaluates, in Rust on all cores) against the exact network.
@@ -40,43 +40,51 @@ fn median_ms(mut run: impl FnMut()) -> f64 {
     times[REPEATS / 2]
 }
 
-/// GFLOP/s of f32 matmuls 1024^3 on `threads` threads, each computing its own rows of C.
-fn sgemm_gflops(threads: usize) -> f64 {
-    let n = 1024;
-    let a = vec![1.0f32; n * n];
-    let b = vec![0.5f32; n * n];
-    let mut c = vec![0.0f32; n * n];
+/// GFLOP/s of f32 matmuls `[m, k] x [k, n]` on `threads` threads, each computing its own
+/// rows of C.
+fn sgemm_gflops(m: usize, k: usize, n: usize, threads: usize) -> f64 {
+    let a = vec![1.0f32; m * k];
+    let b = vec![0.5f32; k * n];
+    let mut c = vec![0.0f32; m * n];
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-    let rows = n / threads;
+    let rows = m.div_ceil(threads);
+    // Small shapes run many times per measurement, so that each lasts milliseconds.
+    let repeats = (1usize << 30).div_ceil(m * k * n).max(1);
     let ms = median_ms(|| {
         pool.install(|| {
             rayon::scope(|s| {
-                for (k, chunk) in c.chunks_mut(rows * n).enumerate() {
-                    let (a, b) = (&a[k * rows * n..], &b);
-                    s.spawn(move |_| unsafe {
-                        // SAFETY: the slices hold rows x n, n x n and rows x n values, row-major.
-                        matrixmultiply::sgemm(
-                            rows,
-                            n,
-                            n,
-                            1.0,
-                            a.as_ptr(),
-                            n as isize,
-                            1,
-                            b.as_ptr(),
-                            n as isize,
-                            1,
-                            0.0,
-                            chunk.as_mut_ptr(),
-                            n as isize,
-                            1,
-                        )
+                for (t, chunk) in c.chunks_mut(rows * n).enumerate() {
+                    let (a, b) = (&a[t * rows * k..], &b);
+                    let chunk_rows = chunk.len() / n;
+                    s.spawn(move |_| {
+                        for _ in 0..repeats {
+                            unsafe {
+                                // SAFETY: the slices hold chunk_rows x k, k x n and chunk_rows x n
+                                // values, row-major.
+                                matrixmultiply::sgemm(
+                                    chunk_rows,
+                                    k,
+                                    n,
+                                    1.0,
+                                    a.as_ptr(),
+                                    k as isize,
+                                    1,
+                                    b.as_ptr(),
+                                    n as isize,
+                                    1,
+                                    0.0,
+                                    chunk.as_mut_ptr(),
+                                    n as isize,
+                                    1,
+                                )
+                            }
+                        }
                     });
                 }
             });
         })
     });
-    2.0 * (n * n * n) as f64 / (ms * 1e-3) / 1e9
+    2.0 * (repeats * m * k * n) as f64 / (ms * 1e-3) / 1e9
 }
 
 /// 2 x the multiply-adds of SkinNet's linear layers on `n` points.
@@ -117,9 +125,16 @@ fn main() {
     large.character.weights = weights;
 
     let threads = rayon::current_num_threads();
-    let single = sgemm_gflops(1);
-    let all = sgemm_gflops(threads);
+    let single = sgemm_gflops(1024, 1024, 1024, 1);
+    let all = sgemm_gflops(1024, 1024, 1024, threads);
     println!("f32 matmul (sgemm 1024^3): {single:.1} GFLOP/s on one thread, {all:.1} GFLOP/s on {threads} threads");
+    // SkinNet's hidden layers on one block of vertices: the shape its matmuls really have.
+    let h = base.model.spec.skin_net.hidden;
+    println!(
+        "f32 matmul at SkinNet's hidden-layer shape (sgemm [1024, {h}] x [{h}, {h}]): {:.1} GFLOP/s on one thread, {:.1} GFLOP/s on {threads} threads",
+        sgemm_gflops(1024, h, h, 1),
+        sgemm_gflops(1024, h, h, threads)
+    );
     println!("median of {REPEATS} runs of 8 test poses each");
     println!(
         "| template | vertices | burn ndarray, {threads} threads (ms/pose) | tract, 1 thread (ms/pose) | tract, {threads} threads (ms/pose) | tract speed-up ({threads} threads) | burn GFLOP/s (of {threads}-thread sgemm) | tract GFLOP/s, 1 thread (of 1-thread sgemm) | tract GFLOP/s, {threads} threads (of {threads}-thread sgemm) |"

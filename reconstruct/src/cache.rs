@@ -41,7 +41,7 @@ pub fn write_reconstruction(dir: &Path, r: &Reconstruction, options: &Reconstruc
 /// What a reconstruction of `capture` with `options` is made from: the bytes of the frame's
 /// images and masks, the options and the keying.
 fn source(capture: &Capture, options: &ReconstructOptions, key: &KeyOptions) -> Result<String, CacheError> {
-    let frame = options.frame.unwrap_or(capture.subject.canonical_frame);
+    let frame = options.frame_of(capture);
     let mut files = Vec::new();
     for c in 0..capture.cameras.len() {
         files.push(capture.image_path(c, frame));
@@ -91,8 +91,9 @@ pub fn cached_template(
         return Ok(mesh);
     }
     tracing::info!(
-        "{}: no template; reconstructing it from the canonical frame's images",
-        capture.template_path().display()
+        "{}: no template; reconstructing it from the images of frame {}",
+        capture.template_path().display(),
+        options.frame_of(capture)
     );
     let started = Instant::now();
     let progress = progress_bar(show_progress);

@@ -9,6 +9,7 @@
 //! [`reconstruct`] runs the three; [`cached_template`] is what `prepare` calls.
 
 pub mod cache;
+pub mod frame_choice;
 pub mod grid;
 pub mod neus;
 pub mod refine;
@@ -29,7 +30,8 @@ use refine::{LevelReport, RefineOptions};
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct ReconstructOptions {
-    /// Frame to reconstruct; the capture's canonical frame when absent.
+    /// Frame to reconstruct; when absent, the capture's canonical frame, unless the capture has
+    /// no template and the canonical frame's limbs come close ([`frame_choice::choose_frame`]).
     pub frame: Option<u32>,
     /// Nodes along the longest side of the subject's box at the finest level.
     pub resolution: u32,
@@ -56,6 +58,16 @@ impl Default for ReconstructOptions {
 }
 
 impl ReconstructOptions {
+    /// The frame these options reconstruct of `capture`.
+    pub fn frame_of(&self, capture: &Capture) -> u32 {
+        match self.frame {
+            Some(frame) => frame,
+            // A template is in the canonical pose: that is the frame to compare with it.
+            None if capture.template_path().exists() => capture.subject.canonical_frame,
+            None => frame_choice::choose_frame(capture).frame,
+        }
+    }
+
     /// Coarse to fine: 64, then doubling (capped at `resolution`) up to `resolution`.
     pub fn levels(&self) -> Vec<(u32, usize)> {
         let mut levels = Vec::new();
@@ -122,7 +134,10 @@ pub fn reconstruct(
     progress: &indicatif::ProgressBar,
 ) -> Result<Reconstruction, ReconstructError> {
     options.validate().map_err(ReconstructError::Options)?;
-    let frame = options.frame.unwrap_or(capture.subject.canonical_frame);
+    let frame = options.frame_of(capture);
+    if frame != capture.subject.canonical_frame && options.frame.is_none() {
+        tracing::info!("{}", frame_choice::choose_frame(capture).describe());
+    }
     let pose = capture.pose(frame).ok_or(ReconstructError::NoPose(frame))?;
     let started = Instant::now();
     let views = views::load_views(capture, frame, key)?;

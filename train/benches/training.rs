@@ -27,6 +27,7 @@ fn main() {
         progress: true,
         cache_bytes: 2 << 30,
         initial_weights: None,
+        reconstruct_frame: None,
     };
     // On a thread of rayon's pool, as the binary runs (`vinecs_datasets::cli::run_main`).
     let summary = rayon::scope(|_| run_training(&options)).unwrap();

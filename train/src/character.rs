@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use vinecs::TriMesh;
+use vinecs_datasets::Capture;
 
 use crate::prepare::{CharacterSummary, PrepareError, read_template};
 
@@ -43,14 +44,63 @@ fn read_npy<T: npyz::Deserialize>(path: &Path, shape: &[u64]) -> Result<Vec<T>, 
     file.into_vec::<T>().map_err(|e| file_error(path, format!("unexpected element type: {e}")))
 }
 
+/// `dir/character.json`.
+pub fn read_summary(dir: &Path) -> Result<CharacterSummary, CharacterError> {
+    let path = dir.join("character.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| file_error(&path, format!("cannot read: {e}")))?;
+    serde_json::from_str(&text).map_err(|e| file_error(&path, format!("invalid: {e}")))
+}
+
+/// Gives `capture` the canonical frame the character in `dir` was prepared in: a capture
+/// without a template may have had another frame chosen for it
+/// ([`crate::prepare::settle_canonical_frame`]), and everything that poses the character
+/// must start from that frame.
+pub fn adopt_character_frame(capture: &mut Capture, dir: &Path) -> Result<(), CharacterError> {
+    let path = dir.join("character.json");
+    let Some(frame) = read_summary(dir)?.canonical_frame else { return Ok(()) };
+    if frame == capture.subject.canonical_frame {
+        return Ok(());
+    }
+    if capture.template_path().exists() {
+        return Err(file_error(
+            &path,
+            format!(
+                "canonical_frame: the character is in the pose of frame {frame}, but the capture's template ({}) is in that of its canonical frame {}",
+                capture.template_path().display(),
+                capture.subject.canonical_frame
+            ),
+        ));
+    }
+    if capture.pose(frame).is_none() {
+        return Err(file_error(
+            &path,
+            format!("canonical_frame: frame {frame} is not in {}", capture.root.join("motion.json").display()),
+        ));
+    }
+    capture.subject.canonical_frame = frame;
+    Ok(())
+}
+
+/// An error unless the character (its `character.json` at `path`) is in the pose of
+/// `capture`'s canonical frame.
+pub fn check_character_frame(capture: &Capture, summary: &CharacterSummary, path: &Path) -> Result<(), CharacterError> {
+    match summary.canonical_frame {
+        Some(frame) if frame != capture.subject.canonical_frame => Err(file_error(
+            path,
+            format!(
+                "canonical_frame: the character is in the pose of frame {frame}, but the capture is opened with canonical frame {} (runs whose templates were reconstructed from different frames cannot be evaluated together)",
+                capture.subject.canonical_frame
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
 impl TrainingCharacter {
     /// Reads `dir`; `joints` is the capture skeleton's joint count, which every file must match.
     pub fn read(dir: &Path, joints: usize) -> Result<TrainingCharacter, CharacterError> {
         let summary_path = dir.join("character.json");
-        let text = std::fs::read_to_string(&summary_path)
-            .map_err(|e| file_error(&summary_path, format!("cannot read: {e}")))?;
-        let summary: CharacterSummary =
-            serde_json::from_str(&text).map_err(|e| file_error(&summary_path, format!("invalid: {e}")))?;
+        let summary = read_summary(dir)?;
         if summary.joints.len() != joints {
             return Err(file_error(
                 &summary_path,

@@ -62,6 +62,11 @@ struct Args {
     /// Overrides the configuration's `supervision`.
     #[arg(long, value_enum)]
     supervision: Option<Supervision>,
+    /// For a capture without a template: the training frame to reconstruct it from, which
+    /// becomes the run's canonical frame [default: the canonical frame, unless its limbs come
+    /// close; then the training frame with the limbs farthest apart].
+    #[arg(long)]
+    reconstruct_frame: Option<u32>,
 }
 
 /// `--device`: parsed by `ComputeDevice`'s `FromStr` (which says how to build a backend that
@@ -132,6 +137,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         progress: true,
         cache_bytes,
         initial_weights: args.initial_weights.clone(),
+        reconstruct_frame: args.reconstruct_frame,
     };
     if args.key_tolerance.is_some() && options.data.join("masks").is_dir() {
         tracing::warn!(

@@ -15,6 +15,7 @@ use vinecs::raycast::RayScene;
 use vinecs::visibility::visibility_masks;
 use vinecs_datasets::weights_file::read_weights_onto;
 use vinecs_datasets::{Capture, KeyOptions};
+use vinecs_reconstruct::frame_choice::choose_frame;
 use vinecs_reconstruct::{ReconstructOptions, cached_template};
 
 /// Label stored for vertices no parsing map could label.
@@ -97,6 +98,8 @@ pub enum PrepareError {
     WeightsWithoutTemplate { path: PathBuf },
     #[error("{path}: {message}")]
     Template { path: PathBuf, message: String },
+    #[error("{0}")]
+    ReconstructionFrame(String),
     #[error("--vertices must be at least 100, got {0}")]
     TooFewVertices(usize),
     #[error("ray casting: {0}")]
@@ -151,7 +154,50 @@ pub fn check_template_against_skeleton(capture: &Capture, template: &TriMesh) ->
     Ok(None)
 }
 
-/// Prepares the canonical character of `capture`.
+/// The canonical frame the character is prepared in, set on `capture`. A capture with a
+/// template keeps its own (the template is in that pose). Without one the template's pose is
+/// ours to choose: `options.reconstruct.frame` when given (a training frame or the canonical
+/// frame; test frames must not shape the template), otherwise the canonical frame unless its
+/// limbs come close ([`choose_frame`]), with a warning when it moves.
+pub fn settle_canonical_frame(capture: &mut Capture, options: &PrepareOptions) -> Result<u32, PrepareError> {
+    let canonical = capture.subject.canonical_frame;
+    let subject = capture.root.join("subject.json");
+    if capture.template_path().exists() {
+        if let Some(frame) = options.reconstruct.frame.filter(|&f| f != canonical) {
+            return Err(PrepareError::ReconstructionFrame(format!(
+                "--reconstruct-frame {frame}: the capture has a template ({}) in the pose of its canonical frame {canonical} ({}); the flag is for captures without one",
+                capture.template_path().display(),
+                subject.display()
+            )));
+        }
+        return Ok(canonical);
+    }
+    let frame = match options.reconstruct.frame {
+        Some(frame) => {
+            if frame != canonical && !capture.subject.train.contains(&frame) {
+                return Err(PrepareError::ReconstructionFrame(format!(
+                    "--reconstruct-frame {frame}: expected a training frame or the canonical frame {canonical} of {}; a test frame's images must not shape the template it is evaluated with",
+                    subject.display()
+                )));
+            }
+            tracing::info!("the template is reconstructed from frame {frame}, the run's canonical frame");
+            frame
+        }
+        None => {
+            let choice = choose_frame(capture);
+            match choice.moved() {
+                true => tracing::warn!("{}", choice.describe()),
+                false => tracing::info!("{}", choice.describe()),
+            }
+            choice.frame
+        }
+    };
+    capture.subject.canonical_frame = frame;
+    Ok(frame)
+}
+
+/// Prepares the canonical character of `capture` (its canonical frame settled by
+/// [`settle_canonical_frame`] when it has no template).
 pub fn prepare(capture: &Capture, options: &PrepareOptions) -> Result<PreparedCharacter, PrepareError> {
     if options.vertices < 100 {
         return Err(PrepareError::TooFewVertices(options.vertices));
@@ -162,7 +208,10 @@ pub fn prepare(capture: &Capture, options: &PrepareOptions) -> Result<PreparedCh
             if let Some(path) = &options.initial_weights {
                 return Err(PrepareError::WeightsWithoutTemplate { path: path.clone() });
             }
-            cached_template(capture, &options.reconstruct, &options.key, true)?
+            // The template is reconstructed in the canonical pose, whatever chose that frame.
+            let reconstruct =
+                ReconstructOptions { frame: Some(capture.subject.canonical_frame), ..options.reconstruct.clone() };
+            cached_template(capture, &reconstruct, &options.key, true)?
         }
     };
     let welded = weld(&raw).mesh;
@@ -374,6 +423,11 @@ pub struct CharacterSummary {
     pub rigid_vertices: usize,
     pub max_geodesic: f32,
     pub vertices_seen_by_no_view: usize,
+    /// The frame whose pose the template is in: the capture's canonical frame, or the one
+    /// chosen for a reconstructed template ([`settle_canonical_frame`]). Absent in characters
+    /// prepared before it was recorded, which are in the capture's canonical pose.
+    #[serde(default)]
+    pub canonical_frame: Option<u32>,
 }
 
 impl PreparedCharacter {
@@ -408,6 +462,7 @@ impl PreparedCharacter {
             rigid_vertices: self.rigid.iter().filter(|&&s| s).count(),
             max_geodesic: self.max_geodesic,
             vertices_seen_by_no_view: self.visible_views.iter().filter(|&&c| c == 0).count(),
+            canonical_frame: Some(capture.subject.canonical_frame),
         };
         let path = dir.join("character.json");
         std::fs::write(&path, serde_json::to_string_pretty(&summary).expect("serialisable"))

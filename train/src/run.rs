@@ -10,14 +10,15 @@ use vinecs_datasets::error::{read_json, write_atomically, write_json};
 use vinecs_datasets::{Capture, KeyOptions};
 use vinecs_models::ComputeDevice;
 use vinecs_models::burn::optim::ModuleOptimizer;
+use vinecs_reconstruct::ReconstructOptions;
 
-use crate::character::TrainingCharacter;
+use crate::character::{TrainingCharacter, adopt_character_frame, check_character_frame};
 use crate::checkpoint::{self, CheckpointState};
 use crate::config::{Supervision, TrainConfig};
 use crate::data::ViewCache;
 use crate::model::{CharacterModel, ModelSpec, Variant};
 use crate::objective::LossRecord;
-use crate::prepare::{PrepareOptions, prepare};
+use crate::prepare::{PrepareOptions, prepare, settle_canonical_frame};
 use crate::run_dir::{RunDir, RunInfo, StageSummary, TrainSummary, capture_fingerprint, check_same_capture};
 use crate::scans::Scans;
 use crate::trainer::{STAGES, Stage, Trainer, new_optimizer};
@@ -39,6 +40,9 @@ pub struct TrainOptions {
     pub cache_bytes: usize,
     /// Initial weights on the capture template's vertices instead of bone heat.
     pub initial_weights: Option<PathBuf>,
+    /// For a capture without a template, the frame to reconstruct it from
+    /// ([`settle_canonical_frame`]).
+    pub reconstruct_frame: Option<u32>,
 }
 
 impl TrainOptions {
@@ -59,6 +63,7 @@ impl TrainOptions {
             progress: false,
             cache_bytes: 1 << 30,
             initial_weights: None,
+            reconstruct_frame: None,
         }
     }
 }
@@ -78,10 +83,13 @@ fn is_empty_dir(path: &Path) -> bool {
 pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
     // `TrainConfig::read` checks a file's configuration; library callers build theirs.
     options.config.validate().map_err(|e| anyhow::anyhow!("configuration: {e}"))?;
-    let capture = Capture::open(&options.data)?;
+    let mut capture = Capture::open(&options.data)?;
     let run = RunDir::new(&options.out);
-    let views = ViewCache::new(&capture, options.key, options.cache_bytes);
     if options.resume {
+        if run.character().join("character.json").exists() {
+            adopt_character_frame(&mut capture, &run.character())?;
+        }
+        let views = ViewCache::new(&capture, options.key, options.cache_bytes);
         let (config, info) = reopen_run(options, &run, &capture)?;
         if run.is_complete() {
             tracing::info!("{}: training is already complete", run.root.display());
@@ -89,8 +97,11 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
         }
         return train_run(options, &run, &capture, &views, config, info, None);
     }
+    let prepare_options = prepare_options(options);
+    settle_canonical_frame(&mut capture, &prepare_options)?;
+    let views = ViewCache::new(&capture, options.key, options.cache_bytes);
     let existed = run.root.exists();
-    let (config, info, scans) = start_run(options, &run, &capture, &views)?;
+    let (config, info, scans) = start_run(options, &prepare_options, &run, &capture, &views)?;
     let result = train_run(options, &run, &capture, &views, config, info, scans);
     if result.is_err() {
         discard_unresumable(&run, existed);
@@ -214,6 +225,7 @@ fn reopen_run(options: &TrainOptions, run: &RunDir, capture: &Capture) -> anyhow
 /// refused run leaves nothing that blocks a retry.
 fn start_run(
     options: &TrainOptions,
+    prepare_options: &PrepareOptions,
     run: &RunDir,
     capture: &Capture,
     views: &ViewCache,
@@ -258,24 +270,32 @@ fn start_run(
         capture_fingerprint: capture_fingerprint(capture),
     };
     tracing::info!("preparing the character ({} vertices)", options.config.vertices);
-    let prepare_options = PrepareOptions {
-        vertices: options.config.vertices,
-        initial_weights: options.initial_weights.clone(),
-        key: options.key,
-        ..PrepareOptions::default()
-    };
-    let prepared = prepare(capture, &prepare_options)?;
+    let prepared = prepare(capture, prepare_options)?;
     std::fs::create_dir_all(&run.root).with_context(|| format!("{}: cannot create", run.root.display()))?;
-    prepared.write(&run.character(), capture, &prepare_options)?;
+    prepared.write(&run.character(), capture, prepare_options)?;
     write_atomically(&run.config(), options.config.to_toml().as_bytes())?;
     write_json(&run.info(), &info)?;
     Ok((options.config.clone(), info, scans))
 }
 
-/// The prepared character of the run, checked against the capture's skeleton.
+/// How a new run prepares its character.
+fn prepare_options(options: &TrainOptions) -> PrepareOptions {
+    let defaults = PrepareOptions::default();
+    PrepareOptions {
+        vertices: options.config.vertices,
+        initial_weights: options.initial_weights.clone(),
+        key: options.key,
+        reconstruct: ReconstructOptions { frame: options.reconstruct_frame, ..defaults.reconstruct.clone() },
+        ..defaults
+    }
+}
+
+/// The prepared character of the run, checked against the capture's skeleton and canonical
+/// frame.
 fn read_character(run: &RunDir, capture: &Capture) -> anyhow::Result<TrainingCharacter> {
     let j = capture.skeleton.len();
     let character = TrainingCharacter::read(&run.character(), j)?;
+    check_character_frame(capture, &character.summary, &run.character().join("character.json"))?;
     let names: Vec<String> = capture.skeleton.joints.iter().map(|j| j.name.clone()).collect();
     anyhow::ensure!(
         character.summary.joints == names,

@@ -182,3 +182,99 @@ fn templates_that_do_not_fit_the_skeleton_are_refused_or_warned_about() {
     let err = check_template_against_skeleton(&capture, &triangle).unwrap_err().to_string();
     assert!(err.contains("template/mesh.obj") && err.contains("closed body surface"), "{err}");
 }
+
+/// The canonical pose with one joint turned so that two limbs come as close as any single
+/// joint can bring them (found by search, so the test needs no knowledge of the rig).
+fn limbs_together(capture: &Capture) -> vinecs::Pose {
+    use vinecs_reconstruct::frame_choice::{clearances, separated_bone_pairs};
+    let pairs = separated_bone_pairs(&capture.skeleton);
+    let others: Vec<&vinecs::Pose> = capture.subject.train.iter().map(|f| &capture.motion[f]).collect();
+    let mut best = (f32::MAX, capture.canonical_pose().clone());
+    for joint in 0..capture.skeleton.len() {
+        for axis in [glam::Vec3::X, glam::Vec3::Y, glam::Vec3::Z] {
+            for step in -15..=15 {
+                let mut pose = capture.canonical_pose().clone();
+                pose.rotations[joint] += axis * (step as f32 * 0.1);
+                let mut poses = others.clone();
+                poses.push(&pose);
+                let clearance = clearances(&capture.skeleton, &pairs, &poses).last().unwrap().0;
+                if clearance < best.0 {
+                    best = (clearance, pose);
+                }
+            }
+        }
+    }
+    best.1
+}
+
+/// Without a template, a canonical frame whose limbs touch is not reconstructed (the
+/// template would fuse them): another training frame is, and becomes the character's
+/// canonical frame, which whatever poses the character later adopts from `character.json`.
+#[test]
+fn a_canonical_frame_with_limbs_together_is_not_reconstructed() {
+    use vinecs_reconstruct::frame_choice::{MIN_CANONICAL_CLEARANCE, choose_frame};
+    use vinecs_train::character::{adopt_character_frame, check_character_frame, read_summary};
+    use vinecs_train::prepare::settle_canonical_frame;
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("capture");
+    let mut with_template = capture(&root);
+    let declared = with_template.subject.canonical_frame;
+    let together = limbs_together(&with_template);
+    with_template.motion.insert(declared, together.clone());
+    let choice = choose_frame(&with_template);
+    assert!(choice.canonical_clearance < MIN_CANONICAL_CLEARANCE, "{choice:?}");
+    assert!(choice.moved() && with_template.subject.train.contains(&choice.frame), "{choice:?}");
+    assert!(choice.describe().contains(&format!("training frame {}", choice.frame)), "{}", choice.describe());
+
+    // With a template the canonical frame is the template's pose and stays.
+    let options = PrepareOptions { vertices: 600, ..PrepareOptions::default() };
+    assert_eq!(settle_canonical_frame(&mut with_template, &options).unwrap(), declared);
+    let test_frame = with_template.subject.test[0];
+    let chosen = PrepareOptions {
+        reconstruct: ReconstructOptions { frame: Some(choice.frame), ..options.reconstruct.clone() },
+        ..options.clone()
+    };
+    let err = settle_canonical_frame(&mut with_template, &chosen).unwrap_err().to_string();
+    assert!(err.contains("--reconstruct-frame") && err.contains("has a template"), "{err}");
+    // A character prepared there, and told later it is in another frame's pose.
+    let prepared = dir.path().join("prepared");
+    let character = prepare(&with_template, &options).unwrap();
+    let summary = character.write(&prepared, &with_template, &options).unwrap();
+    assert_eq!(summary.canonical_frame, Some(declared));
+    let path = prepared.join("character.json");
+    let mut json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    json["canonical_frame"] = choice.frame.into();
+    std::fs::write(&path, json.to_string()).unwrap();
+    let err = adopt_character_frame(&mut with_template, &prepared).unwrap_err().to_string();
+    assert!(err.contains("character.json") && err.contains("canonical_frame"), "{err}");
+
+    // Without a template: the chosen frame, unless one is named; never a test frame.
+    std::fs::remove_file(root.join("template/mesh.obj")).unwrap();
+    let mut without = Capture::open(&root).unwrap();
+    without.motion.insert(declared, together);
+    let reopened = |capture: &Capture| Capture { motion: capture.motion.clone(), ..Capture::open(&root).unwrap() };
+    let mut settled = reopened(&without);
+    assert_eq!(settle_canonical_frame(&mut settled, &options).unwrap(), choice.frame);
+    assert_eq!(settled.subject.canonical_frame, choice.frame);
+    let mut named = reopened(&without);
+    let keep = PrepareOptions {
+        reconstruct: ReconstructOptions { frame: Some(declared), ..options.reconstruct.clone() },
+        ..options.clone()
+    };
+    assert_eq!(settle_canonical_frame(&mut named, &keep).unwrap(), declared);
+    let test = PrepareOptions {
+        reconstruct: ReconstructOptions { frame: Some(test_frame), ..options.reconstruct.clone() },
+        ..options.clone()
+    };
+    let err = settle_canonical_frame(&mut reopened(&without), &test).unwrap_err().to_string();
+    assert!(err.contains(&format!("--reconstruct-frame {test_frame}")) && err.contains("test frame"), "{err}");
+
+    // Whatever opens the character later adopts its frame, and a capture opened in another is refused.
+    let mut later = reopened(&without);
+    adopt_character_frame(&mut later, &prepared).unwrap();
+    assert_eq!(later.subject.canonical_frame, choice.frame);
+    let recorded = read_summary(&prepared).unwrap();
+    check_character_frame(&later, &recorded, &path).unwrap();
+    let err = check_character_frame(&reopened(&without), &recorded, &path).unwrap_err().to_string();
+    assert!(err.contains("character.json") && err.contains(&format!("frame {}", choice.frame)), "{err}");
+}

@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use clap::Parser;
 use vinecs_datasets::{Capture, default_capture};
 use vinecs_train::figures::{paint_weights, turntable};
-use vinecs_train::prepare::{PrepareOptions, prepare};
+use vinecs_train::prepare::{PrepareOptions, prepare, settle_canonical_frame};
 
 #[derive(Parser, Debug)]
 #[command(about = "Prepare the canonical character of a capture: template, initial skinning, labels, geodesics")]
@@ -30,6 +30,10 @@ struct Args {
     /// used instead of bone heat.
     #[arg(long)]
     initial_weights: Option<PathBuf>,
+    /// For a capture without a template: the training frame to reconstruct it from, the
+    /// character's canonical frame [default: the canonical frame, unless its limbs come close].
+    #[arg(long)]
+    reconstruct_frame: Option<u32>,
 }
 
 fn main() -> ExitCode {
@@ -38,13 +42,15 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> anyhow::Result<()> {
     let data = default_capture::data_or_default(args.data.as_deref(), true)?;
-    let capture = Capture::open(&data)?;
+    let mut capture = Capture::open(&data)?;
     let mut options = PrepareOptions {
         vertices: args.vertices,
         initial_weights: args.initial_weights.clone(),
         ..PrepareOptions::default()
     };
     options.bone_heat.leaf_bones = !args.no_leaf_bones;
+    options.reconstruct.frame = args.reconstruct_frame;
+    settle_canonical_frame(&mut capture, &options)?;
     let character = prepare(&capture, &options)?;
     let summary = character.write(&args.out, &capture, &options)?;
     let figure = args.out.join("initial_weights.png");

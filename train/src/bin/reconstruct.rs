@@ -22,7 +22,9 @@ struct Args {
     /// Output folder: mesh.obj (refined), hull.obj, report.json, reconstruction.png.
     #[arg(long)]
     out: PathBuf,
-    /// Frame to reconstruct; the capture's canonical frame by default.
+    /// Frame to reconstruct [default: the canonical frame; for a capture without a template,
+    /// the training frame with the limbs farthest apart if the canonical frame's come close,
+    /// as `train` chooses].
     #[arg(long)]
     frame: Option<u32>,
     /// Grid nodes along the longest side of the subject's box at the finest level [default: 128].
@@ -66,7 +68,12 @@ fn run(args: Args) -> anyhow::Result<()> {
     let reconstruction = reconstruct(&capture, &options, &key, &progress)?;
     progress.finish_and_clear();
     write_reconstruction(&args.out, &reconstruction, &options)?;
-    let truth = capture.template()?;
+    // The truth of the frame reconstructed: the template in the canonical frame, else the
+    // frame's ground-truth surface where the capture has one.
+    let truth = match reconstruction.report.frame == capture.subject.canonical_frame {
+        true => capture.template()?,
+        false => capture.gt(reconstruction.report.frame)?,
+    };
     let figure = args.out.join("reconstruction.png");
     reconstruction_figure(
         &reconstruction.hull,
@@ -82,7 +89,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     );
     if let Some(truth) = &truth {
         let (hull, refined) = vinecs_reconstruct::chamfer_to_truth(&reconstruction, truth)?;
-        println!("Chamfer to the true template (cm): visual hull {hull:.3}, refined {refined:.3}");
+        println!("Chamfer to the true surface (cm): visual hull {hull:.3}, refined {refined:.3}");
     }
     println!("wrote {} (figure: {})", args.out.join("mesh.obj").display(), figure.display());
     Ok(())
