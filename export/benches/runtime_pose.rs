@@ -1,5 +1,6 @@
-//! Milliseconds per pose through vinecs-runtime (tract: SkinNet graph + LBS, on one thread and
-//! on all, the vertices split in blocks) against burn's ndarray forward of the same networks
+//! Milliseconds per pose through vinecs-runtime (tract: SkinNet's per-pose graph + LBS, on one
+//! thread and on all, the vertices split in even shares of blocks; its point features are
+//! computed once at open) against burn's ndarray forward of the same networks
 //! on the same points (SkinNet + the fused `lbs` op), in one process, on the CesiumMan
 //! template of a short run and on that template subdivided and decimated to 10 000 vertices.
 //! Prints the GFLOP/s of SkinNet's matmuls in both and the machine's single-thread and
@@ -87,10 +88,14 @@ fn sgemm_gflops(m: usize, k: usize, n: usize, threads: usize) -> f64 {
     2.0 * (repeats * m * k * n) as f64 / (ms * 1e-3) / 1e9
 }
 
-/// 2 x the multiply-adds of SkinNet's linear layers on `n` points.
-fn skin_net_flops(run: &LoadedRun, n: usize) -> f64 {
+/// 2 x the multiply-adds of SkinNet's matmuls per pose on `n` points: the local pose
+/// features (`[N, J] x [J, H]`), the hidden and output layers, and, where the point half of
+/// the first layer is computed per pose (burn's forward) rather than once at open (the
+/// runtime), that `[N, E] x [E, H]` too.
+fn skin_net_flops(run: &LoadedRun, n: usize, with_point_half: bool) -> f64 {
     let c = &run.model.spec.skin_net;
-    let per_point = c.encoding.dims() * c.hidden + (c.depth - 1) * c.hidden * c.hidden + c.hidden * c.joints;
+    let point_half = if with_point_half { c.encoding.dims() * c.hidden } else { 0 };
+    let per_point = point_half + c.joints * c.hidden + (c.depth - 1) * c.hidden * c.hidden + c.hidden * c.joints;
     2.0 * (n * per_point) as f64
 }
 
@@ -163,8 +168,8 @@ fn main() {
             })
         }) / poses.len() as f64;
         let n = character.vertex_count();
-        let flops = skin_net_flops(run, n);
-        let gflops = |ms: f64| flops / (ms * 1e-3) / 1e9;
+        let burn_gflops = |ms: f64| skin_net_flops(run, n, true) / (ms * 1e-3) / 1e9;
+        let gflops = |ms: f64| skin_net_flops(run, n, false) / (ms * 1e-3) / 1e9;
         let tract_ms = |character: &Character| {
             median_ms(|| {
                 for pose in &runtime_poses {
@@ -177,8 +182,8 @@ fn main() {
             "| {name} | {n} | {burn_ms:.2} | {tract_one:.2} | {tract_all:.2} ({} threads) | {:.2}x | {:.1} ({:.0}%) | {:.1} ({:.0}%) | {:.1} ({:.0}%) |",
             threaded.threads(),
             burn_ms / tract_all,
-            gflops(burn_ms),
-            100.0 * gflops(burn_ms) / all,
+            burn_gflops(burn_ms),
+            100.0 * burn_gflops(burn_ms) / all,
             gflops(tract_one),
             100.0 * gflops(tract_one) / single,
             gflops(tract_all),

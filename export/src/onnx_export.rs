@@ -22,6 +22,7 @@ use vinecs_train::model::Skinning;
 use crate::graph_names::{GraphNames, name_graph};
 
 pub const SKIN_NET_FILE: &str = "skin_net.onnx";
+pub const SKIN_NET_POINTS_FILE: &str = "skin_net_points.onnx";
 pub const ALBEDO_NET_FILE: &str = "albedo_net.onnx";
 pub const SHADOW_NET_FILE: &str = "shadow_net.onnx";
 pub const TEMPLATE_FILE: &str = "template.ply";
@@ -65,34 +66,63 @@ fn write_graph(dir: &Path, file: &str, bytes: Vec<u8>, names: &GraphNames) -> an
     std::fs::write(&path, named).with_context(|| format!("{}: cannot write", path.display()))
 }
 
-/// SkinNet for one pose: `encoded_points [P, E]`, `pose [1, 3J]`, `prior_logits [P, J]` ->
-/// `weights [P, J]`.
+/// SkinNet as two graphs. `skin_net_points.onnx`: `encoded_points [P, E]` -> `point_features
+/// [P, H]`, the point half of the first layer, which does not depend on the pose (run once per
+/// point set). `skin_net.onnx`, per pose: `point_features [P, H]`, `pose [1, 3J]`,
+/// `prior_logits [P, J]` -> `weights [P, J]`. Returns the two specs in that order.
 pub fn export_skin_net(
     net: &SkinNet,
     encoding: &PositionalEncoding,
     joints: usize,
     device: &Device,
     dir: &Path,
-) -> anyhow::Result<GraphSpec> {
+) -> anyhow::Result<(GraphSpec, GraphSpec)> {
     let e = encoding.dims();
-    let (a, b) = trace_sizes(&[e, 3 * joints, joints]);
+    let h = net.point_features(Tensor::<2>::zeros([1, e], device)).dims()[1];
+    let (a, b) = trace_sizes(&[e, h, 3 * joints, joints]);
+    let encoded = |n: usize| Tensor::<2>::zeros([n, e], device);
+    let model = OnnxExporter::new()
+        .export_dynamic(net.point_layer(), encoded(a), encoded(b), &[dynamic_rows()], |layer, p| layer.forward(p))
+        .map_err(|e| anyhow::anyhow!("SkinNet's point features cannot be exported: {e}"))?;
+    let feature_spec = || {
+        spec(
+            "point_features",
+            vec![points(), Dimension::Fixed(h)],
+            "SkinNet's first layer on the encoded points without the pose: the output of skin_net_points",
+        )
+    };
+    let point_inputs = vec![spec(
+        "encoded_points",
+        vec![points(), Dimension::Fixed(e)],
+        "positional encoding of canonical points (see encoding)",
+    )];
+    let point_outputs = vec![feature_spec()];
+    write_graph(
+        dir,
+        SKIN_NET_POINTS_FILE,
+        model.into_bytes(),
+        &graph_names(&point_inputs, &point_outputs, "VINECS SkinNet, point features (Sec. 3.2)"),
+    )?;
+    let point_graph = GraphSpec {
+        file: SKIN_NET_POINTS_FILE.into(),
+        encoding: encoding_spec(encoding),
+        inputs: point_inputs,
+        outputs: point_outputs,
+    };
+
     let inputs = |n: usize| {
         (
-            Tensor::<2>::zeros([n, e], device),
+            Tensor::<2>::zeros([n, h], device),
             Tensor::<2>::zeros([1, 3 * joints], device),
             Tensor::<2>::zeros([n, joints], device),
         )
     };
     let specs = [dynamic_rows(), InputSpec::new([AxisSpec::Static, AxisSpec::Static]), dynamic_rows()];
     let model = OnnxExporter::new()
-        .export_dynamic(net, inputs(a), inputs(b), &specs, |net, (p, q, r)| net.forward_one_pose(p, q, r))
+        .export_dynamic(&net.pose_half(), inputs(a), inputs(b), &specs, |half, (f, q, r)| half.forward(f, q, r))
         .map_err(|e| anyhow::anyhow!("SkinNet cannot be exported: {e}"))?;
     let inputs = vec![
-        spec(
-            "encoded_points",
-            vec![points(), Dimension::Fixed(e)],
-            "positional encoding of canonical points (see encoding)",
-        ),
+        feature_spec(),
         spec("pose", vec![Dimension::Fixed(1), Dimension::Fixed(3 * joints)], "normalised pose (see normalized_pose)"),
         spec(
             "prior_logits",
@@ -102,7 +132,8 @@ pub fn export_skin_net(
     ];
     let outputs = vec![spec("weights", vec![points(), Dimension::Fixed(joints)], "skinning weights, rows sum to 1")];
     write_graph(dir, SKIN_NET_FILE, model.into_bytes(), &graph_names(&inputs, &outputs, "VINECS SkinNet (Sec. 3.2)"))?;
-    Ok(GraphSpec { file: SKIN_NET_FILE.into(), encoding: encoding_spec(encoding), inputs, outputs })
+    let graph = GraphSpec { file: SKIN_NET_FILE.into(), encoding: encoding_spec(encoding), inputs, outputs };
+    Ok((point_graph, graph))
 }
 
 /// AlbedoNet: `encoded_points [P, E]` -> `albedo [P, 3]`.
@@ -221,11 +252,9 @@ pub fn export_run(run: &LoadedRun, capture: &Capture, dir: &Path) -> anyhow::Res
     let mut files = Vec::new();
     let skinning = match &run.model.skinning {
         Skinning::Net(net) => {
-            files.push(SKIN_NET_FILE.to_string());
-            SkinningSpec::SkinNet {
-                graph: export_skin_net(net, &spec.skin_net.encoding, joints, &run.device, dir)?,
-                prior_epsilon: PRIOR_EPSILON,
-            }
+            let (point_graph, graph) = export_skin_net(net, &spec.skin_net.encoding, joints, &run.device, dir)?;
+            files.extend([SKIN_NET_POINTS_FILE.to_string(), SKIN_NET_FILE.to_string()]);
+            SkinningSpec::SkinNet { point_graph, graph, prior_epsilon: PRIOR_EPSILON }
         }
         Skinning::Static(weights) => {
             let values = weights.forward(1).into_data().try_into_vec::<f32>().expect("f32 tensor");

@@ -15,6 +15,7 @@ use vinecs_eval::evaluate::LoadedRun;
 use vinecs_models::burn::tensor::{Tensor, TensorData};
 use vinecs_models::nets::skin_net::prior_logits;
 use vinecs_runtime::graph::Graph;
+use vinecs_runtime::manifest::FORMAT_VERSION;
 use vinecs_runtime::{Character, RuntimeError};
 use vinecs_train::data::frame_poses;
 use vinecs_train::model::Skinning;
@@ -82,7 +83,7 @@ fn run_python_check(export: &Path, cases: &Path) {
     let stdout = String::from_utf8_lossy(&output.stdout);
     println!("{stdout}");
     assert!(output.status.success(), "check_onnx.py failed:\n{stdout}\n{}", String::from_utf8_lossy(&output.stderr));
-    assert_eq!(stdout.matches("checker ok").count(), 3, "every graph is checked: {stdout}");
+    assert_eq!(stdout.matches("checker ok").count(), 4, "every graph is checked: {stdout}");
 }
 
 const POINTS: usize = 1000;
@@ -116,13 +117,21 @@ fn exported_graphs_equal_burn_in_tract_and_onnxruntime() {
         .unwrap();
     let moved = max_abs(&burn_weights[..POINTS * j], &initial);
     assert!(moved > 1e-3, "the trained SkinNet must differ from the initial weights (moved {moved})");
+    // The point graph once, then the pose graph on its features.
+    let burn_features = values(net.point_features(tensor(&encoded, [POINTS, e])));
+    let h = burn_features.len() / POINTS;
+    let points_graph = Graph::load(&export.join("skin_net_points.onnx"), &[vec![POINTS, e]]).unwrap();
+    let features = points_graph.run(&[(&encoded, &[POINTS, e])]).unwrap();
+    let features_error = max_abs(&features, &burn_features);
+    println!("skin_net_points: tract max abs error {features_error:.3e}");
+    assert!(features_error < 1e-5, "tract SkinNet point features differ from burn by {features_error}");
     let graph =
-        Graph::load(&export.join("skin_net.onnx"), &[vec![POINTS, e], vec![1, 3 * j], vec![POINTS, j]]).unwrap();
+        Graph::load(&export.join("skin_net.onnx"), &[vec![POINTS, h], vec![1, 3 * j], vec![POINTS, j]]).unwrap();
     let mut tract_weights = Vec::new();
     for k in 0..POSES {
         let pose = &poses[k * 3 * j..(k + 1) * 3 * j];
         tract_weights
-            .extend(graph.run(&[(&encoded, &[POINTS, e]), (pose, &[1, 3 * j]), (&prior, &[POINTS, j])]).unwrap());
+            .extend(graph.run(&[(&features, &[POINTS, h]), (pose, &[1, 3 * j]), (&prior, &[POINTS, j])]).unwrap());
     }
     let skin_error = max_abs(&tract_weights, &burn_weights);
     println!("skin_net: tract max abs error {skin_error:.3e}");
@@ -175,9 +184,14 @@ fn exported_graphs_equal_burn_in_tract_and_onnxruntime() {
     std::fs::create_dir_all(&cases).unwrap();
     let cases_list = [
         Case {
+            graph: "skin_net_points",
+            inputs: vec![("encoded_points", encoded, vec![POINTS, e])],
+            expected: (burn_features.clone(), vec![POINTS, h]),
+        },
+        Case {
             graph: "skin_net",
             inputs: vec![
-                ("encoded_points", encoded, vec![POINTS, e]),
+                ("point_features", burn_features, vec![POINTS, h]),
                 ("pose", poses.clone(), vec![POSES, 3 * j]),
                 ("prior_logits", prior, vec![POINTS, j]),
             ],
@@ -220,7 +234,9 @@ fn exported_graphs_equal_burn_in_tract_and_onnxruntime() {
     }
     println!("runtime vs eval posing: max vertex distance {worst:.3e} m over {} test frames", test_poses.len());
     assert!(worst < 1e-5, "the runtime poses test frames {worst} m away from eval");
-    // SkinNet split over threads computes each vertex as one thread does.
+    // SkinNet split over threads gives the weights one thread does, within the tolerance the
+    // graphs are held to against burn (each thread's share is cut into blocks of its own
+    // length, and tract's kernels tile by it).
     let one_thread = Character::open_with_threads(&export, 1).unwrap();
     let split = Character::open_with_threads(&export, 2).unwrap();
     assert_eq!(
@@ -230,7 +246,8 @@ fn exported_graphs_equal_burn_in_tract_and_onnxruntime() {
         character.vertex_count()
     );
     let pose = one_thread.checked_pose(&vec![[0.3, -0.2, 0.1]; one_thread.joint_count()], [0.0; 3]).unwrap();
-    assert_eq!(one_thread.weights(&pose).unwrap(), split.weights(&pose).unwrap());
+    let threads_error = max_abs(&one_thread.weights(&pose).unwrap(), &split.weights(&pose).unwrap());
+    assert!(threads_error < 1e-5, "two threads' weights differ from one thread's by {threads_error}");
     let posed = dir.path().join("posed");
     let files = vinecs_runtime::animate::animate(&export, &capture.root.join("motion.json"), &posed, false).unwrap();
     assert_eq!(files.len(), capture.motion.len());
@@ -296,7 +313,11 @@ fn bad_inputs(export: &Path, scratch: &Path, character: &Character) {
     // A directory of another format version.
     let old = copy_export(export, &scratch.join("old"));
     let manifest = old.join("character.json");
-    let text = std::fs::read_to_string(&manifest).unwrap().replacen("\"version\": 1", "\"version\": 0", 1);
+    let text = std::fs::read_to_string(&manifest).unwrap().replacen(
+        &format!("\"version\": {FORMAT_VERSION}"),
+        "\"version\": 1",
+        1,
+    );
     std::fs::write(&manifest, text).unwrap();
     let message = open_error(&old);
     assert!(message.contains("character.json") && message.contains("version"), "{message}");

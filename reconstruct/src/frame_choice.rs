@@ -44,7 +44,7 @@ impl FrameChoice {
         let (a, b) = &self.canonical_closest;
         if self.moved() {
             format!(
-                "canonical frame {}: the bones ending at {a} and {b} are only {:.0}% as far apart as elsewhere in the capture, so the template is reconstructed from training frame {} instead (its closest limbs at {:.0}%), the run's canonical frame",
+                "canonical frame {}: the bones ending at {a} and {b} are only {:.0}% as far apart as they get in the training frames, so the template is reconstructed from training frame {} instead (its closest limbs at {:.0}%), the run's canonical frame",
                 self.canonical,
                 100.0 * self.canonical_clearance,
                 self.frame,

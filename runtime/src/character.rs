@@ -9,20 +9,19 @@ use glam::Vec3;
 use crate::encoding::encode;
 use crate::error::RuntimeError;
 use crate::graph::Graph;
-use crate::manifest::{Manifest, SkinningSpec};
+use crate::manifest::{Dimension, MANIFEST_FILE, Manifest, SkinningSpec};
 use crate::ply::{Mesh, read_ply};
 use crate::skeleton::{Pose, Skeleton, linear_blend_skinning};
 
 /// How weights are computed for a pose.
 enum Skinning {
-    /// SkinNet with the template's encoded points `[N, E]` and prior logits `[N, J]`, which
-    /// do not depend on the pose and are computed at open, in blocks of vertices shared out
-    /// over `threads` threads.
+    /// SkinNet with the template's point features `[N, H]` (the point half of its first
+    /// layer) and prior logits `[N, J]`, which do not depend on the pose and are computed at
+    /// open, in blocks of vertices: one contiguous share of blocks per thread.
     Net {
-        blocks: Vec<Block>,
-        threads: usize,
-        encoded: Vec<f32>,
-        encoding_dims: usize,
+        shares: Vec<Vec<Block>>,
+        features: Vec<f32>,
+        feature_dims: usize,
         prior: Vec<f32>,
     },
     Fixed(Vec<f32>),
@@ -35,13 +34,24 @@ struct Block {
     graph: Arc<Graph>,
 }
 
-/// Vertices per SkinNet run: small enough for a block's activations (`len x hidden` floats)
-/// to stay in a core's cache, large enough for tract's matmul kernels to run at full width.
+/// Most vertices per SkinNet run: small enough for a block's activations (`len x hidden`
+/// floats) to stay in a core's cache, large enough for tract's matmul kernels to run at full
+/// width (256 to 4096 measured slower on CesiumMan and on 10 000 vertices).
 const BLOCK_VERTICES: usize = 1024;
 
-/// Contiguous blocks of [`BLOCK_VERTICES`] covering `n` vertices, the last one shorter.
-fn block_ranges(n: usize) -> Vec<(usize, usize)> {
-    (0..n.div_ceil(BLOCK_VERTICES)).map(|k| (k * BLOCK_VERTICES, BLOCK_VERTICES.min(n - k * BLOCK_VERTICES))).collect()
+/// `(start, len)` blocks covering `n` vertices in `shares` contiguous runs of nearly equal
+/// length (one per thread, so that none waits for another; no more runs than a full block
+/// each would need), each cut into nearly equal blocks of at most [`BLOCK_VERTICES`].
+fn block_ranges(n: usize, shares: usize) -> Vec<Vec<(usize, usize)>> {
+    let shares = shares.clamp(1, n.div_ceil(BLOCK_VERTICES).max(1));
+    let even = |start: usize, len: usize, parts: usize| -> Vec<(usize, usize)> {
+        (0..parts).map(|k| (start + len * k / parts, len * (k + 1) / parts - len * k / parts)).collect()
+    };
+    even(0, n, shares)
+        .into_iter()
+        .filter(|&(_, len)| len > 0)
+        .map(|(start, len)| even(start, len, len.div_ceil(BLOCK_VERTICES)))
+        .collect()
 }
 
 pub struct Character {
@@ -121,28 +131,51 @@ impl Character {
             ));
         }
         let skinning = match &manifest.skinning {
-            SkinningSpec::SkinNet { graph, prior_epsilon } => {
+            SkinningSpec::SkinNet { point_graph, graph, prior_epsilon } => {
                 let initial = read_weights(&dir.join(&manifest.template.initial_weights), [n, j])?;
-                let encoding_dims = graph.encoding.dims();
-                let encoded = encode(&graph.encoding, &template.positions);
+                let e = point_graph.encoding.dims();
+                let h = match point_graph.outputs.first().map(|o| o.shape.as_slice()) {
+                    Some([_, Dimension::Fixed(h)]) if *h > 0 => *h,
+                    _ => {
+                        return Err(RuntimeError::file(
+                            &dir.join(MANIFEST_FILE),
+                            "field `skinning.point_graph.outputs[0].shape`: expected [\"points\", H] with H > 0",
+                        ));
+                    }
+                };
+                let encoded = encode(&point_graph.encoding, &template.positions);
                 let prior = initial.iter().map(|w| (w + prior_epsilon).ln()).collect();
-                let path = dir.join(&graph.file);
-                let mut graphs: Vec<(usize, Arc<Graph>)> = Vec::new();
-                let mut blocks = Vec::new();
-                for (start, len) in block_ranges(n) {
-                    let graph = match graphs.iter().find(|(typed, _)| *typed == len) {
-                        Some((_, graph)) => graph.clone(),
-                        None => {
-                            let shapes = [vec![len, encoding_dims], vec![1, 3 * j], vec![len, j]];
-                            let graph = Arc::new(Graph::load(&path, &shapes)?);
-                            graphs.push((len, graph.clone()));
-                            graph
+                let (point_path, path) = (dir.join(&point_graph.file), dir.join(&graph.file));
+                // Both graphs typed for each block length (at most two), the point features
+                // computed here once, block by block.
+                let mut typed: Vec<(usize, Graph, Arc<Graph>)> = Vec::new();
+                let mut features = vec![0.0f32; n * h];
+                let mut shares = Vec::new();
+                for ranges in block_ranges(n, threads) {
+                    let mut blocks = Vec::new();
+                    for (start, len) in ranges {
+                        if !typed.iter().any(|t| t.0 == len) {
+                            let points = Graph::load(&point_path, &[vec![len, e]])?;
+                            let shapes = [vec![len, h], vec![1, 3 * j], vec![len, j]];
+                            typed.push((len, points, Arc::new(Graph::load(&path, &shapes)?)));
                         }
-                    };
-                    blocks.push(Block { start, len, graph });
+                        let (_, points, graph) = typed.iter().find(|t| t.0 == len).expect("typed above");
+                        let block = points.run(&[(&encoded[start * e..(start + len) * e], &[len, e])])?;
+                        if block.len() != len * h {
+                            return Err(RuntimeError::file(
+                                &point_path,
+                                format!(
+                                    "{} values for {len} points; character.json says {h} features a point",
+                                    block.len()
+                                ),
+                            ));
+                        }
+                        features[start * h..(start + len) * h].copy_from_slice(&block);
+                        blocks.push(Block { start, len, graph: graph.clone() });
+                    }
+                    shares.push(blocks);
                 }
-                let threads = threads.clamp(1, blocks.len().max(1));
-                Skinning::Net { blocks, threads, encoded, encoding_dims, prior }
+                Skinning::Net { shares, features, feature_dims: h, prior }
             }
             SkinningSpec::FixedWeights { file } => Skinning::Fixed(read_weights(&dir.join(file), [n, j])?),
         };
@@ -177,13 +210,13 @@ impl Character {
     pub fn weights(&self, pose: &Pose) -> Result<Vec<f32>, RuntimeError> {
         match &self.skinning {
             Skinning::Fixed(weights) => Ok(weights.clone()),
-            Skinning::Net { blocks, threads, encoded, encoding_dims, prior } => {
-                let (e, j) = (*encoding_dims, self.joint_count());
+            Skinning::Net { shares, features, feature_dims, prior } => {
+                let (h, j) = (*feature_dims, self.joint_count());
                 let normalized = self.skeleton.normalized_pose(pose, self.up);
                 let run = |block: &Block, out: &mut [f32]| -> Result<(), RuntimeError> {
                     let (start, len) = (block.start, block.len);
                     let weights = block.graph.run(&[
-                        (&encoded[start * e..(start + len) * e], &[len, e]),
+                        (&features[start * h..(start + len) * h], &[len, h]),
                         (&normalized, &[1, 3 * j]),
                         (&prior[start * j..(start + len) * j], &[len, j]),
                     ])?;
@@ -191,12 +224,20 @@ impl Character {
                     Ok(())
                 };
                 let mut weights = vec![0.0f32; self.vertex_count() * j];
-                let mut work: Vec<Vec<(&Block, &mut [f32])>> = (0..*threads).map(|_| Vec::new()).collect();
-                for (k, (block, out)) in blocks.iter().zip(weights.chunks_mut(BLOCK_VERTICES * j)).enumerate() {
-                    work[k % threads].push((block, out));
+                // Each block's rows of the output; blocks are contiguous and in order.
+                let mut work: Vec<Vec<(&Block, &mut [f32])>> = Vec::new();
+                let mut rest = weights.as_mut_slice();
+                for share in shares {
+                    let mut outputs = Vec::new();
+                    for block in share {
+                        let (out, tail) = std::mem::take(&mut rest).split_at_mut(block.len * j);
+                        outputs.push((block, out));
+                        rest = tail;
+                    }
+                    work.push(outputs);
                 }
                 let run_all = |share: Vec<(&Block, &mut [f32])>| share.into_iter().try_for_each(|(b, out)| run(b, out));
-                if *threads == 1 {
+                if work.len() == 1 {
                     work.into_iter().try_for_each(run_all)?;
                 } else {
                     std::thread::scope(|scope| {
@@ -225,7 +266,7 @@ impl Character {
     /// How many threads SkinNet runs on.
     pub fn threads(&self) -> usize {
         match &self.skinning {
-            Skinning::Net { threads, .. } => *threads,
+            Skinning::Net { shares, .. } => shares.len(),
             Skinning::Fixed(_) => 1,
         }
     }
@@ -242,17 +283,26 @@ mod tests {
     use super::*;
 
     #[test]
-    fn blocks_cover_every_vertex_once() {
-        for n in [1, 1023, 1024, 1025, 2338, 9800] {
-            let blocks = block_ranges(n);
-            let mut next = 0;
-            for (k, (start, len)) in blocks.iter().enumerate() {
-                assert_eq!(*start, next, "{n}: {blocks:?}");
-                assert!(*len > 0 && (k + 1 == blocks.len() || *len == BLOCK_VERTICES), "{n}: {blocks:?}");
-                next += len;
+    fn blocks_cover_every_vertex_once_in_even_shares() {
+        for n in [1, 2, 1023, 1024, 1025, 2338, 9800] {
+            for threads in [1, 2, 3, 16] {
+                let shares = block_ranges(n, threads);
+                assert_eq!(shares.len(), threads.min(n.div_ceil(BLOCK_VERTICES)), "{n}, {threads}: {shares:?}");
+                let lengths: Vec<usize> = shares.iter().map(|s| s.iter().map(|b| b.1).sum()).collect();
+                assert!(
+                    lengths.iter().max().unwrap() - lengths.iter().min().unwrap() <= 1,
+                    "{n}, {threads}: {lengths:?}"
+                );
+                let mut next = 0;
+                for (start, len) in shares.iter().flatten() {
+                    assert_eq!(*start, next, "{n}, {threads}: {shares:?}");
+                    assert!(*len > 0 && *len <= BLOCK_VERTICES, "{n}, {threads}: {shares:?}");
+                    next += len;
+                }
+                assert_eq!(next, n);
             }
-            assert_eq!(next, n);
         }
-        assert_eq!(block_ranges(2338), vec![(0, 1024), (1024, 1024), (2048, 290)]);
+        assert_eq!(block_ranges(2338, 1), vec![vec![(0, 779), (779, 779), (1558, 780)]]);
+        assert_eq!(block_ranges(9800, 2)[0].len(), 5);
     }
 }

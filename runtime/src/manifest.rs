@@ -11,8 +11,9 @@ use crate::error::RuntimeError;
 
 pub const MANIFEST_FILE: &str = "character.json";
 pub const FORMAT: &str = "vinecs-character";
-/// Bumped whenever a reader of the previous version would misread a file.
-pub const FORMAT_VERSION: u32 = 1;
+/// Bumped whenever a reader of the previous version would misread a file (2: SkinNet in two
+/// graphs, the point features computed once).
+pub const FORMAT_VERSION: u32 = 2;
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -80,8 +81,10 @@ pub struct TemplateSpec {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum SkinningSpec {
-    /// Pose-dependent: SkinNet, `softmax(log(W_0 + prior_epsilon) + f(gamma(x), pose))`.
-    SkinNet { graph: GraphSpec, prior_epsilon: f32 },
+    /// Pose-dependent: SkinNet, `softmax(log(W_0 + prior_epsilon) + f(gamma(x), pose))`, in two
+    /// graphs: `point_graph` maps encoded points to their pose-independent first-layer features
+    /// (once per point set), `graph` maps those, a pose and the prior logits to weights.
+    SkinNet { point_graph: GraphSpec, graph: GraphSpec, prior_epsilon: f32 },
     /// The same weights in every pose (the `static` variant): `.npy` float32 `[N, J]`.
     FixedWeights { file: String },
 }

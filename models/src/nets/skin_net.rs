@@ -86,7 +86,7 @@ impl SkinNet {
     pub fn forward(&self, points: Tensor<2>, poses: Tensor<2>, prior: Tensor<2>) -> Tensor<3> {
         let [n, j] = prior.dims();
         let [b, _] = poses.dims();
-        let hidden_points = self.point_in.forward(points);
+        let hidden_points = self.point_features(points);
         let h = hidden_points.dims()[1];
         let hidden_poses = match self.pose_conditioning {
             PoseConditioning::Global => self.pose_in.forward(poses).reshape([b, 1, h]),
@@ -102,30 +102,73 @@ impl SkinNet {
 
     /// Weights `[N, J]` for one normalised pose `[1, 3J]`: [`SkinNet::forward`] with `B = 1`,
     /// written in ops ONNX exporters lower (no reshape of the point axis, which stays dynamic,
-    /// and the softmax spelled out).
+    /// and the softmax spelled out): [`SkinNet::point_layer`], then [`SkinNet::pose_half`].
     pub fn forward_one_pose(&self, points: Tensor<2>, pose: Tensor<2>, prior: Tensor<2>) -> Tensor<2> {
+        self.pose_half().forward(self.point_features(points), pose, prior)
+    }
+
+    /// The point half of the first layer, `[N, H]` for encoded points `[N, E]`: it does not
+    /// depend on the pose, so a runtime computes it once per point set.
+    pub fn point_features(&self, points: Tensor<2>) -> Tensor<2> {
+        self.point_in.forward(points)
+    }
+
+    /// The layer of [`SkinNet::point_features`].
+    pub fn point_layer(&self) -> &Linear {
+        &self.point_in
+    }
+
+    /// Everything after the point features, as a module of its own (its parameters are
+    /// SkinNet's, shared): what the per-pose graph holds. An exporter embeds every parameter
+    /// of the module it traces, so each graph is given only its own.
+    pub fn pose_half(&self) -> SkinNetPoseHalf {
+        SkinNetPoseHalf {
+            pose_in: self.pose_in.clone(),
+            body: self.body.clone(),
+            pose_conditioning: self.pose_conditioning,
+        }
+    }
+
+    fn local_pose_features(&self, prior: Tensor<2>, rotations: Tensor<3>) -> Tensor<2> {
+        local_pose_features(&self.pose_in, prior, rotations)
+    }
+}
+
+/// SkinNet for one pose from the points' [`SkinNet::point_features`] ([`SkinNet::pose_half`]).
+#[derive(Module, Debug)]
+pub struct SkinNetPoseHalf {
+    pose_in: Linear,
+    body: Mlp,
+    #[module(skip)]
+    pose_conditioning: PoseConditioning,
+}
+
+impl SkinNetPoseHalf {
+    /// Weights `[N, J]` for point features `[N, H]`, one normalised pose `[1, 3J]` and prior
+    /// logits `[N, J]`.
+    pub fn forward(&self, features: Tensor<2>, pose: Tensor<2>, prior: Tensor<2>) -> Tensor<2> {
         let hidden_pose = match self.pose_conditioning {
             PoseConditioning::Global => self.pose_in.forward(pose),
             PoseConditioning::Local => {
                 let j = prior.dims()[1];
-                self.local_pose_features(prior.clone(), pose.reshape([j, 1, 3]))
+                local_pose_features(&self.pose_in, prior.clone(), pose.reshape([j, 1, 3]))
             }
         };
-        let x = relu(self.point_in.forward(points) + hidden_pose);
+        let x = relu(features + hidden_pose);
         softmax_last_axis(self.body.forward(x) + prior)
     }
+}
 
-    /// `sum_j W_0j(x) A_j theta_j`, `[N, B * H]`, for prior logits `[N, J]` and per-joint
-    /// rotations `[J, B, 3]`: the pose half of the first layer applied to one joint's three
-    /// inputs at a time (`[J, B, H]`), then mixed per point by its initial weights in one
-    /// matmul. The point axis is never reshaped, so the one-pose graph keeps it dynamic.
-    fn local_pose_features(&self, prior: Tensor<2>, rotations: Tensor<3>) -> Tensor<2> {
-        let [j, b, _] = rotations.dims();
-        let weight = self.pose_in.weight.val();
-        let h = weight.dims()[1];
-        let per_joint = rotations.matmul(weight.reshape([j, 3, h]));
-        initial_weights(prior).matmul(per_joint.reshape([j, b * h]))
-    }
+/// `sum_j W_0j(x) A_j theta_j`, `[N, B * H]`, for prior logits `[N, J]` and per-joint
+/// rotations `[J, B, 3]`: the pose half of the first layer (`pose_in`) applied to one joint's
+/// three inputs at a time (`[J, B, H]`), then mixed per point by its initial weights in one
+/// matmul. The point axis is never reshaped, so the one-pose graph keeps it dynamic.
+fn local_pose_features(pose_in: &Linear, prior: Tensor<2>, rotations: Tensor<3>) -> Tensor<2> {
+    let [j, b, _] = rotations.dims();
+    let weight = pose_in.weight.val();
+    let h = weight.dims()[1];
+    let per_joint = rotations.matmul(weight.reshape([j, 3, h]));
+    initial_weights(prior).matmul(per_joint.reshape([j, b * h]))
 }
 
 /// `W_0 (+ eps)` back from the prior logits `log(W_0 + eps)`: the per-point joint influences of
