@@ -2,13 +2,13 @@
 //! pose: SkinNet through tract, then linear blend skinning (Eq. 1-3 of the paper).
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use glam::Vec3;
 
 use crate::encoding::encode;
 use crate::error::RuntimeError;
-use crate::graph::Graph;
+use crate::graph::{Graph, GraphState};
 use crate::manifest::{Dimension, MANIFEST_FILE, Manifest, SkinningSpec};
 use crate::ply::{Mesh, read_ply};
 use crate::skeleton::{Pose, Skeleton, linear_blend_skinning};
@@ -27,11 +27,13 @@ enum Skinning {
     Fixed(Vec<f32>),
 }
 
-/// SkinNet over the vertices `start .. start + len`, typed for `len` points.
+/// SkinNet over the vertices `start .. start + len`, typed for `len` points, with the state
+/// its runs reuse (one thread runs a block at a time, so its lock is never contended).
 struct Block {
     start: usize,
     len: usize,
     graph: Arc<Graph>,
+    state: Mutex<GraphState>,
 }
 
 /// Most vertices per SkinNet run: small enough for a block's activations (`len x hidden`
@@ -171,7 +173,7 @@ impl Character {
                             ));
                         }
                         features[start * h..(start + len) * h].copy_from_slice(&block);
-                        blocks.push(Block { start, len, graph: graph.clone() });
+                        blocks.push(Block { start, len, graph: graph.clone(), state: Mutex::new(graph.state()?) });
                     }
                     shares.push(blocks);
                 }
@@ -215,11 +217,15 @@ impl Character {
                 let normalized = self.skeleton.normalized_pose(pose, self.up);
                 let run = |block: &Block, out: &mut [f32]| -> Result<(), RuntimeError> {
                     let (start, len) = (block.start, block.len);
-                    let weights = block.graph.run(&[
-                        (&features[start * h..(start + len) * h], &[len, h]),
-                        (&normalized, &[1, 3 * j]),
-                        (&prior[start * j..(start + len) * j], &[len, j]),
-                    ])?;
+                    let mut state = block.state.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+                    let weights = block.graph.run_in(
+                        &mut state,
+                        &[
+                            (&features[start * h..(start + len) * h], &[len, h]),
+                            (&normalized, &[1, 3 * j]),
+                            (&prior[start * j..(start + len) * j], &[len, j]),
+                        ],
+                    )?;
                     out.copy_from_slice(&weights);
                     Ok(())
                 };
@@ -237,17 +243,17 @@ impl Character {
                     work.push(outputs);
                 }
                 let run_all = |share: Vec<(&Block, &mut [f32])>| share.into_iter().try_for_each(|(b, out)| run(b, out));
-                if work.len() == 1 {
-                    work.into_iter().try_for_each(run_all)?;
-                } else {
-                    std::thread::scope(|scope| {
-                        let handles: Vec<_> =
-                            work.into_iter().map(|share| scope.spawn(move || run_all(share))).collect();
-                        handles
-                            .into_iter()
-                            .try_for_each(|h| h.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
-                    })?;
-                }
+                // The first share on the calling thread, the others on threads of their own.
+                let mut shares = work.into_iter();
+                let first = shares.next().expect("at least one share");
+                std::thread::scope(|scope| {
+                    let handles: Vec<_> = shares.map(|share| scope.spawn(move || run_all(share))).collect();
+                    let here = run_all(first);
+                    handles
+                        .into_iter()
+                        .try_for_each(|h| h.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+                        .and(here)
+                })?;
                 Ok(weights)
             }
         }

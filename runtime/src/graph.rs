@@ -5,8 +5,12 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use tract_onnx::prelude::*;
+use tract_onnx::tract_core::plan::SimpleState;
 
 use crate::error::RuntimeError;
+
+/// The buffers of one graph's runs ([`Graph::state`]).
+pub struct GraphState(TypedSimpleState);
 
 pub struct Graph {
     path: PathBuf,
@@ -32,10 +36,22 @@ impl Graph {
 
     /// Runs the graph on float32 inputs `(values, shape)`; returns its first output, row-major.
     pub fn run(&self, inputs: &[(&[f32], &[usize])]) -> Result<Vec<f32>, RuntimeError> {
+        let mut state = self.state()?;
+        self.run_in(&mut state, inputs)
+    }
+
+    /// A state to run the graph in: [`Graph::run_in`] with the same state again reuses its
+    /// buffers and scratch space instead of allocating them on every run.
+    pub fn state(&self) -> Result<GraphState, RuntimeError> {
+        SimpleState::new(&self.plan).map(GraphState).map_err(|e| RuntimeError::graph(&self.path, e))
+    }
+
+    /// [`Graph::run`] in `state` (made by this graph's [`Graph::state`]).
+    pub fn run_in(&self, state: &mut GraphState, inputs: &[(&[f32], &[usize])]) -> Result<Vec<f32>, RuntimeError> {
         let tensors: TractResult<TVec<TValue>> =
             inputs.iter().map(|(values, shape)| Ok(Tensor::from_shape(shape, values)?.into())).collect();
         let run = || -> TractResult<Vec<f32>> {
-            let outputs = self.plan.run(tensors?)?;
+            let outputs = state.0.run(tensors?)?;
             Ok(outputs[0].to_plain_array_view::<f32>()?.iter().copied().collect())
         };
         run().map_err(|e| RuntimeError::graph(&self.path, e))
