@@ -209,6 +209,12 @@ pub fn prepare(capture: &Capture, options: &PrepareOptions) -> Result<PreparedCh
                 return Err(PrepareError::WeightsWithoutTemplate { path: path.clone() });
             }
             // The template is reconstructed in the canonical pose, whatever chose that frame.
+            if let Some(frame) = options.reconstruct.frame.filter(|&f| f != capture.subject.canonical_frame) {
+                return Err(PrepareError::ReconstructionFrame(format!(
+                    "reconstruct.frame {frame} is not the canonical frame {}: settle_canonical_frame makes the frame to reconstruct the canonical one first",
+                    capture.subject.canonical_frame
+                )));
+            }
             let reconstruct =
                 ReconstructOptions { frame: Some(capture.subject.canonical_frame), ..options.reconstruct.clone() };
             cached_template(capture, &reconstruct, &options.key, true)?
