@@ -78,7 +78,7 @@ pub fn export_skin_net(
     dir: &Path,
 ) -> anyhow::Result<(GraphSpec, GraphSpec)> {
     let e = encoding.dims();
-    let h = net.point_features(Tensor::<2>::zeros([1, e], device)).dims()[1];
+    let h = net.point_layer().weight.dims()[1];
     let (a, b) = trace_sizes(&[e, h, 3 * joints, joints]);
     let encoded = |n: usize| Tensor::<2>::zeros([n, e], device);
     let model = OnnxExporter::new()

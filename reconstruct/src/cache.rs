@@ -38,10 +38,9 @@ pub fn write_reconstruction(dir: &Path, r: &Reconstruction, options: &Reconstruc
     write_mesh(&dir.join("mesh.obj"), &r.mesh).map_err(|e| err(&dir.join("mesh.obj"), &e))
 }
 
-/// What a reconstruction of `capture` with `options` is made from: the bytes of the frame's
+/// What a reconstruction of `frame` of `capture` with `options` is made from: the bytes of the frame's
 /// images and masks, the options and the keying.
-fn source(capture: &Capture, options: &ReconstructOptions, key: &KeyOptions) -> Result<String, CacheError> {
-    let frame = options.frame_of(capture);
+fn source(capture: &Capture, frame: u32, options: &ReconstructOptions, key: &KeyOptions) -> Result<String, CacheError> {
     let mut files = Vec::new();
     for c in 0..capture.cameras.len() {
         files.push(capture.image_path(c, frame));
@@ -85,7 +84,8 @@ pub fn cached_template(
     key: &KeyOptions,
     show_progress: bool,
 ) -> Result<TriMesh, CacheError> {
-    let source = source(capture, options, key)?;
+    let frame = options.frame_of(capture);
+    let source = source(capture, frame, options, key)?;
     if let Some(mesh) = cached(capture, &source) {
         tracing::info!("template: reconstructed earlier, from {}", cache_dir(capture).join("mesh.obj").display());
         return Ok(mesh);
@@ -93,7 +93,7 @@ pub fn cached_template(
     tracing::info!(
         "{}: no template; reconstructing it from the images of frame {}",
         capture.template_path().display(),
-        options.frame_of(capture)
+        frame
     );
     let started = Instant::now();
     let progress = progress_bar(show_progress);

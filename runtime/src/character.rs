@@ -9,7 +9,7 @@ use glam::Vec3;
 use crate::encoding::encode;
 use crate::error::RuntimeError;
 use crate::graph::{Graph, GraphState};
-use crate::manifest::{Dimension, MANIFEST_FILE, Manifest, SkinningSpec};
+use crate::manifest::{Manifest, SkinningSpec};
 use crate::ply::{Mesh, read_ply};
 use crate::skeleton::{Pose, Skeleton, linear_blend_skinning};
 
@@ -136,15 +136,7 @@ impl Character {
             SkinningSpec::SkinNet { point_graph, graph, prior_epsilon } => {
                 let initial = read_weights(&dir.join(&manifest.template.initial_weights), [n, j])?;
                 let e = point_graph.encoding.dims();
-                let h = match point_graph.outputs.first().map(|o| o.shape.as_slice()) {
-                    Some([_, Dimension::Fixed(h)]) if *h > 0 => *h,
-                    _ => {
-                        return Err(RuntimeError::file(
-                            &dir.join(MANIFEST_FILE),
-                            "field `skinning.point_graph.outputs[0].shape`: expected [\"points\", H] with H > 0",
-                        ));
-                    }
-                };
+                let h = point_graph.output_columns().expect("Manifest::read checks the point graph's output shape");
                 let encoded = encode(&point_graph.encoding, &template.positions);
                 let prior = initial.iter().map(|w| (w + prior_epsilon).ln()).collect();
                 let (point_path, path) = (dir.join(&point_graph.file), dir.join(&graph.file));

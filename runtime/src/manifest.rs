@@ -112,6 +112,16 @@ pub struct EncodingSpec {
     pub frequencies: usize,
 }
 
+impl GraphSpec {
+    /// The fixed second axis of the first output (`[points, C]`), if it has one.
+    pub fn output_columns(&self) -> Option<usize> {
+        match self.outputs.first().map(|o| o.shape.as_slice()) {
+            Some([_, Dimension::Fixed(c)]) if *c > 0 => Some(*c),
+            _ => None,
+        }
+    }
+}
+
 impl EncodingSpec {
     pub fn dims(&self) -> usize {
         3 + 6 * self.frequencies
@@ -207,6 +217,11 @@ impl Manifest {
                 self.normalized_pose.length,
                 3 * j
             ));
+        }
+        if let SkinningSpec::SkinNet { point_graph, .. } = &self.skinning
+            && point_graph.output_columns().is_none()
+        {
+            return Err("field `skinning.point_graph.outputs[0].shape`: expected [\"points\", H] with H > 0".into());
         }
         if !self.up.iter().all(|v| v.is_finite()) || self.up.iter().map(|v| v * v).sum::<f32>() < 1e-12 {
             return Err(format!("field `up`: {:?} is not a direction", self.up));

@@ -91,7 +91,7 @@ impl SkinNet {
         let hidden_poses = match self.pose_conditioning {
             PoseConditioning::Global => self.pose_in.forward(poses).reshape([b, 1, h]),
             PoseConditioning::Local => {
-                let mixed = self.local_pose_features(prior.clone(), poses.reshape([b, j, 3]).swap_dims(0, 1));
+                let mixed = local_pose_features(&self.pose_in, prior.clone(), poses.reshape([b, j, 3]).swap_dims(0, 1));
                 mixed.reshape([n, b, h]).swap_dims(0, 1)
             }
         };
@@ -127,10 +127,6 @@ impl SkinNet {
             body: self.body.clone(),
             pose_conditioning: self.pose_conditioning,
         }
-    }
-
-    fn local_pose_features(&self, prior: Tensor<2>, rotations: Tensor<3>) -> Tensor<2> {
-        local_pose_features(&self.pose_in, prior, rotations)
     }
 }
 
