@@ -52,11 +52,21 @@ pub struct LossWeights {
     pub laplacian: f32,
     pub geodesic: f32,
     pub part: f32,
+    /// Smoothness of the template offsets (`template_refinement`).
+    pub template_smoothness: f32,
 }
 
 impl Default for LossWeights {
     fn default() -> Self {
-        LossWeights { silhouette: 1.0, scan: 10.0, rendering: 5.0, laplacian: 1.0, geodesic: 0.01, part: 1.0 }
+        LossWeights {
+            silhouette: 1.0,
+            scan: 10.0,
+            rendering: 5.0,
+            laplacian: 1.0,
+            geodesic: 0.01,
+            part: 1.0,
+            template_smoothness: 1.0,
+        }
     }
 }
 
@@ -70,6 +80,7 @@ impl LossWeights {
             LossTerm::Laplacian => self.laplacian,
             LossTerm::Geodesic => self.geodesic,
             LossTerm::Part => self.part,
+            LossTerm::TemplateSmoothness => self.template_smoothness,
         }
     }
 }
@@ -93,6 +104,32 @@ pub enum LaplacianReference {
     /// The same pose skinned with the initial weights (keeps their local detail, but also
     /// pulls the weights back towards them).
     Initial,
+}
+
+/// When stage 1 learns template offsets beside the skinning (`crate::template_refinement`).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum TemplateRefinementMode {
+    /// When the template was reconstructed from the images (the capture has no template).
+    Auto,
+    /// Always, a capture's own template too.
+    On,
+    Off,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct TemplateRefinementConfig {
+    pub mode: TemplateRefinementMode,
+    /// Adam's step (metres) for the offsets at the start of stage 1; it decays with stage 1's
+    /// schedule.
+    pub learning_rate: f64,
+}
+
+impl Default for TemplateRefinementConfig {
+    fn default() -> Self {
+        TemplateRefinementConfig { mode: TemplateRefinementMode::Auto, learning_rate: 2e-4 }
+    }
 }
 
 /// The frames the albedo stage fits AlbedoNet on.
@@ -169,6 +206,8 @@ pub struct TrainConfig {
     pub static_learning_rate_scale: f64,
     /// Output scale (metres) of the `displacement` ablation's network.
     pub displacement_scale: f32,
+    /// Per-vertex corrections of a reconstructed template learned in stage 1.
+    pub template_refinement: TemplateRefinementConfig,
 }
 
 impl Default for TrainConfig {
@@ -198,6 +237,7 @@ impl Default for TrainConfig {
             shadow_net: NetworkConfig { hidden: 64, depth: 3, frequencies: 4 },
             static_learning_rate_scale: 20.0,
             displacement_scale: 0.05,
+            template_refinement: TemplateRefinementConfig::default(),
         }
     }
 }
@@ -221,8 +261,15 @@ impl TrainConfig {
     /// A field added since takes the value older builds trained with, not today's default, so
     /// that a resumed run goes on as it started.
     pub fn read_resolved(path: &Path) -> Result<TrainConfig, ConfigError> {
-        let before_pose_fields =
-            TrainConfig { pose_conditioning: PoseConditioning::Global, pose_noise: 0.0, ..TrainConfig::default() };
+        let before_pose_fields = TrainConfig {
+            pose_conditioning: PoseConditioning::Global,
+            pose_noise: 0.0,
+            template_refinement: TemplateRefinementConfig {
+                mode: TemplateRefinementMode::Off,
+                ..TemplateRefinementConfig::default()
+            },
+            ..TrainConfig::default()
+        };
         TrainConfig::read_over(path, before_pose_fields)
     }
 
@@ -312,6 +359,7 @@ impl TrainConfig {
             ("shadow.learning_rate", self.shadow.learning_rate),
             ("refinement.learning_rate", self.refinement.learning_rate),
             ("static_learning_rate_scale", self.static_learning_rate_scale),
+            ("template_refinement.learning_rate", self.template_refinement.learning_rate),
         ] {
             if !(rate > 0.0 && rate.is_finite()) {
                 return Err(format!("field `{field}` must be positive, got {rate}"));
@@ -336,6 +384,7 @@ impl TrainConfig {
             ("laplacian", w.laplacian),
             ("geodesic", w.geodesic),
             ("part", w.part),
+            ("template_smoothness", w.template_smoothness),
         ] {
             if !(value >= 0.0 && value.is_finite()) {
                 return Err(format!("field `losses.{field}` must be a non-negative number, got {value}"));
@@ -424,5 +473,29 @@ mod tests {
         let resumed = TrainConfig::read_resolved(&path).unwrap();
         assert_eq!((resumed.pose_conditioning, resumed.pose_noise), (PoseConditioning::Global, 0.0));
         assert_eq!(TrainConfig::read(&path).unwrap(), current, "a user's file that omits them gets the defaults");
+    }
+
+    #[test]
+    fn a_resolved_file_from_before_template_refinement_resumes_without_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("config.toml");
+        let current = TrainConfig::default();
+        let mut in_refinement_table = false;
+        let older: String = current
+            .to_toml()
+            .lines()
+            .filter(|line| {
+                if line.starts_with('[') {
+                    in_refinement_table = *line == "[template_refinement]";
+                }
+                !in_refinement_table && !line.starts_with("template_smoothness")
+            })
+            .map(|line| format!("{line}\n"))
+            .collect();
+        assert!(!older.contains("template"), "{older}");
+        std::fs::write(&path, older).unwrap();
+        let resumed = TrainConfig::read_resolved(&path).unwrap();
+        assert_eq!(resumed.template_refinement.mode, TemplateRefinementMode::Off);
+        assert_eq!(TrainConfig::read(&path).unwrap(), current, "a user's file that omits it gets the default");
     }
 }

@@ -106,13 +106,14 @@ pub fn plot_losses(records: &[crate::objective::LossRecord], path: &std::path::P
     use plotters::prelude::*;
     crate::labels::ensure_font();
     type Term = fn(&crate::objective::LossRecord) -> f32;
-    let terms: [(&str, Term); 9] = [
+    let terms: [(&str, Term); 10] = [
         ("silhouette", |r| r.silhouette),
         ("scan", |r| r.scan),
         ("rendering", |r| r.rendering),
         ("laplacian", |r| r.laplacian),
         ("geodesic", |r| r.geodesic),
         ("part", |r| r.part),
+        ("template smoothness", |r| r.template_smoothness),
         ("total", |r| r.total),
         ("gradient norm of the stepped network", |r| r.gradient_norm),
         ("update / parameter norm", |r| r.update_ratio),

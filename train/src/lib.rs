@@ -17,5 +17,6 @@ pub mod run;
 pub mod run_dir;
 pub mod sampling;
 pub mod scans;
+pub mod template_refinement;
 pub mod trainer;
 pub mod update_stats;

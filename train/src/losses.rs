@@ -90,6 +90,16 @@ pub fn laplacian_loss(
     (difference.clone() * difference).sum_dim(2).mean()
 }
 
+/// Smoothness of template offsets `d` `[N, 3]` (`crate::template_refinement`):
+/// `1 / N sum_i |delta_i(d)|^2 / l^2`, the uniform Laplacian of the offsets in units of the
+/// mean edge length. It keeps corrections smooth over the surface without pulling the template
+/// itself towards a smoother one (the Laplacian of the corrected template would shrink it).
+pub fn offset_smoothness_loss(offsets: Tensor<2>, laplacian: &UniformLaplacian) -> Tensor<1> {
+    let [n, _] = offsets.dims();
+    let deltas = laplacian.apply(offsets.reshape([1, n, 3])) / laplacian.edge_length;
+    (deltas.clone() * deltas).sum_dim(2).mean()
+}
+
 /// Exponent r of the geodesic regulariser (Eq. 7).
 pub const GEODESIC_EXPONENT: i32 = 3;
 

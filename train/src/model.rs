@@ -12,7 +12,7 @@ use vinecs_models::burn;
 use vinecs_models::nets::skin_net::prior_logits;
 use vinecs_models::nets::{
     AlbedoNet, AlbedoNetConfig, DisplacementNet, DisplacementNetConfig, PositionalEncoding, ShadowNet, ShadowNetConfig,
-    SkinNet, SkinNetConfig, StaticWeights,
+    SkinNet, SkinNetConfig, StaticWeights, TemplateOffsets,
 };
 use vinecs_models::ops::lbs;
 
@@ -183,9 +183,14 @@ pub struct CharacterModel {
     pub albedo: AlbedoNet,
     /// `None` for the `albedo-only` variant.
     pub shadow: Option<ShadowNet>,
+    /// Corrections of a reconstructed template, learned with the skinning in stage 1 and then
+    /// baked into the run's template (`crate::template_refinement`); `None` otherwise.
+    pub template_offsets: Option<TemplateOffsets>,
 }
 
 const SKINNING_FILE: &str = "skinning.bpk";
+/// Present in a checkpoint only while the template offsets are being learned.
+pub const TEMPLATE_OFFSETS_FILE: &str = "template_offsets.bpk";
 const ALBEDO_FILE: &str = "albedo_net.bpk";
 const SHADOW_FILE: &str = "shadow_net.bpk";
 
@@ -207,7 +212,13 @@ impl CharacterModel {
         if let Some(shadow) = &shadow {
             initialise(shadow);
         }
-        CharacterModel { spec, skinning, albedo, shadow }
+        CharacterModel { spec, skinning, albedo, shadow, template_offsets: None }
+    }
+
+    /// The model with zero template offsets to learn beside the skinning.
+    pub fn with_template_offsets(mut self, device: &Device) -> CharacterModel {
+        self.template_offsets = Some(TemplateOffsets::zeros(self.spec.vertices, device));
+        self
     }
 
     /// A copy in which only `trained` records an autodiff graph. Tracked forward passes that no
@@ -227,6 +238,10 @@ impl CharacterModel {
             },
             albedo: if trained == Network::Albedo { self.albedo.clone() } else { frozen(&self.albedo) },
             shadow: self.shadow.as_ref().map(|s| if trained == Network::Shadow { s.clone() } else { frozen(s) }),
+            template_offsets: self
+                .template_offsets
+                .as_ref()
+                .map(|o| if freeze_skinning { o.clone().no_grad() } else { o.clone() }),
         }
     }
 
@@ -243,16 +258,32 @@ impl CharacterModel {
         }
     }
 
-    /// Posed meshes `[B, N, 3]` (Eq. 2: LBS of the canonical points with the weights) and the
-    /// weights used, for skinning transforms `[B, J, 3, 4]` and normalised poses `[B, 3J]`.
+    /// Posed meshes `[B, N, 3]` (Eq. 2: LBS of the canonical points, corrected by the template
+    /// offsets when there are any, with the weights) and the weights used, for skinning
+    /// transforms `[B, J, 3, 4]` and normalised poses `[B, 3J]`.
     pub fn pose(&self, points: &QueryPoints, transforms: Tensor<4>, poses: Tensor<2>) -> (Tensor<3>, Tensor<3>) {
         let weights = self.weights(points, poses.clone());
-        let posed = match &self.skinning {
+        let positions = match &self.template_offsets {
+            Some(offsets) => offsets.apply(points.positions.clone()),
+            None => points.positions.clone(),
+        };
+        (self.skin(points, positions, weights.clone(), transforms, poses), weights)
+    }
+
+    /// Canonical `positions` `[N, 3]` (at `points`) posed with `weights` `[B, N, J]`.
+    pub fn skin(
+        &self,
+        points: &QueryPoints,
+        positions: Tensor<2>,
+        weights: Tensor<3>,
+        transforms: Tensor<4>,
+        poses: Tensor<2>,
+    ) -> Tensor<3> {
+        match &self.skinning {
             Skinning::Displacement(net) => {
                 let b = poses.dims()[0];
-                let n = points.initial.dims()[0];
-                let displaced =
-                    points.positions.clone().reshape([1, n, 3]) + net.forward(points.encoded.clone(), poses);
+                let n = positions.dims()[0];
+                let displaced = positions.reshape([1, n, 3]) + net.forward(points.encoded.clone(), poses);
                 let per_pose: Vec<Tensor<3>> = (0..b)
                     .map(|k| {
                         lbs(
@@ -264,9 +295,8 @@ impl CharacterModel {
                     .collect();
                 Tensor::cat(per_pose, 0)
             }
-            _ => lbs(points.positions.clone(), weights.clone(), transforms),
-        };
-        (posed, weights)
+            _ => lbs(positions, weights, transforms),
+        }
     }
 
     /// Eq. 4: the colour `[M, 3]` of canonical points `x [M, 3]` seen in poses `[M, 3J]` with
@@ -292,6 +322,9 @@ impl CharacterModel {
         if let Some(shadow) = &self.shadow {
             shadow.clone().save_file(dir.join(SHADOW_FILE))?;
         }
+        if let Some(offsets) = &self.template_offsets {
+            offsets.clone().save_file(dir.join(TEMPLATE_OFFSETS_FILE))?;
+        }
         Ok(())
     }
 
@@ -309,16 +342,26 @@ impl CharacterModel {
             Some(shadow) => Some(load_checked(shadow, &dir.join(SHADOW_FILE))?),
             None => None,
         };
+        self.template_offsets = match self.template_offsets {
+            Some(offsets) => Some(load_checked(offsets, &dir.join(TEMPLATE_OFFSETS_FILE))?),
+            None => None,
+        };
         Ok(self)
     }
 
-    /// One Adam step of the skinning model.
+    /// One Adam step of the skinning model, and of the template offsets (at their own
+    /// `offsets_rate`, metres per step) when there are any.
     pub fn step_skinning(
         &mut self,
         optimizer: &mut ModuleOptimizer,
         learning_rate: f64,
+        offsets_rate: f64,
         grads: &mut burn::tensor::Gradients,
     ) -> UpdateStats {
+        if let Some(offsets) = self.template_offsets.take() {
+            let (offsets, _) = step_module(optimizer, offsets_rate, offsets, grads);
+            self.template_offsets = Some(offsets);
+        }
         let (skinning, stats) = match self.skinning.clone() {
             Skinning::Net(m) => {
                 let (m, stats) = step_module(optimizer, learning_rate, m, grads);

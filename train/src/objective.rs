@@ -15,6 +15,8 @@ pub enum LossTerm {
     Laplacian,
     Geodesic,
     Part,
+    /// Smoothness of the template offsets (`crate::template_refinement`).
+    TemplateSmoothness,
 }
 
 /// Loss terms of one iteration (unweighted) and their weighted total.
@@ -29,6 +31,7 @@ pub struct LossRecord {
     pub laplacian: f32,
     pub geodesic: f32,
     pub part: f32,
+    pub template_smoothness: f32,
     pub total: f32,
     /// Norm of the stepped network's gradient of `total`.
     pub gradient_norm: f32,
@@ -37,8 +40,7 @@ pub struct LossRecord {
 }
 
 impl LossRecord {
-    pub const CSV_HEADER: &'static str =
-        "stage,iteration,silhouette,scan,rendering,laplacian,geodesic,part,total,gradient_norm,update_ratio";
+    pub const CSV_HEADER: &'static str = "stage,iteration,silhouette,scan,rendering,laplacian,geodesic,part,template_smoothness,total,gradient_norm,update_ratio";
 
     pub fn term(&self, term: LossTerm) -> f32 {
         match term {
@@ -48,6 +50,7 @@ impl LossRecord {
             LossTerm::Laplacian => self.laplacian,
             LossTerm::Geodesic => self.geodesic,
             LossTerm::Part => self.part,
+            LossTerm::TemplateSmoothness => self.template_smoothness,
         }
     }
 
@@ -59,12 +62,13 @@ impl LossRecord {
             LossTerm::Laplacian => &mut self.laplacian,
             LossTerm::Geodesic => &mut self.geodesic,
             LossTerm::Part => &mut self.part,
+            LossTerm::TemplateSmoothness => &mut self.template_smoothness,
         }
     }
 
     pub fn csv_row(&self) -> String {
         format!(
-            "{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
+            "{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
             self.stage.name(),
             self.iteration,
             self.silhouette,
@@ -73,16 +77,21 @@ impl LossRecord {
             self.laplacian,
             self.geodesic,
             self.part,
+            self.template_smoothness,
             self.total,
             self.gradient_norm,
             self.update_ratio
         )
     }
 
+    /// A row of [`Self::CSV_HEADER`], or of the header before `template_smoothness` (rows
+    /// of runs started by earlier builds, which `--resume` reads back).
     pub fn parse_csv_row(line: &str) -> Option<LossRecord> {
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 11 {
-            return None;
+        let mut f: Vec<&str> = line.split(',').collect();
+        match f.len() {
+            12 => {}
+            11 => f.insert(8, "0"),
+            _ => return None,
         }
         let n = |i: usize| f[i].parse::<f32>().ok();
         Some(LossRecord {
@@ -94,9 +103,10 @@ impl LossRecord {
             laplacian: n(5)?,
             geodesic: n(6)?,
             part: n(7)?,
-            total: n(8)?,
-            gradient_norm: n(9)?,
-            update_ratio: n(10)?,
+            template_smoothness: n(8)?,
+            total: n(9)?,
+            gradient_norm: n(10)?,
+            update_ratio: n(11)?,
         })
     }
 }
@@ -159,5 +169,8 @@ mod tests {
         let renamed = record.csv_row().replacen("shadow", "shading", 1);
         assert_eq!(LossRecord::parse_csv_row(&renamed), None);
         assert_eq!(LossRecord::CSV_HEADER.split(',').count(), record.csv_row().split(',').count());
+        let earlier = "refinement,3,1.0e0,0.0e0,2.0e0,3.0e0,4.0e0,5.0e0,6.0e0,7.0e0,8.0e0";
+        let parsed = LossRecord::parse_csv_row(earlier).expect("a row of an earlier build");
+        assert_eq!((parsed.part, parsed.template_smoothness, parsed.total, parsed.update_ratio), (5.0, 0.0, 6.0, 8.0));
     }
 }

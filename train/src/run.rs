@@ -16,11 +16,12 @@ use crate::character::{TrainingCharacter, adopt_character_frame, check_character
 use crate::checkpoint::{self, CheckpointState};
 use crate::config::{Supervision, TrainConfig};
 use crate::data::ViewCache;
-use crate::model::{CharacterModel, ModelSpec, Variant};
+use crate::model::{CharacterModel, ModelSpec, TEMPLATE_OFFSETS_FILE, Variant};
 use crate::objective::LossRecord;
 use crate::prepare::{PrepareOptions, prepare, settle_canonical_frame};
 use crate::run_dir::{RunDir, RunInfo, StageSummary, TrainSummary, capture_fingerprint, check_same_capture};
 use crate::scans::Scans;
+use crate::template_refinement::{self, RefinementReport};
 use crate::trainer::{STAGES, Stage, Trainer, new_optimizer};
 
 pub struct TrainOptions {
@@ -144,28 +145,39 @@ fn train_run(
     device.seed(config.seed);
     let spec = ModelSpec::new(&config, options.variant, &character.template, j);
     write_json(&run.model(), &spec)?;
-    let mut trainer =
-        Trainer::new(&config, device.clone(), &character, capture, cameras, views, &spec.skin_net.encoding);
+    let trainer = |character| {
+        Trainer::new(&config, device.clone(), character, capture, cameras.clone(), views, &spec.skin_net.encoding)
+    };
+    let mut first_trainer = trainer(&character);
     if config.supervision == Supervision::Scans {
         let scans = match scans {
             Some(scans) => scans,
             None => Scans::load(capture, &capture.subject.train)?,
         };
         tracing::info!("scan supervision: {} training scans", scans.len());
-        trainer.scans = Some(scans);
+        first_trainer.scans = Some(scans);
     }
-    let points = trainer.points.clone();
+    let points = first_trainer.points.clone();
 
+    let mut model = CharacterModel::new(spec.clone(), &points, &device);
+    let restore_from = if options.resume { checkpoint::latest(run) } else { None };
+    // A checkpoint holds the offsets only until they are baked (after stage 1).
+    let learns_offsets = match &restore_from {
+        Some(dir) => dir.join(TEMPLATE_OFFSETS_FILE).exists(),
+        None => template_refinement::refines(&config, capture),
+    };
+    if learns_offsets {
+        tracing::info!("stage 1 also refines the template (template_refinement)");
+        model = model.with_template_offsets(&device);
+    }
     let mut progress = Progress {
-        model: CharacterModel::new(spec, &points, &device),
+        model,
         optimizer: new_optimizer(),
         state: CheckpointState { stage: Stage::Skinning, next_iteration: 0, stage_seconds: [0.0; 4] },
         losses: Vec::new(),
     };
-    let mut resumed = false;
-    if options.resume
-        && let Some(dir) = checkpoint::latest(run)
-    {
+    let resumed = restore_from.is_some();
+    if let Some(dir) = restore_from {
         let restored = checkpoint::load(&dir, progress.model, progress.optimizer)?;
         progress = Progress {
             model: restored.model,
@@ -173,14 +185,39 @@ fn train_run(
             state: restored.state,
             losses: restored.losses,
         };
-        resumed = true;
         tracing::info!("resuming at stage {} iteration {}", progress.state.stage.name(), progress.state.next_iteration);
     }
 
-    for stage in STAGES.into_iter().skip(progress.state.stage.index()) {
-        train_stage(&trainer, run, options, stage, &mut progress)?;
+    if progress.state.stage == Stage::Skinning {
+        train_stage(&first_trainer, run, options, Stage::Skinning, &mut progress)?;
     }
-    let skipped_steps = trainer.skipped_steps.load(std::sync::atomic::Ordering::Relaxed);
+    let mut skipped_steps = first_trainer.skipped_steps.load(std::sync::atomic::Ordering::Relaxed);
+    let scans = first_trainer.scans.take();
+    drop(first_trainer);
+    let refined;
+    let character = match progress.model.template_offsets.take() {
+        Some(offsets) => {
+            let report = template_refinement::bake(&run.character(), &offsets)?;
+            tracing::info!(
+                "the template offsets moved the template's vertices by {:.2} mm on average, {:.2} mm at most; baked into {}",
+                report.mean_offset * 1e3,
+                report.max_offset * 1e3,
+                run.character().join("template.obj").display()
+            );
+            // Stage 1 is complete; its optimiser state (the offsets' included) is not needed.
+            progress.optimizer = new_optimizer();
+            checkpoint::save(run, &progress.model, &progress.optimizer, &progress.state, &progress.losses)?;
+            refined = read_character(run, capture)?;
+            &refined
+        }
+        None => &character,
+    };
+    let mut later_trainer = trainer(character);
+    later_trainer.scans = scans;
+    for stage in STAGES.into_iter().skip(progress.state.stage.index().max(1)) {
+        train_stage(&later_trainer, run, options, stage, &mut progress)?;
+    }
+    skipped_steps += later_trainer.skipped_steps.load(std::sync::atomic::Ordering::Relaxed);
     finish_run(run, options, &config, progress, resumed, skipped_steps)
 }
 
@@ -426,6 +463,7 @@ fn finish_run(
         })
         .collect();
     let summary = TrainSummary {
+        template_refinement: RefinementReport::of_character(&run.character())?,
         backend: options.device.to_string(),
         variant: options.variant,
         total_seconds: stages.iter().map(|s| s.seconds).sum(),

@@ -99,6 +99,9 @@ pub struct TrainSummary {
     /// on the network: empty masks, or no covered foreground pixel in the sampled views.
     #[serde(default)]
     pub skipped_steps: usize,
+    /// How far stage 1's template offsets moved the template, when it was refined.
+    #[serde(default)]
+    pub template_refinement: Option<crate::template_refinement::RefinementReport>,
 }
 
 impl RunDir {

@@ -295,8 +295,9 @@ impl<'a> Trainer<'a> {
             _ => schedule.learning_rate,
         };
         let rate = schedule.rate_at(iteration, base);
+        let offsets_rate = schedule.rate_at(iteration, config.template_refinement.learning_rate);
         let stats = match stage.network() {
-            Network::Skinning => model.step_skinning(optimizer, rate, &mut grads),
+            Network::Skinning => model.step_skinning(optimizer, rate, offsets_rate, &mut grads),
             Network::Albedo => {
                 let (albedo, stats) = step_module(optimizer, rate, model.albedo.clone(), &mut grads);
                 model.albedo = albedo;
@@ -347,7 +348,12 @@ impl<'a> Trainer<'a> {
             Some(noise) => poses.clone() + Tensor::from_data(TensorData::new(noise.to_vec(), poses.dims()), device),
             None => poses.clone(),
         };
-        let (posed, skin_weights) = model.pose(&self.points, transforms, network_poses);
+        let (posed, skin_weights) = model.pose(&self.points, transforms.clone(), network_poses.clone());
+        // The Laplacian term (Eq. 6) regularises the weights: it sees the template as given,
+        // without the offsets, which have their own smoothness term.
+        let unrefined = model.template_offsets.as_ref().map(|_| {
+            model.skin(&self.points, self.points.positions.clone(), skin_weights.clone(), transforms, network_poses)
+        });
         let batch = PosedBatch { posed, skin_weights, poses };
         let variant = model.spec.variant;
         let silhouette = stage.trains_skinning() && self.scans.is_none() && weights.silhouette > 0.0;
@@ -377,8 +383,13 @@ impl<'a> Trainer<'a> {
                     LaplacianReference::Initial => Some(self.reference_deltas(frames)),
                     LaplacianReference::None => None,
                 };
-                let l = losses::laplacian_loss(batch.posed.clone(), reference, &self.laplacian);
+                let posed = unrefined.clone().unwrap_or_else(|| batch.posed.clone());
+                let l = losses::laplacian_loss(posed, reference, &self.laplacian);
                 objective.add(LossTerm::Laplacian, l, weights.laplacian);
+            }
+            if let (true, Some(offsets)) = (weights.template_smoothness > 0.0, &model.template_offsets) {
+                let l = losses::offset_smoothness_loss(offsets.displacements(), &self.laplacian);
+                objective.add(LossTerm::TemplateSmoothness, l, weights.template_smoothness);
             }
             // Displacements keep the initial weights, which these two terms would not move.
             if weights.geodesic > 0.0 && variant != Variant::Displacement {

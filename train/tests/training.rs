@@ -13,7 +13,7 @@ use vinecs_datasets::generator::{GeneratorOptions, generate};
 use vinecs_models::ComputeDevice;
 use vinecs_train::character::TrainingCharacter;
 use vinecs_train::checkpoint::parse_losses_csv;
-use vinecs_train::config::{StageConfig, TrainConfig};
+use vinecs_train::config::{StageConfig, TemplateRefinementConfig, TemplateRefinementMode, TrainConfig};
 use vinecs_train::data::frame_poses;
 use vinecs_train::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
 use vinecs_train::run::{TrainOptions, run_training};
@@ -170,7 +170,16 @@ fn a_killed_run_resumes_from_its_last_checkpoint() {
     let data = small_capture(&dir.path().join("capture"));
     let config_path = dir.path().join("config.toml");
     let every = 4;
-    std::fs::write(&config_path, quick_config([400, 3, 3, 3], every).to_toml()).unwrap();
+    // With template refinement the checkpoints of stage 1 hold the template offsets too, and
+    // the resumed run bakes what they reached.
+    let config = TrainConfig {
+        template_refinement: TemplateRefinementConfig {
+            mode: TemplateRefinementMode::On,
+            ..TemplateRefinementConfig::default()
+        },
+        ..quick_config([400, 3, 3, 3], every)
+    };
+    std::fs::write(&config_path, config.to_toml()).unwrap();
     let out = dir.path().join("run");
     let train = env!("CARGO_BIN_EXE_train");
     // Resuming names the run only: its capture and configuration are the run's own.
@@ -200,6 +209,8 @@ fn a_killed_run_resumes_from_its_last_checkpoint() {
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     assert!(!RunDir::new(&out).is_complete());
+    let checkpoint = vinecs_train::checkpoint::latest(&RunDir::new(&out)).unwrap();
+    assert!(checkpoint.join("template_offsets.bpk").exists(), "stage 1's checkpoint lacks the template offsets");
     let before =
         parse_losses_csv(&vinecs_train::checkpoint::latest(&RunDir::new(&out)).unwrap().join("losses.csv")).unwrap();
     assert!(
@@ -212,6 +223,8 @@ fn a_killed_run_resumes_from_its_last_checkpoint() {
     assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
     let summary: TrainSummary = read_json(&RunDir::new(&out).summary()).unwrap();
     assert!(summary.resumed);
+    let refinement = summary.template_refinement.expect("the resumed run baked the template offsets");
+    assert!(refinement.mean_offset > 0.0, "{refinement:?}");
     let after = parse_losses_csv(&RunDir::new(&out).losses_csv()).unwrap();
     // Every iteration of every stage appears exactly once, and what the checkpoint held is
     // kept unchanged.

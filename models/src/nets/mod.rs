@@ -10,6 +10,7 @@ pub mod mlp;
 pub mod shadow_net;
 pub mod skin_net;
 pub mod static_weights;
+pub mod template_offsets;
 
 pub use albedo_net::{AlbedoNet, AlbedoNetConfig};
 pub use displacement_net::{DisplacementNet, DisplacementNetConfig};
@@ -17,3 +18,4 @@ pub use encoding::PositionalEncoding;
 pub use shadow_net::{ShadowNet, ShadowNetConfig};
 pub use skin_net::{PoseConditioning, SkinNet, SkinNetConfig};
 pub use static_weights::StaticWeights;
+pub use template_offsets::TemplateOffsets;
