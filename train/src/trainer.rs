@@ -349,11 +349,6 @@ impl<'a> Trainer<'a> {
             None => poses.clone(),
         };
         let (posed, skin_weights) = model.pose(&self.points, transforms.clone(), network_poses.clone());
-        // The Laplacian term (Eq. 6) regularises the weights: it sees the template as given,
-        // without the offsets, which have their own smoothness term.
-        let unrefined = model.template_offsets.as_ref().map(|_| {
-            model.skin(&self.points, self.points.positions.clone(), skin_weights.clone(), transforms, network_poses)
-        });
         let batch = PosedBatch { posed, skin_weights, poses };
         let variant = model.spec.variant;
         let silhouette = stage.trains_skinning() && self.scans.is_none() && weights.silhouette > 0.0;
@@ -383,7 +378,18 @@ impl<'a> Trainer<'a> {
                     LaplacianReference::Initial => Some(self.reference_deltas(frames)),
                     LaplacianReference::None => None,
                 };
-                let posed = unrefined.clone().unwrap_or_else(|| batch.posed.clone());
+                // Eq. 6 regularises the weights, so it sees the template as prepared: the
+                // template offsets have a smoothness term of their own.
+                let posed = match &model.template_offsets {
+                    Some(_) => model.skin(
+                        &self.points,
+                        self.points.positions.clone(),
+                        batch.skin_weights.clone(),
+                        transforms.clone(),
+                        network_poses.clone(),
+                    ),
+                    None => batch.posed.clone(),
+                };
                 let l = losses::laplacian_loss(posed, reference, &self.laplacian);
                 objective.add(LossTerm::Laplacian, l, weights.laplacian);
             }
