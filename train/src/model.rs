@@ -358,9 +358,11 @@ impl CharacterModel {
         offsets_rate: f64,
         grads: &mut burn::tensor::Gradients,
     ) -> UpdateStats {
+        // No update statistics for the offsets: they start at zero, so a relative update has
+        // no meaning, and the bake reports how far they moved.
         if let Some(offsets) = self.template_offsets.take() {
-            let (offsets, _) = step_module(optimizer, offsets_rate, offsets, grads);
-            self.template_offsets = Some(offsets);
+            let g = burn::optim::GradientsParams::from_module(grads, &offsets);
+            self.template_offsets = Some(optimizer.step(offsets_rate, offsets, g));
         }
         let (skinning, stats) = match self.skinning.clone() {
             Skinning::Net(m) => {

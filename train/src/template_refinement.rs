@@ -82,7 +82,8 @@ pub fn bake(dir: &Path, offsets: &TemplateOffsets) -> anyhow::Result<RefinementR
     }
     let mut mesh = read(&unrefined)?;
     let values: Vec<f32> = offsets
-        .displacements()
+        .offsets
+        .val()
         .into_data()
         .try_into_vec::<f32>()
         .map_err(|e| anyhow::anyhow!("reading the template offsets: {e:?}"))?;

@@ -394,7 +394,7 @@ impl<'a> Trainer<'a> {
                 objective.add(LossTerm::Laplacian, l, weights.laplacian);
             }
             if let (true, Some(offsets)) = (weights.template_smoothness > 0.0, &model.template_offsets) {
-                let l = losses::offset_smoothness_loss(offsets.displacements(), &self.laplacian);
+                let l = losses::offset_smoothness_loss(offsets.offsets.val(), &self.laplacian);
                 objective.add(LossTerm::TemplateSmoothness, l, weights.template_smoothness);
             }
             // Displacements keep the initial weights, which these two terms would not move.

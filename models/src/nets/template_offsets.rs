@@ -18,13 +18,8 @@ impl TemplateOffsets {
         TemplateOffsets { offsets: Param::from_tensor(Tensor::zeros([vertices, 3], device)) }
     }
 
-    /// The offsets `d`, `[N, 3]`.
-    pub fn displacements(&self) -> Tensor<2> {
-        self.offsets.val()
-    }
-
     /// The corrected positions `[N, 3]` of the template's vertices `[N, 3]`.
     pub fn apply(&self, positions: Tensor<2>) -> Tensor<2> {
-        positions + self.displacements()
+        positions + self.offsets.val()
     }
 }
