@@ -544,7 +544,8 @@ fn read_skeleton(file: &Path) -> Result<Skeleton, CaptureError> {
     Ok(Skeleton { joints })
 }
 
-fn read_motion(file: &Path, skeleton: &Skeleton) -> Result<BTreeMap<u32, Pose>, CaptureError> {
+/// A file in the format of `motion.json` for `skeleton`, checked as the capture reader checks it.
+pub fn read_motion(file: &Path, skeleton: &Skeleton) -> Result<BTreeMap<u32, Pose>, CaptureError> {
     let m: MotionFile = read_json(file)?;
     if m.frames.is_empty() {
         return Err(CaptureError::field(file, "frames", "at least one frame", "none"));

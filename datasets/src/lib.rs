@@ -13,6 +13,7 @@ pub mod glb_container;
 pub mod gltf_character;
 pub mod mask_cleanup;
 pub mod masks;
+pub mod perturb;
 pub mod skeletool;
 pub mod source_key;
 pub mod textured_obj;

@@ -68,6 +68,11 @@ pub fn write_metadata(
         })
         .collect();
     write_json(&dir.join("skeleton.json"), &SkeletonFile { joints })?;
+    write_motion(&dir.join("motion.json"), motion)
+}
+
+/// Writes `motion` to `file` (atomically) in the format of `motion.json`.
+pub fn write_motion(file: &Path, motion: &BTreeMap<u32, Pose>) -> Result<(), CaptureError> {
     let frames = motion
         .iter()
         .map(|(&frame, p)| FrameEntry {
@@ -76,5 +81,5 @@ pub fn write_metadata(
             rotations: p.rotations.iter().map(|r| f64s(r.to_array())).collect(),
         })
         .collect();
-    write_json(&dir.join("motion.json"), &MotionFile { frames })
+    write_json(file, &MotionFile { frames })
 }

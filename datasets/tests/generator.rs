@@ -197,3 +197,53 @@ fn dual_quaternion_ground_truth_needs_pose_dependent_weights() {
         );
     }
 }
+
+#[test]
+fn perturbed_captures_keep_the_truth_of_canonical_and_test_frames() {
+    use vinecs_datasets::perturb::{PerturbOptions, perturb_capture, read_perturbation, rotation_error};
+    let (dir, capture) = render(MotionSource::Random);
+    let out = dir.path().join("noisy");
+    let options = PerturbOptions { pose_noise_degrees: 3.0, root_noise_meters: 0.01, mask_noise_pixels: 2.0, seed: 5 };
+    let record = perturb_capture(&capture.root, &out, &options).unwrap();
+    let noisy = Capture::open(&out).unwrap();
+    let (read, truth) = read_perturbation(&noisy).unwrap().expect("a perturbed capture says so");
+    assert_eq!(read, record);
+    assert_eq!(truth, capture.motion, "the true motion is kept");
+    let canonical = capture.subject.canonical_frame;
+    assert!(!record.frames.contains(&canonical) && !record.frames.is_empty());
+    for &frame in capture.subject.test.iter().chain([&canonical]) {
+        assert_eq!(noisy.pose(frame), capture.pose(frame), "frame {frame} keeps its true pose");
+        assert_eq!(
+            noisy.mask(0, frame, &KeyOptions::default()).unwrap(),
+            capture.mask(0, frame, &KeyOptions::default()).unwrap()
+        );
+    }
+    let errors: Vec<f32> = record
+        .frames
+        .iter()
+        .flat_map(|f| {
+            let (a, b) = (capture.pose(*f).unwrap(), noisy.pose(*f).unwrap());
+            a.rotations.iter().zip(&b.rotations).map(|(x, y)| rotation_error(*x, *y)).collect::<Vec<_>>()
+        })
+        .collect();
+    let mean_degrees = errors.iter().sum::<f32>() / errors.len() as f32 * 180.0 / std::f32::consts::PI;
+    // The mean angle of a 3D Gaussian rotation of 3 degrees per axis is 3 sqrt(8 / pi) = 4.8.
+    assert!((3.5..6.0).contains(&mean_degrees), "{mean_degrees}");
+    // Every training mask moved by its recorded radius: an erosion loses pixels, a dilation gains.
+    let radii = &record.mask_radii[&capture.cameras[0].name];
+    for (&frame, &radius) in record.frames.iter().zip(radii) {
+        let (before, after) = (
+            capture.mask(0, frame, &KeyOptions::default()).unwrap().foreground_count(),
+            noisy.mask(0, frame, &KeyOptions::default()).unwrap().foreground_count(),
+        );
+        if radius >= 1.0 {
+            assert!(after > before, "frame {frame}: dilated by {radius} but {before} -> {after}");
+        } else if radius <= -1.0 {
+            assert!(after < before, "frame {frame}: eroded by {radius} but {before} -> {after}");
+        }
+    }
+    // The source is untouched (copies are hard links, perturbed files replaced, not written into).
+    assert_eq!(Capture::open(&capture.root).unwrap().motion, capture.motion);
+    let error = perturb_capture(&out, &dir.path().join("twice"), &options).unwrap_err().to_string();
+    assert!(error.contains("already perturbed"), "{error}");
+}

@@ -6,5 +6,6 @@ pub mod evaluate;
 pub mod figures;
 pub mod metrics;
 pub mod pose_dependence;
+pub mod pose_error;
 pub mod report;
 pub mod resolution;

@@ -107,6 +107,9 @@ fn run(args: Args) -> anyhow::Result<()> {
             r.vertices, r.factor, r.initial.chamfer, runs[0].name, r.run.chamfer
         );
     }
+    // The training poses' errors, where the capture knows the truth (a perturbed capture).
+    let pose_errors =
+        vinecs_eval::pose_error::pose_error_report(&capture, &vinecs_train::run_dir::RunDir::new(&args.run))?;
     // Written only once everything is computed: a failure leaves the last report intact.
     let out = args.run.join("eval");
     let trained_vertices = runs[0].character.template.vertex_count();
@@ -121,6 +124,14 @@ fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     print!("{}", vinecs_eval::report::pose_dependence_line(&metrics));
+    if let Some(report) = &pose_errors {
+        print!("{}", vinecs_eval::pose_error::summary_lines(report));
+        vinecs_datasets::error::write_json(&out.join("pose_errors.json"), report)?;
+        vinecs_datasets::error::write_atomically(
+            &out.join("pose_errors.csv"),
+            vinecs_eval::pose_error::csv(report).as_bytes(),
+        )?;
+    }
     println!("wrote {}", out.display());
     Ok(())
 }

@@ -4,6 +4,7 @@
 //! decided at build time by this crate's `ndarray` and `wgpu` features.
 
 pub mod device;
+pub mod kinematics;
 pub mod nets;
 pub mod ops;
 pub mod projection;

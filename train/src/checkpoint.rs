@@ -23,8 +23,29 @@ pub struct CheckpointState {
     /// The stage to continue and its next iteration.
     pub stage: Stage,
     pub next_iteration: usize,
-    /// Wall-clock seconds spent so far in each stage.
+    /// Wall-clock seconds spent so far in each of the paper's stages.
     pub stage_seconds: [f64; 4],
+    /// Wall-clock seconds spent so far in the `poses` stage (absent from earlier builds' states).
+    #[serde(default)]
+    pub poses_seconds: f64,
+}
+
+impl CheckpointState {
+    /// A run's state before its first iteration of `stage`.
+    pub fn start(stage: Stage) -> CheckpointState {
+        CheckpointState { stage, next_iteration: 0, stage_seconds: [0.0; 4], poses_seconds: 0.0 }
+    }
+
+    pub fn seconds(&self, stage: Stage) -> f64 {
+        self.stage_seconds.get(stage.index()).copied().unwrap_or(self.poses_seconds)
+    }
+
+    pub fn seconds_mut(&mut self, stage: Stage) -> &mut f64 {
+        match self.stage_seconds.get_mut(stage.index()) {
+            Some(seconds) => seconds,
+            None => &mut self.poses_seconds,
+        }
+    }
 }
 
 const STATE: &str = "state.json";

@@ -70,17 +70,21 @@ impl Default for LossWeights {
     }
 }
 
-impl LossWeights {
-    /// The weight of one term of Eq. 10.
-    pub fn of(&self, term: LossTerm) -> f32 {
+impl TrainConfig {
+    /// The weight of one loss term: `[losses]` for the terms of Eq. 10, `[pose_refinement]`
+    /// for the pose terms.
+    pub fn weight(&self, term: LossTerm) -> f32 {
+        let w = &self.losses;
         match term {
-            LossTerm::Silhouette => self.silhouette,
-            LossTerm::Scan => self.scan,
-            LossTerm::Rendering => self.rendering,
-            LossTerm::Laplacian => self.laplacian,
-            LossTerm::Geodesic => self.geodesic,
-            LossTerm::Part => self.part,
-            LossTerm::TemplateSmoothness => self.template_smoothness,
+            LossTerm::Silhouette => w.silhouette,
+            LossTerm::Scan => w.scan,
+            LossTerm::Rendering => w.rendering,
+            LossTerm::Laplacian => w.laplacian,
+            LossTerm::Geodesic => w.geodesic,
+            LossTerm::Part => w.part,
+            LossTerm::TemplateSmoothness => w.template_smoothness,
+            LossTerm::PosePrior => self.pose_refinement.prior,
+            LossTerm::PoseSmoothness => self.pose_refinement.smoothness,
         }
     }
 }
@@ -129,6 +133,45 @@ pub struct TemplateRefinementConfig {
 impl Default for TemplateRefinementConfig {
     fn default() -> Self {
         TemplateRefinementConfig { mode: TemplateRefinementMode::Auto, learning_rate: 2e-4 }
+    }
+}
+
+/// Per-frame pose refinement (`crate::pose_refinement`).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PoseRefinementConfig {
+    /// Learn a correction of every training frame's tracked pose.
+    pub enabled: bool,
+    /// The `poses` stage before stage 1: the corrections alone, with the initial weights.
+    /// Its learning rate is Adam's step in radians (and in tenths of a metre at the root).
+    pub fit: StageConfig,
+    /// Training frames per iteration of the `poses` stage.
+    pub fit_frames_per_iteration: usize,
+    /// Adam's step for the corrections at the start of the skinning stages (stage 1 and 4);
+    /// it decays with each stage's schedule.
+    pub learning_rate: f64,
+    /// Weight of the prior towards the tracked pose.
+    pub prior: f32,
+    /// Weight of the smoothness of the corrected motion over consecutive frames.
+    pub smoothness: f32,
+    /// The rotation error, degrees per joint, that costs one unit of the prior.
+    pub rotation_scale_degrees: f64,
+    /// The root translation error, metres, that costs one unit of the prior.
+    pub translation_scale_meters: f64,
+}
+
+impl Default for PoseRefinementConfig {
+    fn default() -> Self {
+        PoseRefinementConfig {
+            enabled: false,
+            fit: StageConfig { iterations: 400, learning_rate: 3e-3, decay: 0.1 },
+            fit_frames_per_iteration: 8,
+            learning_rate: 5e-4,
+            prior: 0.05,
+            smoothness: 0.05,
+            rotation_scale_degrees: 3.0,
+            translation_scale_meters: 0.01,
+        }
     }
 }
 
@@ -208,6 +251,8 @@ pub struct TrainConfig {
     pub displacement_scale: f32,
     /// Per-vertex corrections of a reconstructed template learned in stage 1.
     pub template_refinement: TemplateRefinementConfig,
+    /// Per-frame corrections of the tracked poses.
+    pub pose_refinement: PoseRefinementConfig,
 }
 
 impl Default for TrainConfig {
@@ -238,6 +283,7 @@ impl Default for TrainConfig {
             static_learning_rate_scale: 20.0,
             displacement_scale: 0.05,
             template_refinement: TemplateRefinementConfig::default(),
+            pose_refinement: PoseRefinementConfig::default(),
         }
     }
 }
@@ -268,6 +314,7 @@ impl TrainConfig {
                 mode: TemplateRefinementMode::Off,
                 ..TemplateRefinementConfig::default()
             },
+            pose_refinement: PoseRefinementConfig { enabled: false, ..PoseRefinementConfig::default() },
             ..TrainConfig::default()
         };
         TrainConfig::read_over(path, before_pose_fields)
@@ -388,6 +435,38 @@ impl TrainConfig {
         ] {
             if !(value >= 0.0 && value.is_finite()) {
                 return Err(format!("field `losses.{field}` must be a non-negative number, got {value}"));
+            }
+        }
+        let poses = &self.pose_refinement;
+        if !(1..=64).contains(&poses.fit_frames_per_iteration) {
+            return Err(format!(
+                "field `pose_refinement.fit_frames_per_iteration` must be in [1, 64], got {}",
+                poses.fit_frames_per_iteration
+            ));
+        }
+        if poses.fit.iterations > 1_000_000 {
+            return Err(format!(
+                "field `pose_refinement.fit.iterations` is {}, more than the 1000000 this program accepts",
+                poses.fit.iterations
+            ));
+        }
+        for (field, value) in [
+            ("pose_refinement.fit.learning_rate", poses.fit.learning_rate),
+            ("pose_refinement.learning_rate", poses.learning_rate),
+            ("pose_refinement.rotation_scale_degrees", poses.rotation_scale_degrees),
+            ("pose_refinement.translation_scale_meters", poses.translation_scale_meters),
+        ] {
+            if !(value > 0.0 && value.is_finite()) {
+                return Err(format!("field `{field}` must be positive, got {value}"));
+            }
+        }
+        if !(poses.fit.decay > 0.0 && poses.fit.decay <= 1.0) {
+            return Err(format!("field `pose_refinement.fit.decay` must be in (0, 1], got {}", poses.fit.decay));
+        }
+        for (field, value) in [("pose_refinement.prior", poses.prior), ("pose_refinement.smoothness", poses.smoothness)]
+        {
+            if !(value >= 0.0 && value.is_finite()) {
+                return Err(format!("field `{field}` must be a non-negative number, got {value}"));
             }
         }
         if !(self.pose_noise >= 0.0 && self.pose_noise <= std::f64::consts::PI) {

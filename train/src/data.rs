@@ -11,23 +11,24 @@ use vinecs_datasets::{Capture, CaptureError, KeyOptions};
 use vinecs_models::burn::tensor::{Device, Tensor, TensorData};
 use vinecs_models::ops::SilhouetteTarget;
 
-/// Per frame: `G(theta) G(theta_c)^-1` as `[J, 3, 4]` row-major and the normalised pose.
+/// Per frame: `G(theta) G(theta_c)^-1` as `[J, 3, 4]` row-major and the normalised pose, and
+/// the inputs of the corrected kinematics (`vinecs_models::kinematics::local_frames`).
 #[derive(Clone, Debug)]
 pub struct FramePose {
     pub frame: u32,
     pub transforms: Vec<f32>,
     pub affines: Vec<Affine3A>,
     pub normalized: Vec<f32>,
+    /// Row of the frame's pose corrections (`crate::pose_refinement`): its index among the
+    /// training frames; `None` for the canonical frame, which is never corrected.
+    pub slot: Option<usize>,
+    /// `R(rest) R(pose)` of every joint, row-major `[J, 3, 3]`.
+    pub local_rotations: Vec<f32>,
+    /// Local translation of every joint `[J, 3]`.
+    pub local_translations: Vec<f32>,
 }
 
-/// Row-major `[3, 4]` of an affine transform.
-pub fn affine_rows(t: &Affine3A) -> [f32; 12] {
-    let (m, c) = (t.matrix3, t.translation);
-    [
-        m.x_axis.x, m.y_axis.x, m.z_axis.x, c.x, m.x_axis.y, m.y_axis.y, m.z_axis.y, c.y, m.x_axis.z, m.y_axis.z,
-        m.z_axis.z, c.z,
-    ]
-}
+pub use vinecs_models::kinematics::affine_rows;
 
 /// The network inputs of a batch of frames: skinning transforms `[B, J, 3, 4]` and normalised
 /// poses `[B, 3J]`.
@@ -43,20 +44,27 @@ pub fn pose_tensors(frames: &[&FramePose], joints: usize, device: &Device) -> (T
 
 pub fn frame_pose(capture: &Capture, frame: u32, pose: &Pose) -> FramePose {
     let affines = capture.skeleton.skinning_transforms(capture.canonical_pose(), pose);
+    let (local_rotations, local_translations) = vinecs_models::kinematics::local_frames(&capture.skeleton, pose);
     FramePose {
         frame,
         transforms: affines.iter().flat_map(affine_rows).collect(),
         affines,
         normalized: capture.skeleton.normalized_pose(pose, capture.subject.up),
+        slot: None,
+        local_rotations,
+        local_translations,
     }
 }
 
-/// The poses of `frames` (which the capture reader has checked exist).
+/// The poses of the training `frames` (which the capture reader has checked exist), each in
+/// the slot of its index, the canonical frame's left without.
 pub fn frame_poses(capture: &Capture, frames: &[u32]) -> Vec<FramePose> {
     frames
         .iter()
-        .map(|&f| {
-            frame_pose(capture, f, capture.pose(f).expect("the capture reader checks every split frame has a pose"))
+        .enumerate()
+        .map(|(slot, &f)| FramePose {
+            slot: (f != capture.subject.canonical_frame).then_some(slot),
+            ..frame_pose(capture, f, capture.pose(f).expect("the capture reader checks every split frame has a pose"))
         })
         .collect()
 }

@@ -106,7 +106,7 @@ pub fn plot_losses(records: &[crate::objective::LossRecord], path: &std::path::P
     use plotters::prelude::*;
     crate::labels::ensure_font();
     type Term = fn(&crate::objective::LossRecord) -> f32;
-    let terms: [(&str, Term); 10] = [
+    let terms: [(&str, Term); 13] = [
         ("silhouette", |r| r.silhouette),
         ("scan", |r| r.scan),
         ("rendering", |r| r.rendering),
@@ -114,9 +114,12 @@ pub fn plot_losses(records: &[crate::objective::LossRecord], path: &std::path::P
         ("geodesic", |r| r.geodesic),
         ("part", |r| r.part),
         ("template smoothness", |r| r.template_smoothness),
+        ("pose prior", |r| r.pose_prior),
+        ("pose smoothness", |r| r.pose_smoothness),
         ("total", |r| r.total),
         ("gradient norm of the stepped network", |r| r.gradient_norm),
         ("update / parameter norm", |r| r.update_ratio),
+        ("mean pose correction (degrees)", |r| r.pose_correction),
     ];
     let shown: Vec<_> = terms.iter().filter(|(_, f)| records.iter().any(|r| f(r) > 0.0)).collect();
     let (width, height) = (900u32, 220 * shown.len().max(1) as u32);
@@ -170,6 +173,37 @@ pub fn plot_losses(records: &[crate::objective::LossRecord], path: &std::path::P
             chart.draw_series(LineSeries::new(points, &BLUE))?;
         }
     }
+    root.present()?;
+    Ok(())
+}
+
+/// A bar chart of the mean pose correction of each joint (degrees), one bar a joint.
+pub fn plot_pose_corrections(joints: &[&str], degrees: &[f32], path: &std::path::Path) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    crate::labels::ensure_font();
+    let height = (90 + 16 * joints.len()) as u32;
+    let root = BitMapBackend::new(path, (760, height)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let top = degrees.iter().copied().fold(0.0f32, f32::max).max(1e-3) * 1.1;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("mean correction of the tracked pose per joint (degrees)", (crate::labels::FONT_FAMILY, 16))
+        .margin(8)
+        .x_label_area_size(28)
+        .y_label_area_size(170)
+        .build_cartesian_2d(0f32..top, (0..joints.len()).into_segmented())?;
+    chart
+        .configure_mesh()
+        .disable_y_mesh()
+        .y_labels(joints.len())
+        .y_label_formatter(&|y| match y {
+            SegmentValue::CenterOf(i) => joints.get(*i).map_or(String::new(), |n| n.to_string()),
+            _ => String::new(),
+        })
+        .label_style((crate::labels::FONT_FAMILY, 12))
+        .draw()?;
+    chart.draw_series(degrees.iter().enumerate().map(|(i, &d)| {
+        Rectangle::new([(0.0, SegmentValue::Exact(i)), (d, SegmentValue::Exact(i + 1))], BLUE.mix(0.6).filled())
+    }))?;
     root.present()?;
     Ok(())
 }

@@ -10,6 +10,7 @@ pub mod labels;
 pub mod losses;
 pub mod model;
 pub mod objective;
+pub mod pose_refinement;
 pub mod prepare;
 pub mod probe;
 pub mod reconstruction_figure;

@@ -67,6 +67,10 @@ struct Args {
     /// close; then the training frame with the limbs farthest apart].
     #[arg(long)]
     reconstruct_frame: Option<u32>,
+    /// Refine every training frame's pose while learning (poses from a marker-less tracker
+    /// or a fitted body model): sets the configuration's `pose_refinement.enabled`.
+    #[arg(long)]
+    refine_poses: bool,
 }
 
 /// `--device`: parsed by `ComputeDevice`'s `FromStr` (which says how to build a backend that
@@ -124,11 +128,14 @@ fn run(args: Args) -> anyhow::Result<()> {
     if let Some(supervision) = args.supervision {
         config.supervision = supervision;
     }
+    if args.refine_poses {
+        config.pose_refinement.enabled = true;
+    }
     let options = TrainOptions {
         data,
         out: out.clone(),
         config,
-        config_given: args.config.is_some() || args.supervision.is_some(),
+        config_given: args.config.is_some() || args.supervision.is_some() || args.refine_poses,
         resume: args.resume,
         variant,
         views: args.views,

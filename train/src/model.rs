@@ -17,6 +17,7 @@ use vinecs_models::nets::{
 use vinecs_models::ops::lbs;
 
 use crate::config::TrainConfig;
+use crate::pose_refinement::PoseCorrections;
 use crate::trainer::step_module;
 use crate::update_stats::{ParameterSnapshot, UpdateStats};
 
@@ -55,6 +56,8 @@ pub enum Network {
     Skinning,
     Albedo,
     Shadow,
+    /// The pose corrections (`crate::pose_refinement`).
+    Poses,
 }
 
 /// Everything needed to rebuild the networks of a run (written as `RUN/model.json`).
@@ -186,11 +189,16 @@ pub struct CharacterModel {
     /// Corrections of a reconstructed template, learned with the skinning in stage 1 and then
     /// baked into the run's template (`crate::template_refinement`); `None` otherwise.
     pub template_offsets: Option<TemplateOffsets>,
+    /// Corrections of the training frames' tracked poses (`crate::pose_refinement`); `None`
+    /// when they are not refined.
+    pub pose_corrections: Option<PoseCorrections>,
 }
 
 const SKINNING_FILE: &str = "skinning.bpk";
 /// Present in a checkpoint only while the template offsets are being learned.
 pub const TEMPLATE_OFFSETS_FILE: &str = "template_offsets.bpk";
+/// The pose corrections, in checkpoints and in the finished run.
+pub const POSE_CORRECTIONS_FILE: &str = "pose_corrections.bpk";
 const ALBEDO_FILE: &str = "albedo_net.bpk";
 const SHADOW_FILE: &str = "shadow_net.bpk";
 
@@ -212,7 +220,13 @@ impl CharacterModel {
         if let Some(shadow) = &shadow {
             initialise(shadow);
         }
-        CharacterModel { spec, skinning, albedo, shadow, template_offsets: None }
+        CharacterModel { spec, skinning, albedo, shadow, template_offsets: None, pose_corrections: None }
+    }
+
+    /// The model with zero corrections of `frames` training frames' poses to learn.
+    pub fn with_pose_corrections(mut self, frames: usize, device: &Device) -> CharacterModel {
+        self.pose_corrections = Some(PoseCorrections::zeros(frames, self.spec.joints, device));
+        self
     }
 
     /// The model with zero template offsets to learn beside the skinning.
@@ -242,6 +256,10 @@ impl CharacterModel {
                 .template_offsets
                 .as_ref()
                 .map(|o| if freeze_skinning { o.clone().no_grad() } else { o.clone() }),
+            pose_corrections: self.pose_corrections.as_ref().map(|c| match trained {
+                Network::Skinning | Network::Poses => c.clone(),
+                _ => c.clone().no_grad(),
+            }),
         }
     }
 
@@ -325,6 +343,9 @@ impl CharacterModel {
         if let Some(offsets) = &self.template_offsets {
             offsets.clone().save_file(dir.join(TEMPLATE_OFFSETS_FILE))?;
         }
+        if let Some(corrections) = &self.pose_corrections {
+            corrections.clone().save_file(dir.join(POSE_CORRECTIONS_FILE))?;
+        }
         Ok(())
     }
 
@@ -346,18 +367,29 @@ impl CharacterModel {
             Some(offsets) => Some(load_checked(offsets, &dir.join(TEMPLATE_OFFSETS_FILE))?),
             None => None,
         };
+        self.pose_corrections = match self.pose_corrections {
+            Some(corrections) => Some(load_checked(corrections, &dir.join(POSE_CORRECTIONS_FILE))?),
+            None => None,
+        };
         Ok(self)
     }
 
     /// One Adam step of the skinning model, and of the template offsets (at their own
-    /// `offsets_rate`, metres per step) when there are any.
+    /// `offsets_rate`, metres per step) and the pose corrections (at `poses_rate`) when there
+    /// are any.
     pub fn step_skinning(
         &mut self,
         optimizer: &mut ModuleOptimizer,
         learning_rate: f64,
         offsets_rate: f64,
+        poses_rate: f64,
         grads: &mut burn::tensor::Gradients,
     ) -> UpdateStats {
+        // The mean correction is logged instead of update statistics (they start at zero).
+        if let Some(corrections) = self.pose_corrections.take() {
+            let g = burn::optim::GradientsParams::from_module(grads, &corrections);
+            self.pose_corrections = Some(optimizer.step(poses_rate, corrections, g));
+        }
         // No update statistics for the offsets: they start at zero, so a relative update has
         // no meaning, and the bake reports how far they moved.
         if let Some(offsets) = self.template_offsets.take() {

@@ -17,6 +17,10 @@ pub enum LossTerm {
     Part,
     /// Smoothness of the template offsets (`crate::template_refinement`).
     TemplateSmoothness,
+    /// Prior of the pose corrections towards the tracked poses (`crate::pose_refinement`).
+    PosePrior,
+    /// Smoothness of the corrected motion (`crate::pose_refinement`).
+    PoseSmoothness,
 }
 
 /// Loss terms of one iteration (unweighted) and their weighted total.
@@ -32,15 +36,19 @@ pub struct LossRecord {
     pub geodesic: f32,
     pub part: f32,
     pub template_smoothness: f32,
+    pub pose_prior: f32,
+    pub pose_smoothness: f32,
     pub total: f32,
     /// Norm of the stepped network's gradient of `total`.
     pub gradient_norm: f32,
     /// `|theta_after - theta_before| / |theta_before|` of the stepped network.
     pub update_ratio: f32,
+    /// Mean angle, degrees, of the pose corrections after the step (0 without them).
+    pub pose_correction: f32,
 }
 
 impl LossRecord {
-    pub const CSV_HEADER: &'static str = "stage,iteration,silhouette,scan,rendering,laplacian,geodesic,part,template_smoothness,total,gradient_norm,update_ratio";
+    pub const CSV_HEADER: &'static str = "stage,iteration,silhouette,scan,rendering,laplacian,geodesic,part,template_smoothness,pose_prior,pose_smoothness,total,gradient_norm,update_ratio,pose_correction";
 
     pub fn term(&self, term: LossTerm) -> f32 {
         match term {
@@ -51,6 +59,8 @@ impl LossRecord {
             LossTerm::Geodesic => self.geodesic,
             LossTerm::Part => self.part,
             LossTerm::TemplateSmoothness => self.template_smoothness,
+            LossTerm::PosePrior => self.pose_prior,
+            LossTerm::PoseSmoothness => self.pose_smoothness,
         }
     }
 
@@ -63,12 +73,14 @@ impl LossRecord {
             LossTerm::Geodesic => &mut self.geodesic,
             LossTerm::Part => &mut self.part,
             LossTerm::TemplateSmoothness => &mut self.template_smoothness,
+            LossTerm::PosePrior => &mut self.pose_prior,
+            LossTerm::PoseSmoothness => &mut self.pose_smoothness,
         }
     }
 
     pub fn csv_row(&self) -> String {
         format!(
-            "{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
+            "{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
             self.stage.name(),
             self.iteration,
             self.silhouette,
@@ -78,20 +90,30 @@ impl LossRecord {
             self.geodesic,
             self.part,
             self.template_smoothness,
+            self.pose_prior,
+            self.pose_smoothness,
             self.total,
             self.gradient_norm,
-            self.update_ratio
+            self.update_ratio,
+            self.pose_correction
         )
     }
 
-    /// A row of [`Self::CSV_HEADER`], or of the header before `template_smoothness` (rows
-    /// of runs started by earlier builds, which `--resume` reads back).
+    /// A row of [`Self::CSV_HEADER`], or of the headers before the pose columns or before
+    /// `template_smoothness` (rows of runs started by earlier builds, which `--resume` reads
+    /// back).
     pub fn parse_csv_row(line: &str) -> Option<LossRecord> {
         let mut f: Vec<&str> = line.split(',').collect();
-        match f.len() {
-            12 => {}
-            11 => f.insert(8, "0"),
-            _ => return None,
+        if f.len() == 11 {
+            f.insert(8, "0");
+        }
+        if f.len() == 12 {
+            f.insert(9, "0");
+            f.insert(10, "0");
+            f.push("0");
+        }
+        if f.len() != 15 {
+            return None;
         }
         let n = |i: usize| f[i].parse::<f32>().ok();
         Some(LossRecord {
@@ -104,9 +126,12 @@ impl LossRecord {
             geodesic: n(6)?,
             part: n(7)?,
             template_smoothness: n(8)?,
-            total: n(9)?,
-            gradient_norm: n(10)?,
-            update_ratio: n(11)?,
+            pose_prior: n(9)?,
+            pose_smoothness: n(10)?,
+            total: n(11)?,
+            gradient_norm: n(12)?,
+            update_ratio: n(13)?,
+            pose_correction: n(14)?,
         })
     }
 }

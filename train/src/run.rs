@@ -16,7 +16,7 @@ use crate::character::{TrainingCharacter, adopt_character_frame, check_character
 use crate::checkpoint::{self, CheckpointState};
 use crate::config::{Supervision, TrainConfig};
 use crate::data::ViewCache;
-use crate::model::{CharacterModel, ModelSpec, TEMPLATE_OFFSETS_FILE, Variant};
+use crate::model::{CharacterModel, ModelSpec, POSE_CORRECTIONS_FILE, TEMPLATE_OFFSETS_FILE, Variant};
 use crate::objective::LossRecord;
 use crate::prepare::{PrepareOptions, prepare, settle_canonical_frame};
 use crate::run_dir::{RunDir, RunInfo, StageSummary, TrainSummary, capture_fingerprint, check_same_capture};
@@ -170,10 +170,18 @@ fn train_run(
         tracing::info!("stage 1 also refines the template (template_refinement)");
         model = model.with_template_offsets(&device);
     }
+    let refines_poses = match &restore_from {
+        Some(dir) => dir.join(POSE_CORRECTIONS_FILE).exists(),
+        None => config.pose_refinement.enabled && Stage::Poses.runs_for(options.variant, config.supervision),
+    };
+    if refines_poses {
+        tracing::info!("refining the poses of the {} training frames (pose_refinement)", capture.subject.train.len());
+        model = model.with_pose_corrections(capture.subject.train.len(), &device);
+    }
     let mut progress = Progress {
         model,
         optimizer: new_optimizer(),
-        state: CheckpointState { stage: Stage::Skinning, next_iteration: 0, stage_seconds: [0.0; 4] },
+        state: CheckpointState::start(if refines_poses { Stage::Poses } else { Stage::Skinning }),
         losses: Vec::new(),
     };
     let resumed = restore_from.is_some();
@@ -188,7 +196,10 @@ fn train_run(
         tracing::info!("resuming at stage {} iteration {}", progress.state.stage.name(), progress.state.next_iteration);
     }
 
-    if progress.state.stage == Stage::Skinning {
+    if progress.state.stage == Stage::Poses {
+        train_stage(&first_trainer, run, options, Stage::Poses, &mut progress)?;
+    }
+    if progress.state.stage == Stage::Skinning || progress.state.stage == Stage::Poses {
         train_stage(&first_trainer, run, options, Stage::Skinning, &mut progress)?;
     }
     let mut skipped_steps = first_trainer.skipped_steps.load(std::sync::atomic::Ordering::Relaxed);
@@ -218,7 +229,7 @@ fn train_run(
         train_stage(&later_trainer, run, options, stage, &mut progress)?;
     }
     skipped_steps += later_trainer.skipped_steps.load(std::sync::atomic::Ordering::Relaxed);
-    finish_run(run, options, &config, progress, resumed, skipped_steps)
+    finish_run(run, options, capture, &config, progress, resumed, skipped_steps)
 }
 
 /// What training has reached: the networks, their optimiser, where in the schedule, and
@@ -420,7 +431,7 @@ fn train_stage(
         progress.losses.push(record);
         let done = iteration + 1;
         if done % config.checkpoint_every == 0 || done == iterations {
-            progress.state.stage_seconds[stage.index()] += clock.elapsed().as_secs_f64();
+            *progress.state.seconds_mut(stage) += clock.elapsed().as_secs_f64();
             clock = Instant::now();
             progress.state.next_iteration = done;
             checkpoint::save(run, &progress.model, &progress.optimizer, &progress.state, &progress.losses)?;
@@ -431,7 +442,7 @@ fn train_stage(
         println!(
             "{:>10}: {iterations} iterations in {:.1} s, final total loss {:.4e}",
             stage.name(),
-            progress.state.stage_seconds[stage.index()],
+            progress.state.seconds(stage),
             r.total
         );
     }
@@ -443,6 +454,7 @@ fn train_stage(
 fn finish_run(
     run: &RunDir,
     options: &TrainOptions,
+    capture: &Capture,
     config: &TrainConfig,
     progress: Progress,
     resumed: bool,
@@ -452,18 +464,27 @@ fn finish_run(
     model.save(&run.root).with_context(|| format!("{}: cannot write the networks", run.root.display()))?;
     write_atomically(&run.losses_csv(), checkpoint::losses_csv(&losses).as_bytes())?;
     crate::figures::plot_losses(&losses, &run.losses_png())?;
-    let stages: Vec<StageSummary> = STAGES
+    if let Some(corrections) = &model.pose_corrections {
+        crate::pose_refinement::write_refined_motion(run, capture, corrections)?;
+    }
+    let refined_poses = model.pose_corrections.is_some();
+    let stages: Vec<StageSummary> = [Stage::Poses]
         .iter()
-        .filter(|s| s.runs_for(options.variant, config.supervision))
+        .filter(|_| refined_poses)
+        .chain(STAGES.iter().filter(|s| s.runs_for(options.variant, config.supervision)))
         .map(|s| StageSummary {
             name: s.name().to_string(),
             iterations: losses.iter().filter(|r| r.stage == *s).count(),
-            seconds: state.stage_seconds[s.index()],
+            seconds: state.seconds(*s),
             final_losses: losses.iter().rev().find(|r| r.stage == *s).cloned(),
         })
         .collect();
     let summary = TrainSummary {
         template_refinement: RefinementReport::of_character(&run.character())?,
+        mean_pose_correction_degrees: model
+            .pose_corrections
+            .as_ref()
+            .map(crate::pose_refinement::mean_correction_degrees),
         backend: options.device.to_string(),
         variant: options.variant,
         total_seconds: stages.iter().map(|s| s.seconds).sum(),

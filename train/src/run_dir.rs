@@ -102,6 +102,9 @@ pub struct TrainSummary {
     /// How far stage 1's template offsets moved the template, when it was refined.
     #[serde(default)]
     pub template_refinement: Option<crate::template_refinement::RefinementReport>,
+    /// Mean angle, degrees, of the training poses' corrections, when they were refined.
+    #[serde(default)]
+    pub mean_pose_correction_degrees: Option<f32>,
 }
 
 impl RunDir {
@@ -131,6 +134,13 @@ impl RunDir {
     }
     pub fn summary(&self) -> PathBuf {
         self.root.join("train_summary.json")
+    }
+    /// The training frames' refined poses, in the format of a capture's `motion.json`.
+    pub fn refined_motion(&self) -> PathBuf {
+        self.root.join("refined_motion.json")
+    }
+    pub fn pose_corrections_png(&self) -> PathBuf {
+        self.root.join("pose_corrections.png")
     }
     /// True once training has written its final networks.
     pub fn is_complete(&self) -> bool {

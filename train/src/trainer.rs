@@ -6,6 +6,10 @@
 //! 3. `shadow`: ShadowNet alone with the rendering loss.
 //! 4. `refinement`: SkinNet again with every loss; the rendering loss reaches geometry
 //!    through the interpolated canonical points (`interpolate`'s position gradient).
+//!
+//! With pose refinement (`crate::pose_refinement`) a `poses` stage runs first: the training
+//! frames' pose corrections alone, with the initial weights; stages 1 and 4 then refine the
+//! corrections beside the skinning.
 
 use std::sync::Arc;
 
@@ -16,7 +20,8 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 use vinecs::Camera;
 use vinecs_models::burn;
-use vinecs_models::ops::{SilhouetteTargets, Topology, interpolate, rasterize, silhouette_loss};
+use vinecs_models::kinematics::KinematicChain;
+use vinecs_models::ops::{SilhouetteTargets, Topology, interpolate, lbs, rasterize, silhouette_loss};
 use vinecs_models::projection::CameraTensors;
 
 use crate::character::TrainingCharacter;
@@ -25,6 +30,7 @@ use crate::data::{FramePose, ViewCache, pose_tensors};
 use crate::losses::{self, RigidSet, UniformLaplacian};
 use crate::model::{CharacterModel, Network, QueryPoints, Skinning, Variant};
 use crate::objective::{LossRecord, LossTerm, Objective};
+use crate::pose_refinement::{self, TrackedMotion, mean_correction_degrees};
 use crate::sampling::{distinct, iteration_rng, pose_noise};
 use crate::update_stats::{ParameterSnapshot, UpdateStats, gradient_norm};
 
@@ -40,8 +46,11 @@ pub enum Stage {
     Albedo,
     Shadow,
     Refinement,
+    /// Pose corrections alone, before stage 1 (`crate::pose_refinement`).
+    Poses,
 }
 
+/// The paper's four stages; [`Stage::Poses`] runs before them when poses are refined.
 pub const STAGES: [Stage; 4] = [Stage::Skinning, Stage::Albedo, Stage::Shadow, Stage::Refinement];
 
 impl Stage {
@@ -51,16 +60,19 @@ impl Stage {
             Stage::Albedo => "albedo",
             Stage::Shadow => "shadow",
             Stage::Refinement => "refinement",
+            Stage::Poses => "poses",
         }
     }
 
     /// The stage called `name` (as in `losses.csv` and `run.json`).
     pub fn from_name(name: &str) -> Option<Stage> {
-        STAGES.into_iter().find(|s| s.name() == name)
+        STAGES.into_iter().chain([Stage::Poses]).find(|s| s.name() == name)
     }
 
+    /// The stage's index in the seeds of its random draws: the paper's stages in order, then
+    /// `poses` (so that adding it changed no draw of the others).
     pub fn index(self) -> usize {
-        STAGES.iter().position(|&s| s == self).unwrap()
+        STAGES.iter().position(|&s| s == self).unwrap_or(STAGES.len())
     }
 
     pub fn config(self, config: &TrainConfig) -> &StageConfig {
@@ -70,6 +82,7 @@ impl Stage {
             Stage::Albedo => &config.albedo,
             Stage::Shadow => &config.shadow,
             Stage::Refinement => &config.refinement,
+            Stage::Poses => &config.pose_refinement.fit,
         }
     }
 
@@ -77,6 +90,15 @@ impl Stage {
     /// configuration leaves it nothing to learn (then the run skips it with a warning).
     pub fn active_terms(self, config: &TrainConfig, variant: Variant) -> Vec<LossTerm> {
         let mut terms = Vec::new();
+        if self == Stage::Poses {
+            // The prior and smoothness alone would leave the corrections at zero.
+            if config.weight(LossTerm::Silhouette) == 0.0 {
+                return terms;
+            }
+            terms = vec![LossTerm::Silhouette, LossTerm::PosePrior, LossTerm::PoseSmoothness];
+            terms.retain(|&term| config.weight(term) > 0.0);
+            return terms;
+        }
         if self.trains_skinning() {
             terms.push(match config.supervision {
                 Supervision::Scans => LossTerm::Scan,
@@ -91,7 +113,7 @@ impl Stage {
         if self.uses_rendering(variant, config.supervision) {
             terms.push(LossTerm::Rendering);
         }
-        terms.retain(|&term| config.losses.of(term) > 0.0);
+        terms.retain(|&term| config.weight(term) > 0.0);
         terms
     }
 
@@ -103,6 +125,7 @@ impl Stage {
         match self {
             Stage::Albedo => variant != Variant::NoRend,
             Stage::Shadow => variant != Variant::NoRend && variant != Variant::AlbedoOnly,
+            Stage::Poses => supervision == Supervision::Images,
             _ => true,
         }
     }
@@ -113,7 +136,13 @@ impl Stage {
             Stage::Skinning | Stage::Refinement => Network::Skinning,
             Stage::Albedo => Network::Albedo,
             Stage::Shadow => Network::Shadow,
+            Stage::Poses => Network::Poses,
         }
+    }
+
+    /// Whether the pose corrections learn in this stage (when there are any).
+    pub fn refines_poses(self) -> bool {
+        matches!(self, Stage::Poses | Stage::Skinning | Stage::Refinement)
     }
 
     fn trains_skinning(self) -> bool {
@@ -125,7 +154,7 @@ impl Stage {
             return false;
         }
         match self {
-            Stage::Skinning => false,
+            Stage::Skinning | Stage::Poses => false,
             Stage::Refinement => variant != Variant::NoRend,
             _ => true,
         }
@@ -176,6 +205,10 @@ pub struct Trainer<'a> {
     pub width: usize,
     /// Steps skipped because nothing they saw depended on the network (warned at 1, 2, 4, ...).
     pub skipped_steps: std::sync::atomic::AtomicUsize,
+    /// The skeleton's kinematics, for poses with corrections.
+    pub chain: KinematicChain,
+    /// The training frames' tracked motion, for the smoothness of the corrected motion.
+    pub tracked: TrackedMotion,
 }
 
 /// Adam's epsilon: PyTorch's default, as in the paper. burn's default of 1e-5 is larger than
@@ -214,6 +247,9 @@ impl<'a> Trainer<'a> {
     ) -> Trainer<'a> {
         let j = character.joints;
         let (width, height) = (cameras[0].1.width as usize, cameras[0].1.height as usize);
+        let frames = crate::data::frame_poses(capture, &capture.subject.train);
+        let tracked_poses: Vec<&vinecs::Pose> =
+            capture.subject.train.iter().map(|&f| capture.pose(f).expect("the reader checks the split")).collect();
         Trainer {
             config,
             points: QueryPoints::new(&character.template.positions, &character.weights, j, encoding, &device),
@@ -221,9 +257,7 @@ impl<'a> Trainer<'a> {
             laplacian: UniformLaplacian::new(&character.template, &device),
             geodesic_penalty: losses::geodesic_penalty(&character.geodesic, character.max_geodesic, &device),
             rigid: RigidSet::new(&character.rigid, &character.weights, j, &device),
-            frames: crate::data::frame_poses(capture, &capture.subject.train),
             canonical: crate::data::frame_pose(capture, capture.subject.canonical_frame, capture.canonical_pose()),
-            device,
             character,
             cameras,
             views,
@@ -231,6 +265,10 @@ impl<'a> Trainer<'a> {
             skipped_steps: std::sync::atomic::AtomicUsize::new(0),
             height,
             width,
+            chain: KinematicChain::of_skeleton(&capture.skeleton, capture.canonical_pose(), &device),
+            tracked: TrackedMotion::new(&frames, &tracked_poses, &device),
+            frames,
+            device,
         }
     }
 
@@ -238,10 +276,12 @@ impl<'a> Trainer<'a> {
     /// from `rng`, or the canonical frame alone in the albedo stage with
     /// `albedo_frames = "canonical"`.
     pub fn iteration_frames(&self, stage: Stage, rng: &mut impl rand::Rng) -> Vec<&FramePose> {
-        let drawn: Vec<&FramePose> = distinct(rng, self.frames.len(), self.config.frames_per_iteration)
-            .into_iter()
-            .map(|i| &self.frames[i])
-            .collect();
+        let count = match stage {
+            Stage::Poses => self.config.pose_refinement.fit_frames_per_iteration,
+            _ => self.config.frames_per_iteration,
+        };
+        let drawn: Vec<&FramePose> =
+            distinct(rng, self.frames.len(), count).into_iter().map(|i| &self.frames[i]).collect();
         // Training frames are drawn anyway, so that the views and pixels drawn next are those
         // `albedo_frames = "training"` would draw.
         if stage == Stage::Albedo && self.config.albedo_frames == AlbedoFrames::Canonical {
@@ -296,8 +336,17 @@ impl<'a> Trainer<'a> {
         };
         let rate = schedule.rate_at(iteration, base);
         let offsets_rate = schedule.rate_at(iteration, config.template_refinement.learning_rate);
+        let poses_rate = schedule.rate_at(iteration, config.pose_refinement.learning_rate);
         let stats = match stage.network() {
-            Network::Skinning => model.step_skinning(optimizer, rate, offsets_rate, &mut grads),
+            Network::Skinning => model.step_skinning(optimizer, rate, offsets_rate, poses_rate, &mut grads),
+            Network::Poses => match model.pose_corrections.take() {
+                Some(corrections) => {
+                    let (corrections, stats) = step_module(optimizer, rate, corrections, &mut grads);
+                    model.pose_corrections = Some(corrections);
+                    stats
+                }
+                None => UpdateStats::default(),
+            },
             Network::Albedo => {
                 let (albedo, stats) = step_module(optimizer, rate, model.albedo.clone(), &mut grads);
                 model.albedo = albedo;
@@ -314,6 +363,7 @@ impl<'a> Trainer<'a> {
         };
         record.gradient_norm = stats.gradient_norm;
         record.update_ratio = stats.update_ratio;
+        record.pose_correction = model.pose_corrections.as_ref().map_or(0.0, mean_correction_degrees);
         Ok(record)
     }
 
@@ -343,21 +393,53 @@ impl<'a> Trainer<'a> {
         let weights = &config.losses;
         let device = &self.device;
         let model = &model.training_only(stage.network());
-        let (transforms, poses) = pose_tensors(frames, self.character.joints, device);
+        let corrections = model.pose_corrections.as_ref().map(|c| c.of_batch(frames));
+        let (transforms, poses) = match &corrections {
+            Some((rotations, shifts)) => self.corrected_pose_tensors(frames, rotations.clone(), shifts.clone()),
+            None => pose_tensors(frames, self.character.joints, device),
+        };
         let network_poses = match pose_noise {
             Some(noise) => poses.clone() + Tensor::from_data(TensorData::new(noise.to_vec(), poses.dims()), device),
             None => poses.clone(),
         };
-        let (posed, skin_weights) = model.pose(&self.points, transforms.clone(), network_poses.clone());
+        let (posed, skin_weights) = match stage {
+            // The corrections are fitted to the initial weights, which SkinNet starts from.
+            Stage::Poses => {
+                let [n, j] = self.points.initial.dims();
+                let weights = self.points.initial.clone().reshape([1, n, j]).repeat_dim(0, frames.len());
+                (lbs(self.points.positions.clone(), weights.clone(), transforms.clone()), weights)
+            }
+            _ => model.pose(&self.points, transforms.clone(), network_poses.clone()),
+        };
         let batch = PosedBatch { posed, skin_weights, poses };
         let variant = model.spec.variant;
-        let silhouette = stage.trains_skinning() && self.scans.is_none() && weights.silhouette > 0.0;
+        let silhouette =
+            (stage.trains_skinning() || stage == Stage::Poses) && self.scans.is_none() && weights.silhouette > 0.0;
         let rendering = stage.uses_rendering(variant, config.supervision) && weights.rendering > 0.0;
         // Scan supervision and the regularisers look at no image: project and rasterise only
         // for the terms that do.
         let viewed = if silhouette || rendering { Some(self.view(&batch, frames, views)?) } else { None };
 
         let mut objective = Objective::new(stage, device);
+        if let (Some((rotations, shifts)), true) = (corrections, stage.refines_poses() && silhouette) {
+            let poses = &config.pose_refinement;
+            if poses.prior > 0.0 {
+                objective.add(LossTerm::PosePrior, pose_refinement::prior_loss(rotations, shifts, poses), poses.prior);
+            }
+            let smoothness = model.pose_corrections.as_ref().and_then(|c| {
+                pose_refinement::smoothness_loss(c, &self.tracked, poses).filter(|_| poses.smoothness > 0.0)
+            });
+            if let Some(l) = smoothness {
+                objective.add(LossTerm::PoseSmoothness, l, poses.smoothness);
+            }
+        }
+        if stage == Stage::Poses {
+            if let (true, Some(viewed)) = (silhouette, &viewed) {
+                let l = self.silhouette(viewed);
+                objective.add(LossTerm::Silhouette, l, weights.silhouette);
+            }
+            return Ok(objective.finish());
+        }
         if stage.trains_skinning() {
             if let Some(scans) = &self.scans {
                 let frame_ids: Vec<u32> = frames.iter().map(|f| f.frame).collect();
@@ -365,12 +447,7 @@ impl<'a> Trainer<'a> {
                     crate::scans::scan_loss(batch.posed.clone(), &frame_ids, scans, &self.character.template, device)?;
                 objective.add(LossTerm::Scan, l, weights.scan);
             } else if let (true, Some(viewed)) = (silhouette, &viewed) {
-                let targets = Arc::new(SilhouetteTargets {
-                    views: viewed.views.iter().map(|v| v.target.clone()).collect(),
-                    radius: config.silhouette_radius * self.height as f32,
-                    data_to_model_weight: config.silhouette_data_to_model,
-                });
-                let l = silhouette_loss(viewed.clip.clone(), viewed.raster.clone(), &self.topology, &targets);
+                let l = self.silhouette(viewed);
                 objective.add(LossTerm::Silhouette, l, weights.silhouette);
             }
             if weights.laplacian > 0.0 {
@@ -378,17 +455,18 @@ impl<'a> Trainer<'a> {
                     LaplacianReference::Initial => Some(self.reference_deltas(frames)),
                     LaplacianReference::None => None,
                 };
-                // Eq. 6 regularises the weights, so it sees the template as prepared: the
-                // template offsets have a smoothness term of their own.
-                let posed = match &model.template_offsets {
-                    Some(_) => model.skin(
+                // Eq. 6 regularises the weights, so it sees the template as prepared (the
+                // template offsets have a smoothness term of their own) and the poses as they
+                // are (a smoother mesh must not pull the corrections).
+                let posed = match (&model.template_offsets, &model.pose_corrections) {
+                    (None, None) => batch.posed.clone(),
+                    _ => model.skin(
                         &self.points,
                         self.points.positions.clone(),
                         batch.skin_weights.clone(),
-                        transforms.clone(),
+                        transforms.clone().detach(),
                         network_poses.clone(),
                     ),
-                    None => batch.posed.clone(),
                 };
                 let l = losses::laplacian_loss(posed, reference, &self.laplacian);
                 objective.add(LossTerm::Laplacian, l, weights.laplacian);
@@ -414,6 +492,40 @@ impl<'a> Trainer<'a> {
             objective.add(LossTerm::Rendering, l, weight);
         }
         Ok(objective.finish())
+    }
+
+    /// The DDC silhouette loss of a viewed batch.
+    fn silhouette(&self, viewed: &ViewedBatch<'_>) -> Tensor<1> {
+        let targets = Arc::new(SilhouetteTargets {
+            views: viewed.views.iter().map(|v| v.target.clone()).collect(),
+            radius: self.config.silhouette_radius * self.height as f32,
+            data_to_model_weight: self.config.silhouette_data_to_model,
+        });
+        silhouette_loss(viewed.clip.clone(), viewed.raster.clone(), &self.topology, &targets)
+    }
+
+    /// Skinning transforms `[B, J, 3, 4]` of `frames` corrected by `rotations` `[B, J, 3]` and
+    /// root `shifts` `[B, 3]` (metres), and the normalised poses `[B, 3J]` SkinNet sees: the
+    /// tracked ones plus the corrections, detached (to first order; a correction must be
+    /// learned from the images, not from what moves the weights).
+    fn corrected_pose_tensors(
+        &self,
+        frames: &[&FramePose],
+        rotations: Tensor<3>,
+        shifts: Tensor<2>,
+    ) -> (Tensor<4>, Tensor<2>) {
+        let (b, j) = (frames.len(), self.character.joints);
+        let device = &self.device;
+        let local_rotations: Vec<f32> = frames.iter().flat_map(|f| f.local_rotations.iter().copied()).collect();
+        let local_translations: Vec<f32> = frames.iter().flat_map(|f| f.local_translations.iter().copied()).collect();
+        let transforms = self.chain.skinning_transforms(
+            Tensor::from_data(TensorData::new(local_rotations, [b, j, 3, 3]), device),
+            Tensor::from_data(TensorData::new(local_translations, [b, j, 3]), device),
+            rotations.clone(),
+            shifts,
+        );
+        let (_, tracked) = pose_tensors(frames, j, device);
+        (transforms, tracked + rotations.detach().reshape([b, 3 * j]))
     }
 
     /// `batch` (of `frames`) projected and rasterised in `views`, with their captured data.
