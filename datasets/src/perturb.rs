@@ -179,8 +179,11 @@ pub fn perturb_capture(input: &Path, output: &Path, options: &PerturbOptions) ->
     Ok(record)
 }
 
+/// The true poses of a perturbed capture, by frame.
+pub type TrueMotion = BTreeMap<u32, Pose>;
+
 /// A perturbed capture's record and true motion, or None for a capture that was not perturbed.
-pub fn read_perturbation(capture: &Capture) -> Result<Option<(Perturbation, BTreeMap<u32, Pose>)>, CaptureError> {
+pub fn read_perturbation(capture: &Capture) -> Result<Option<(Perturbation, TrueMotion)>, CaptureError> {
     let file = capture.root.join(PERTURBATION_FILE);
     if !file.exists() {
         return Ok(None);

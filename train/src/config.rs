@@ -164,11 +164,11 @@ impl Default for PoseRefinementConfig {
     fn default() -> Self {
         PoseRefinementConfig {
             enabled: false,
-            fit: StageConfig { iterations: 400, learning_rate: 3e-3, decay: 0.1 },
+            fit: StageConfig { iterations: 800, learning_rate: 1e-2, decay: 0.1 },
             fit_frames_per_iteration: 8,
             learning_rate: 5e-4,
             prior: 0.05,
-            smoothness: 0.05,
+            smoothness: 10.0,
             rotation_scale_degrees: 3.0,
             translation_scale_meters: 0.01,
         }

@@ -18,6 +18,7 @@ use glam::Vec3;
 use vinecs::Pose;
 use vinecs::skeleton::{axis_angle_to_quat, quat_to_axis_angle};
 use vinecs_models::burn;
+use vinecs_models::kinematics::axis_angle_to_matrix;
 
 use crate::config::PoseRefinementConfig;
 use crate::data::FramePose;
@@ -83,11 +84,11 @@ impl PoseCorrections {
 }
 
 /// The tracked motion of the training frames as constants of the smoothness term: local
-/// rotations `[F, J, 3]` and root translations `[F, 3]` by slot, and the slots of every run of
-/// three consecutive frame numbers.
+/// rotations `R(rest) R(pose)` `[F, J, 3, 3]` and root translations `[F, 3]` by slot, and the
+/// slots of every run of three consecutive frame numbers.
 #[derive(Clone, Debug)]
 pub struct TrackedMotion {
-    rotations: Tensor<3>,
+    rotations: Tensor<4>,
     translations: Tensor<2>,
     /// Slots of frames `t - 1`, `t`, `t + 1`, each `[T]`; `None` when no three training frames
     /// are consecutive.
@@ -95,12 +96,13 @@ pub struct TrackedMotion {
 }
 
 impl TrackedMotion {
-    /// `frames` are the training frames, each with its tracked pose, in slot order.
-    pub fn new(frames: &[FramePose], poses: &[&Pose], device: &Device) -> TrackedMotion {
-        let j = poses.first().map_or(0, |p| p.rotations.len());
+    /// `frames` are the training frames in slot order (their tracked poses included).
+    pub fn new(frames: &[FramePose], device: &Device) -> TrackedMotion {
         let f = frames.len();
-        let rotations: Vec<f32> = poses.iter().flat_map(|p| p.rotations.iter().flat_map(|r| r.to_array())).collect();
-        let translations: Vec<f32> = poses.iter().flat_map(|p| p.root_translation.to_array()).collect();
+        let j = frames.first().map_or(0, |p| p.local_translations.len() / 3);
+        let rotations: Vec<f32> = frames.iter().flat_map(|p| p.local_rotations.iter().copied()).collect();
+        // The root's local translation is its offset plus the root translation.
+        let translations: Vec<f32> = frames.iter().flat_map(|p| p.local_translations[..3].iter().copied()).collect();
         let slot_of: BTreeMap<u32, usize> = frames.iter().filter_map(|p| Some((p.frame, p.slot?))).collect();
         let mut columns = [Vec::new(), Vec::new(), Vec::new()];
         for (&frame, &slot) in &slot_of {
@@ -120,7 +122,7 @@ impl TrackedMotion {
             })
         });
         TrackedMotion {
-            rotations: Tensor::from_data(TensorData::new(rotations, [f, j, 3]), device),
+            rotations: Tensor::from_data(TensorData::new(rotations, [f, j, 3, 3]), device),
             translations: Tensor::from_data(TensorData::new(translations, [f, 3]), device),
             triples,
         }
@@ -139,34 +141,33 @@ pub fn prior_loss(rotations: Tensor<3>, shifts: Tensor<2>, config: &PoseRefineme
     rotation + shift
 }
 
+/// `x[t - 1] - 2 x[t] + x[t + 1]` over the triples, along the first axis.
+fn second_difference<const D: usize>(x: Tensor<D>, triples: &[Tensor<1, Int>; 3]) -> Tensor<D> {
+    x.clone().select(0, triples[0].clone()) - x.clone().select(0, triples[1].clone()) * 2.0
+        + x.select(0, triples[2].clone())
+}
+
 /// Smoothness of the corrected motion: the mean squared second difference over consecutive
-/// frames of the corrected local rotations (tracked + correction, to first order) and root
-/// translations, in the prior's scales. Tracker jitter is white from frame to frame while the
-/// motion is smooth, so the corrected motion's acceleration, not the corrections' own
-/// differences, is what a smoothness term should penalise. None without three consecutive
-/// training frames.
+/// frames of every joint's corrected local rotation matrix (`|dR|_F^2 = 2 |d theta|^2` for
+/// small steps, so that the scale is the prior's; matrices, not axis-angle vectors, so that a
+/// root turning past pi is smooth too) and of the root translation. Tracker jitter is white
+/// from frame to frame while the motion is smooth, so the corrected motion's acceleration,
+/// not the corrections' own differences, is what a smoothness term should penalise. None
+/// without three consecutive training frames.
 pub fn smoothness_loss(
     corrections: &PoseCorrections,
     tracked: &TrackedMotion,
     config: &PoseRefinementConfig,
 ) -> Option<Tensor<1>> {
     let triples = tracked.triples.as_ref()?;
-    let rotations = tracked.rotations.clone() + corrections.rotations.val();
+    let rotations = tracked.rotations.clone().matmul(axis_angle_to_matrix(corrections.rotations.val()));
     let translations = tracked.translations.clone() + corrections.translations.val() * ROOT_SHIFT_UNIT;
-    let second_difference_3 = |x: Tensor<3>| {
-        x.clone().select(0, triples[0].clone()) - x.clone().select(0, triples[1].clone()) * 2.0
-            + x.select(0, triples[2].clone())
-    };
-    let second_difference_2 = |x: Tensor<2>| {
-        x.clone().select(0, triples[0].clone()) - x.clone().select(0, triples[1].clone()) * 2.0
-            + x.select(0, triples[2].clone())
-    };
-    let (a, t) = (second_difference_3(rotations), second_difference_2(translations));
-    let [n, j, _] = a.dims();
+    let (a, t) = (second_difference(rotations, triples), second_difference(translations, triples));
+    let [n, j, _, _] = a.dims();
     let sigma_r = config.rotation_scale_degrees.to_radians() as f32;
     let sigma_t = config.translation_scale_meters as f32;
     Some(
-        (a.clone() * a).sum() / (sigma_r * sigma_r * (n * j) as f32)
+        (a.clone() * a).sum() / (2.0 * sigma_r * sigma_r * (n * j) as f32)
             + (t.clone() * t).sum() / (sigma_t * sigma_t * (n * j) as f32),
     )
 }

@@ -248,8 +248,6 @@ impl<'a> Trainer<'a> {
         let j = character.joints;
         let (width, height) = (cameras[0].1.width as usize, cameras[0].1.height as usize);
         let frames = crate::data::frame_poses(capture, &capture.subject.train);
-        let tracked_poses: Vec<&vinecs::Pose> =
-            capture.subject.train.iter().map(|&f| capture.pose(f).expect("the reader checks the split")).collect();
         Trainer {
             config,
             points: QueryPoints::new(&character.template.positions, &character.weights, j, encoding, &device),
@@ -266,7 +264,7 @@ impl<'a> Trainer<'a> {
             height,
             width,
             chain: KinematicChain::of_skeleton(&capture.skeleton, capture.canonical_pose(), &device),
-            tracked: TrackedMotion::new(&frames, &tracked_poses, &device),
+            tracked: TrackedMotion::new(&frames, &device),
             frames,
             device,
         }
