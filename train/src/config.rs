@@ -147,6 +147,9 @@ pub struct PoseRefinementConfig {
     pub fit: StageConfig,
     /// Training frames per iteration of the `poses` stage.
     pub fit_frames_per_iteration: usize,
+    /// Weight of the silhouette term in the `poses` stage, relative to `losses.silhouette`:
+    /// the initial weights are wrong, and poses fitted to them absorb their errors.
+    pub fit_silhouette: f32,
     /// Adam's step for the corrections at the start of the skinning stages (stage 1 and 4);
     /// it decays with each stage's schedule.
     pub learning_rate: f64,
@@ -166,6 +169,7 @@ impl Default for PoseRefinementConfig {
             enabled: false,
             fit: StageConfig { iterations: 800, learning_rate: 1e-2, decay: 0.1 },
             fit_frames_per_iteration: 8,
+            fit_silhouette: 1.0,
             learning_rate: 5e-4,
             prior: 0.05,
             smoothness: 10.0,
@@ -463,8 +467,11 @@ impl TrainConfig {
         if !(poses.fit.decay > 0.0 && poses.fit.decay <= 1.0) {
             return Err(format!("field `pose_refinement.fit.decay` must be in (0, 1], got {}", poses.fit.decay));
         }
-        for (field, value) in [("pose_refinement.prior", poses.prior), ("pose_refinement.smoothness", poses.smoothness)]
-        {
+        for (field, value) in [
+            ("pose_refinement.prior", poses.prior),
+            ("pose_refinement.smoothness", poses.smoothness),
+            ("pose_refinement.fit_silhouette", poses.fit_silhouette),
+        ] {
             if !(value >= 0.0 && value.is_finite()) {
                 return Err(format!("field `{field}` must be a non-negative number, got {value}"));
             }
@@ -517,6 +524,24 @@ mod tests {
         assert_eq!(partial.skinning.iterations, config.skinning.iterations);
         assert_ne!(config.skinning.iterations, StageConfig::default().iterations);
         assert_eq!(partial.albedo, config.albedo);
+    }
+
+    #[test]
+    fn pose_refinement_fields_are_checked() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.toml");
+        std::fs::write(&path, "[pose_refinement]\nenabled = true\nfit_frames_per_iteration = 0\n").unwrap();
+        let err = TrainConfig::read(&path).unwrap_err().to_string();
+        assert!(err.contains("pose_refinement.fit_frames_per_iteration"), "{err}");
+        std::fs::write(&path, "[pose_refinement]\nrotation_scale_degrees = -3.0\n").unwrap();
+        let err = TrainConfig::read(&path).unwrap_err().to_string();
+        assert!(err.contains("pose_refinement.rotation_scale_degrees"), "{err}");
+        std::fs::write(&path, "[pose_refinement]\nsmothness = 1.0\n").unwrap();
+        let err = TrainConfig::read(&path).unwrap_err().to_string();
+        assert!(err.contains("smothness"), "{err}");
+        std::fs::write(&path, "[pose_refinement.fit]\niterations = 10\n").unwrap();
+        let config = TrainConfig::read(&path).unwrap();
+        assert_eq!(config.pose_refinement.fit.learning_rate, PoseRefinementConfig::default().fit.learning_rate);
     }
 
     #[test]

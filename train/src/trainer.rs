@@ -91,11 +91,15 @@ impl Stage {
     pub fn active_terms(self, config: &TrainConfig, variant: Variant) -> Vec<LossTerm> {
         let mut terms = Vec::new();
         if self == Stage::Poses {
-            // The prior and smoothness alone would leave the corrections at zero.
-            if config.weight(LossTerm::Silhouette) == 0.0 {
+            let poses = &config.pose_refinement;
+            if config.weight(LossTerm::Silhouette) * poses.fit_silhouette > 0.0 {
+                terms.push(LossTerm::Silhouette);
+            }
+            // The prior alone would leave the corrections at zero.
+            if terms.is_empty() && poses.smoothness == 0.0 {
                 return terms;
             }
-            terms = vec![LossTerm::Silhouette, LossTerm::PosePrior, LossTerm::PoseSmoothness];
+            terms.extend([LossTerm::PosePrior, LossTerm::PoseSmoothness]);
             terms.retain(|&term| config.weight(term) > 0.0);
             return terms;
         }
@@ -411,15 +415,21 @@ impl<'a> Trainer<'a> {
         };
         let batch = PosedBatch { posed, skin_weights, poses };
         let variant = model.spec.variant;
+        let silhouette_weight = match stage {
+            Stage::Poses => weights.silhouette * config.pose_refinement.fit_silhouette,
+            _ => weights.silhouette,
+        };
         let silhouette =
-            (stage.trains_skinning() || stage == Stage::Poses) && self.scans.is_none() && weights.silhouette > 0.0;
+            (stage.trains_skinning() || stage == Stage::Poses) && self.scans.is_none() && silhouette_weight > 0.0;
         let rendering = stage.uses_rendering(variant, config.supervision) && weights.rendering > 0.0;
         // Scan supervision and the regularisers look at no image: project and rasterise only
         // for the terms that do.
         let viewed = if silhouette || rendering { Some(self.view(&batch, frames, views)?) } else { None };
 
         let mut objective = Objective::new(stage, device);
-        if let (Some((rotations, shifts)), true) = (corrections, stage.refines_poses() && silhouette) {
+        // The corrections learn from the images only (never from scans).
+        let images = self.scans.is_none();
+        if let (Some((rotations, shifts)), true) = (corrections, stage.refines_poses() && images) {
             let poses = &config.pose_refinement;
             if poses.prior > 0.0 {
                 objective.add(LossTerm::PosePrior, pose_refinement::prior_loss(rotations, shifts, poses), poses.prior);
@@ -434,7 +444,7 @@ impl<'a> Trainer<'a> {
         if stage == Stage::Poses {
             if let (true, Some(viewed)) = (silhouette, &viewed) {
                 let l = self.silhouette(viewed);
-                objective.add(LossTerm::Silhouette, l, weights.silhouette);
+                objective.add(LossTerm::Silhouette, l, silhouette_weight);
             }
             return Ok(objective.finish());
         }
