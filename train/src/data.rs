@@ -33,13 +33,17 @@ pub use vinecs_models::kinematics::affine_rows;
 /// The network inputs of a batch of frames: skinning transforms `[B, J, 3, 4]` and normalised
 /// poses `[B, 3J]`.
 pub fn pose_tensors(frames: &[&FramePose], joints: usize, device: &Device) -> (Tensor<4>, Tensor<2>) {
-    let b = frames.len();
     let transforms: Vec<f32> = frames.iter().flat_map(|f| f.transforms.iter().copied()).collect();
-    let normalized: Vec<f32> = frames.iter().flat_map(|f| f.normalized.iter().copied()).collect();
     (
-        Tensor::from_data(TensorData::new(transforms, [b, joints, 3, 4]), device),
-        Tensor::from_data(TensorData::new(normalized, [b, 3 * joints]), device),
+        Tensor::from_data(TensorData::new(transforms, [frames.len(), joints, 3, 4]), device),
+        normalized_poses(frames, joints, device),
     )
+}
+
+/// The normalised poses `[B, 3J]` of a batch of frames (SkinNet's pose input).
+pub fn normalized_poses(frames: &[&FramePose], joints: usize, device: &Device) -> Tensor<2> {
+    let normalized: Vec<f32> = frames.iter().flat_map(|f| f.normalized.iter().copied()).collect();
+    Tensor::from_data(TensorData::new(normalized, [frames.len(), 3 * joints]), device)
 }
 
 pub fn frame_pose(capture: &Capture, frame: u32, pose: &Pose) -> FramePose {

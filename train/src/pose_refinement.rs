@@ -181,19 +181,22 @@ pub fn mean_correction_degrees(corrections: &PoseCorrections) -> f32 {
     mean.to_degrees()
 }
 
-/// The training frames' poses with their corrections applied, by frame number.
+/// The training frames' poses of `capture` with their corrections applied (host copies by slot,
+/// [`PoseCorrections::to_host`]), by frame number; the canonical frame keeps its pose.
 pub fn refined_poses(
-    frames: &[FramePose],
-    tracked: &[&Pose],
-    corrections: &PoseCorrections,
-) -> anyhow::Result<BTreeMap<u32, Pose>> {
-    let (rotations, shifts) = corrections.to_host()?;
-    Ok(frames
+    capture: &vinecs_datasets::Capture,
+    rotations: &[Vec<Vec3>],
+    shifts: &[Vec3],
+) -> BTreeMap<u32, Pose> {
+    let train = &capture.subject.train;
+    train
         .iter()
-        .zip(tracked)
-        .map(|(frame, pose)| {
-            let refined = match frame.slot {
-                Some(slot) => Pose {
+        .enumerate()
+        .map(|(slot, &frame)| {
+            let pose = capture.pose(frame).expect("the reader checks the split");
+            let refined = match frame == capture.subject.canonical_frame {
+                true => pose.clone(),
+                false => Pose {
                     root_translation: pose.root_translation + shifts[slot],
                     rotations: pose
                         .rotations
@@ -202,24 +205,22 @@ pub fn refined_poses(
                         .map(|(&r, &c)| quat_to_axis_angle(axis_angle_to_quat(r) * axis_angle_to_quat(c)))
                         .collect(),
                 },
-                None => (*pose).clone(),
             };
-            (frame.frame, refined)
+            (frame, refined)
         })
-        .collect())
+        .collect()
 }
 
-/// Mean correction per joint, degrees, over the frames with a slot (the figure's bars).
-pub fn mean_correction_per_joint(corrections: &PoseCorrections) -> anyhow::Result<Vec<f32>> {
-    let (rotations, _) = corrections.to_host()?;
+/// Mean correction per joint, degrees, over every slot (the figure's bars), from host copies.
+pub fn mean_correction_per_joint(rotations: &[Vec<Vec3>]) -> Vec<f32> {
     let joints = rotations.first().map_or(0, |r| r.len());
     let mut sums = vec![0f32; joints];
-    for frame in &rotations {
+    for frame in rotations {
         for (sum, r) in sums.iter_mut().zip(frame) {
             *sum += r.length().to_degrees();
         }
     }
-    Ok(sums.into_iter().map(|s| s / rotations.len().max(1) as f32).collect())
+    sums.into_iter().map(|s| s / rotations.len().max(1) as f32).collect()
 }
 
 /// Writes the run's `refined_motion.json` (the training frames' refined poses, in the format
@@ -236,16 +237,10 @@ pub fn write_refined_motion(
         corrections.frames(),
         train.len()
     );
-    let frames = crate::data::frame_poses(capture, train);
-    let tracked: Vec<&Pose> = train.iter().map(|&f| capture.pose(f).expect("the reader checks the split")).collect();
-    let refined = refined_poses(&frames, &tracked, corrections)?;
-    vinecs_datasets::writer::write_motion(&run.refined_motion(), &refined)?;
+    let (rotations, shifts) = corrections.to_host()?;
+    vinecs_datasets::writer::write_motion(&run.refined_motion(), &refined_poses(capture, &rotations, &shifts))?;
     let names: Vec<&str> = capture.skeleton.joints.iter().map(|j| j.name.as_str()).collect();
-    crate::figures::plot_pose_corrections(
-        &names,
-        &mean_correction_per_joint(corrections)?,
-        &run.pose_corrections_png(),
-    )?;
+    crate::figures::plot_pose_corrections(&names, &mean_correction_per_joint(&rotations), &run.pose_corrections_png())?;
     tracing::info!(
         "refined poses in {} (mean correction {:.2} deg; per joint in {})",
         run.refined_motion().display(),

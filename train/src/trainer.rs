@@ -26,7 +26,7 @@ use vinecs_models::projection::CameraTensors;
 
 use crate::character::TrainingCharacter;
 use crate::config::{AlbedoFrames, LaplacianReference, StageConfig, Supervision, TrainConfig};
-use crate::data::{FramePose, ViewCache, pose_tensors};
+use crate::data::{FramePose, ViewCache, normalized_poses, pose_tensors};
 use crate::losses::{self, RigidSet, UniformLaplacian};
 use crate::model::{CharacterModel, Network, QueryPoints, Skinning, Variant};
 use crate::objective::{LossRecord, LossTerm, Objective};
@@ -532,7 +532,7 @@ impl<'a> Trainer<'a> {
             rotations.clone(),
             shifts,
         );
-        let (_, tracked) = pose_tensors(frames, j, device);
+        let tracked = normalized_poses(frames, j, device);
         (transforms, tracked + rotations.detach().reshape([b, 3 * j]))
     }
 
