@@ -11,7 +11,7 @@ use std::result::Result;
 use vinecs::distance_transform::SilhouetteDistances;
 
 use crate::capture::Capture;
-use crate::error::CaptureError;
+use crate::error::{CaptureError, temporary_path};
 use crate::masks::KeyOptions;
 use crate::source_key::{is_current, key_path, source_key, store_key};
 
@@ -24,12 +24,16 @@ pub fn write_distances(path: &Path, d: &SilhouetteDistances) -> Result<(), Captu
         .with_channel("outside")
         .with_channel("inside")
         .with_pixel_fn(|p: Vec2<usize>| (d.outside[p.y() * w + p.x()], d.inside[p.y() * w + p.x()]));
-    let tmp = path.with_extension("exr.tmp");
-    Image::from_channels((d.width, d.height), pixels)
+    let tmp = temporary_path(path);
+    let written = Image::from_channels((d.width, d.height), pixels)
         .write()
         .to_file(&tmp)
-        .map_err(|e| CaptureError::content(&tmp, format!("cannot write EXR: {e}")))?;
-    std::fs::rename(&tmp, path).map_err(|e| CaptureError::io(path, e))
+        .map_err(|e| CaptureError::content(&tmp, format!("cannot write EXR: {e}")))
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| CaptureError::io(path, e)));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
 }
 
 /// Largest image a distance file may hold (8192 x 8192 pixels): the decoder allocates what
@@ -85,12 +89,17 @@ impl Capture {
         let source =
             source_key(&[self.mask_source_path(camera, frame)], &format!("distance v1, {}", self.mask_recipe(key)))?;
         if is_current(&cache, &source) {
-            let d = read_distances(&cache)?;
-            let cam = &self.cameras[camera];
-            if (d.width, d.height) == (cam.width as usize, cam.height as usize) {
-                return Ok(d);
+            // A cache is a copy of what the mask gives: one that cannot be read is made again.
+            match read_distances(&cache) {
+                Ok(d) => {
+                    let cam = &self.cameras[camera];
+                    if (d.width, d.height) == (cam.width as usize, cam.height as usize) {
+                        return Ok(d);
+                    }
+                    tracing::warn!("{}: cached size differs from camera {}; recomputing", cache.display(), cam.name);
+                }
+                Err(e) => tracing::warn!("{e}; recomputing it from the mask"),
             }
-            tracing::warn!("{}: cached size differs from camera {}; recomputing", cache.display(), cam.name);
         }
         let d = self.mask(camera, frame, key)?.distances();
         // The old key goes first, so that it never vouches for a half-replaced file.

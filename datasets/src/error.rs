@@ -57,6 +57,17 @@ pub fn read_json<T: serde::de::DeserializeOwned>(file: &Path) -> Result<T, Captu
     Ok(value)
 }
 
+/// A temporary file beside `file` that no other writer uses: `<name>.<process>-<n>.tmp`.
+/// Two runs on one capture fill its caches at the same time; with a shared temporary name
+/// one would rename the other's half-written file into place.
+pub fn temporary_path(file: &Path) -> std::path::PathBuf {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let mut name = file.file_name().unwrap_or_default().to_os_string();
+    name.push(format!(".{}-{n}.tmp", std::process::id()));
+    file.with_file_name(name)
+}
+
 /// Writes pretty JSON atomically (temporary file, then rename), so readers never see half a file.
 pub fn write_json<T: serde::Serialize>(file: &Path, value: &T) -> Result<(), CaptureError> {
     let text = serde_json::to_string_pretty(value).expect("capture structs serialise");
@@ -67,7 +78,7 @@ pub fn write_atomically(file: &Path, bytes: &[u8]) -> Result<(), CaptureError> {
     if let Some(parent) = file.parent() {
         std::fs::create_dir_all(parent).map_err(|e| CaptureError::io(parent, e))?;
     }
-    let tmp = file.with_extension("tmp");
+    let tmp = temporary_path(file);
     std::fs::write(&tmp, bytes).map_err(|e| CaptureError::io(&tmp, e))?;
     std::fs::rename(&tmp, file).map_err(|e| CaptureError::io(file, e))
 }

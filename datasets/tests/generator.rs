@@ -113,6 +113,13 @@ fn distance_transforms_are_cached_and_reused() {
         assert_eq!(m, first.outside[k] == 0.0);
         assert_eq!(!m, first.inside[k] == 0.0);
     }
+
+    // A damaged cache (another run's half-written file, a full disk) is made again, not an error.
+    let bytes = std::fs::read(&cache).unwrap();
+    std::fs::write(&cache, &bytes[..bytes.len() / 2]).unwrap();
+    let third = capture.distances(2, frame, &KeyOptions::default()).unwrap();
+    assert_eq!(first.outside, third.outside);
+    assert_eq!(std::fs::read(&cache).unwrap(), bytes, "the damaged cache was not replaced");
 }
 
 /// The cache knows what it was made from: a mask replaced by other content with an older

@@ -155,6 +155,10 @@ pub struct PoseRefinementConfig {
     pub learning_rate: f64,
     /// Weight of the prior towards the tracked pose.
     pub prior: f32,
+    /// How much more the prior weighs the part of the corrections that the tracked pose
+    /// predicts (`crate::pose_refinement::PosePredictable`): a tracker's errors do not repeat
+    /// with the pose, while poses that explain the weights' errors do.
+    pub prior_pose_predictable: f32,
     /// Weight of the smoothness of the corrected motion over consecutive frames.
     pub smoothness: f32,
     /// The rotation error, degrees per joint, that costs one unit of the prior.
@@ -172,6 +176,7 @@ impl Default for PoseRefinementConfig {
             fit_silhouette: 1.0,
             learning_rate: 5e-4,
             prior: 0.05,
+            prior_pose_predictable: 10.0,
             smoothness: 10.0,
             rotation_scale_degrees: 3.0,
             translation_scale_meters: 0.01,
@@ -318,7 +323,12 @@ impl TrainConfig {
                 mode: TemplateRefinementMode::Off,
                 ..TemplateRefinementConfig::default()
             },
-            pose_refinement: PoseRefinementConfig { enabled: false, ..PoseRefinementConfig::default() },
+            // Runs refined before the pose-predictable prior existed keep the uniform one.
+            pose_refinement: PoseRefinementConfig {
+                enabled: false,
+                prior_pose_predictable: 0.0,
+                ..PoseRefinementConfig::default()
+            },
             ..TrainConfig::default()
         };
         TrainConfig::read_over(path, before_pose_fields)
@@ -469,6 +479,7 @@ impl TrainConfig {
         }
         for (field, value) in [
             ("pose_refinement.prior", poses.prior),
+            ("pose_refinement.prior_pose_predictable", poses.prior_pose_predictable),
             ("pose_refinement.smoothness", poses.smoothness),
             ("pose_refinement.fit_silhouette", poses.fit_silhouette),
         ] {
@@ -577,6 +588,25 @@ mod tests {
         let resumed = TrainConfig::read_resolved(&path).unwrap();
         assert_eq!((resumed.pose_conditioning, resumed.pose_noise), (PoseConditioning::Global, 0.0));
         assert_eq!(TrainConfig::read(&path).unwrap(), current, "a user's file that omits them gets the defaults");
+    }
+
+    #[test]
+    fn a_refined_run_from_before_the_pose_predictable_prior_resumes_with_the_uniform_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("config.toml");
+        let mut current = TrainConfig::default();
+        current.pose_refinement.enabled = true;
+        assert!(current.pose_refinement.prior_pose_predictable > 0.0);
+        let older: String = current
+            .to_toml()
+            .lines()
+            .filter(|line| !line.starts_with("prior_pose_predictable"))
+            .map(|line| format!("{line}\n"))
+            .collect();
+        std::fs::write(&path, older).unwrap();
+        let resumed = TrainConfig::read_resolved(&path).unwrap();
+        assert!(resumed.pose_refinement.enabled);
+        assert_eq!(resumed.pose_refinement.prior_pose_predictable, 0.0);
     }
 
     #[test]

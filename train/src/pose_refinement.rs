@@ -8,7 +8,10 @@
 //! The schedule keeps the weights from absorbing the pose errors: the `poses` stage first fits
 //! the corrections alone with the initial weights, on many frames per step, before SkinNet
 //! learns anything; then the skinning stages refine poses and weights together, the poses at
-//! a smaller rate. The canonical frame is never corrected: the template defines it.
+//! a smaller rate. Poses fitted to wrong weights still move towards what those weights
+//! explain, and those moves repeat with the pose while a tracker's errors do not, so the prior
+//! weighs the part of the corrections that the tracked pose predicts more ([`PosePredictable`]).
+//! The canonical frame is never corrected: the template defines it.
 
 use std::collections::BTreeMap;
 
@@ -141,6 +144,119 @@ pub fn prior_loss(rotations: Tensor<3>, shifts: Tensor<2>, config: &PoseRefineme
     rotation + shift
 }
 
+/// Frames on either side over which the tracked pose is averaged before it serves as a
+/// feature of [`PosePredictable`].
+pub const FEATURE_SMOOTHING_FRAMES: u32 = 4;
+
+/// What the tracked pose predicts of the corrections, for the prior's pose-dependent part.
+/// Per joint `j`, an orthonormal basis `Q_j` `[k, F]` (over slots) of the span of the
+/// training frames' features `1` and the normalised pose (SkinNet's input) of `j`, its parent
+/// and its children: `|Q_j c_j|^2` is the part of joint `j`'s corrections `c_j` `[F, 3]` that
+/// a linear function of that pose explains. A tracker's errors do not repeat with the pose,
+/// and so are nearly orthogonal to it (`k / F` of their energy); corrections that explain what
+/// the weights get wrong do repeat with it (on a generated capture with exact poses, 78% of the
+/// corrections fitted to bone heat's weights lay in this span). The features are the tracked
+/// pose averaged over the consecutive training frames within [`FEATURE_SMOOTHING_FRAMES`]: a
+/// frame's own tracked rotation holds its error, which the correction cancels, so unsmoothed it
+/// would call the correction of a joint that hardly moves predictable (measured: with 3
+/// degrees of noise, the refined poses kept 2.33 degrees of error instead of 1.43).
+#[derive(Clone, Debug)]
+pub struct PosePredictable {
+    /// `[J, K, F]`, rows beyond a joint's own `k` zero; a joint with too few frames to tell
+    /// noise from pose dependence (`F < 4 k`) has none.
+    basis: Tensor<3>,
+}
+
+impl PosePredictable {
+    /// `frames` in slot order (the canonical frame, without a slot, takes no part), `parents`
+    /// of the skeleton's joints. None without a joint that has enough frames.
+    pub fn new(frames: &[FramePose], parents: &[Option<usize>], device: &Device) -> Option<PosePredictable> {
+        let f = frames.len();
+        let j = parents.len();
+        let slotted: Vec<&FramePose> = frames.iter().filter(|p| p.slot.is_some()).collect();
+        let by_number: BTreeMap<u32, &FramePose> = frames.iter().map(|p| (p.frame, p)).collect();
+        let smoothed: Vec<Vec<f32>> = slotted
+            .iter()
+            .map(|p| {
+                let window = p.frame.saturating_sub(FEATURE_SMOOTHING_FRAMES)..=p.frame + FEATURE_SMOOTHING_FRAMES;
+                let near: Vec<&FramePose> = by_number.range(window).map(|(_, &q)| q).collect();
+                (0..p.normalized.len())
+                    .map(|k| near.iter().map(|q| q.normalized[k]).sum::<f32>() / near.len() as f32)
+                    .collect()
+            })
+            .collect();
+        let bases: Vec<Vec<Vec<f32>>> = (0..j)
+            .map(|joint| {
+                let mut neighbours = vec![joint];
+                neighbours.extend(parents[joint]);
+                neighbours.extend((0..j).filter(|&c| parents[c] == Some(joint)));
+                let mut columns = vec![vec![0f32; f]];
+                for p in &slotted {
+                    columns[0][p.slot.expect("filtered")] = 1.0;
+                }
+                for &n in &neighbours {
+                    for axis in 0..3 {
+                        let mut column = vec![0f32; f];
+                        for (p, features) in slotted.iter().zip(&smoothed) {
+                            column[p.slot.expect("filtered")] = features[3 * n + axis];
+                        }
+                        columns.push(column);
+                    }
+                }
+                if slotted.len() < 4 * columns.len() {
+                    return Vec::new();
+                }
+                orthonormal_basis(columns)
+            })
+            .collect();
+        let k = bases.iter().map(Vec::len).max().unwrap_or(0);
+        if k == 0 {
+            return None;
+        }
+        let mut data = vec![0f32; j * k * f];
+        for (joint, basis) in bases.iter().enumerate() {
+            for (row, q) in basis.iter().enumerate() {
+                data[(joint * k + row) * f..][..f].copy_from_slice(q);
+            }
+        }
+        Some(PosePredictable { basis: Tensor::from_data(TensorData::new(data, [j, k, f]), device) })
+    }
+}
+
+/// Modified Gram-Schmidt over `columns` (each `[F]`), in f64; a column (nearly) in the span
+/// of those before it adds nothing (a joint that never moves, features that repeat).
+fn orthonormal_basis(columns: Vec<Vec<f32>>) -> Vec<Vec<f32>> {
+    let mut basis: Vec<Vec<f64>> = Vec::new();
+    for column in columns {
+        let mut v: Vec<f64> = column.iter().map(|&x| x as f64).collect();
+        let norm0 = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        for q in &basis {
+            let d: f64 = q.iter().zip(&v).map(|(a, b)| a * b).sum();
+            v.iter_mut().zip(q).for_each(|(x, q)| *x -= d * q);
+        }
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm > 1e-6 * norm0.max(1e-12) && norm > 1e-9 {
+            basis.push(v.into_iter().map(|x| x / norm).collect());
+        }
+    }
+    basis.into_iter().map(|q| q.into_iter().map(|x| x as f32).collect()).collect()
+}
+
+/// The prior's pose-dependent part over every training frame's corrections: the mean over
+/// joints and frames of `|Q_j c_j|^2 / sigma_r^2` ([`PosePredictable`]), on the scale of
+/// [`prior_loss`].
+pub fn pose_predictable_loss(
+    corrections: &PoseCorrections,
+    predictable: &PosePredictable,
+    config: &PoseRefinementConfig,
+) -> Tensor<1> {
+    let rotations = corrections.rotations.val();
+    let [f, j, _] = rotations.dims();
+    let sigma_r = config.rotation_scale_degrees.to_radians() as f32;
+    let explained = predictable.basis.clone().matmul(rotations.swap_dims(0, 1));
+    (explained.clone() * explained).sum() / (sigma_r * sigma_r * (f * j) as f32)
+}
+
 /// `x[t - 1] - 2 x[t] + x[t + 1]` over the triples, along the first axis.
 fn second_difference<const D: usize>(x: Tensor<D>, triples: &[Tensor<1, Int>; 3]) -> Tensor<D> {
     x.clone().select(0, triples[0].clone()) - x.clone().select(0, triples[1].clone()) * 2.0
@@ -248,4 +364,81 @@ pub fn write_refined_motion(
         run.pose_corrections_png().display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A chain of three joints over 80 frames (the first the canonical, without a slot), each
+    /// frame's normalised pose a smooth function of time.
+    fn frames() -> Vec<FramePose> {
+        (0..80u32)
+            .map(|t| FramePose {
+                frame: t,
+                transforms: Vec::new(),
+                affines: Vec::new(),
+                normalized: (0..9).map(|k| (0.05 * t as f32 * (1.0 + k as f32 * 0.3) + k as f32).sin()).collect(),
+                slot: (t > 0).then_some(t as usize),
+                local_rotations: Vec::new(),
+                local_translations: Vec::new(),
+            })
+            .collect()
+    }
+
+    fn loss_of(rotations: Vec<f32>, predictable: &PosePredictable, device: &Device) -> f32 {
+        let corrections = PoseCorrections {
+            rotations: Param::from_tensor(Tensor::from_data(TensorData::new(rotations, [80, 3, 3]), device)),
+            translations: Param::from_tensor(Tensor::zeros([80, 3], device)),
+        };
+        let config = PoseRefinementConfig::default();
+        pose_predictable_loss(&corrections, predictable, &config).into_scalar::<f32>()
+    }
+
+    #[test]
+    fn corrections_that_repeat_with_the_pose_are_predictable_and_jitter_is_not() {
+        let device = vinecs_models::ComputeDevice::default_compiled().burn_device().unwrap();
+        let frames = frames();
+        let parents = [None, Some(0), Some(1)];
+        let predictable = PosePredictable::new(&frames, &parents, &device).expect("enough frames");
+        let sigma = PoseRefinementConfig::default().rotation_scale_degrees.to_radians() as f32;
+        let energy = |r: &[f32]| r.iter().map(|x| x * x).sum::<f32>() / (sigma * sigma * 80.0 * 3.0);
+        // Joint 1's correction a constant plus a linear function of its parent's pose.
+        let mut systematic = vec![0f32; 80 * 9];
+        for f in &frames[1..] {
+            let slot = f.slot.unwrap();
+            for axis in 0..3 {
+                systematic[slot * 9 + 3 + axis] = 0.01 + 0.02 * f.normalized[axis] - 0.01 * f.normalized[7];
+            }
+        }
+        let (explained, total) = (loss_of(systematic.clone(), &predictable, &device), energy(&systematic));
+        assert!((explained - total).abs() < 1e-3 * total, "{explained} of {total}");
+        // Jitter: a fixed pseudo-random sequence, on the slotted frames only.
+        let mut state = 12345u32;
+        let mut jitter = vec![0f32; 80 * 9];
+        for x in jitter.iter_mut().skip(9) {
+            state = state.wrapping_mul(1664525).wrapping_add(1013904223);
+            *x = 0.02 * ((state >> 8) as f32 / (1u32 << 24) as f32 - 0.5);
+        }
+        let (explained, total) = (loss_of(jitter.clone(), &predictable, &device), energy(&jitter));
+        // k / F of white noise: 7 to 10 features (joint, parent, child) of 79 frames.
+        assert!(explained < 0.3 * total && explained > 0.0, "{explained} of {total}");
+        // A tracker's jitter on joint 1, which stands still, and corrections that cancel it:
+        // the tracked rotation holds the error (unsmoothed, a feature equal to the correction),
+        // so only its average over neighbouring frames is a feature.
+        let mut noisy = frames.clone();
+        let mut cancel = vec![0f32; 80 * 9];
+        for (k, f) in noisy.iter_mut().enumerate().skip(1) {
+            for axis in 0..3 {
+                let e = jitter[k * 9 + axis];
+                f.normalized[3 + axis] = 0.1 + e;
+                cancel[k * 9 + 3 + axis] = -e;
+            }
+        }
+        let predictable_noisy = PosePredictable::new(&noisy, &parents, &device).expect("enough frames");
+        let (explained, total) = (loss_of(cancel.clone(), &predictable_noisy, &device), energy(&cancel));
+        assert!(explained < 0.3 * total, "{explained} of {total}");
+        // Too few frames for the features: nothing is called predictable.
+        assert!(PosePredictable::new(&frames[..12], &parents, &device).is_none());
+    }
 }

@@ -30,7 +30,7 @@ use crate::data::{FramePose, ViewCache, normalized_poses, pose_tensors};
 use crate::losses::{self, RigidSet, UniformLaplacian};
 use crate::model::{CharacterModel, Network, QueryPoints, Skinning, Variant};
 use crate::objective::{LossRecord, LossTerm, Objective};
-use crate::pose_refinement::{self, TrackedMotion, mean_correction_degrees};
+use crate::pose_refinement::{self, PosePredictable, TrackedMotion, mean_correction_degrees};
 use crate::sampling::{distinct, iteration_rng, pose_noise};
 use crate::update_stats::{ParameterSnapshot, UpdateStats, gradient_norm};
 
@@ -213,6 +213,31 @@ pub struct Trainer<'a> {
     pub chain: KinematicChain,
     /// The training frames' tracked motion, for the smoothness of the corrected motion.
     pub tracked: TrackedMotion,
+    /// What the tracked poses predict of the corrections, for the prior.
+    pub pose_predictable: Option<pose_refinement::PosePredictable>,
+}
+
+/// The prior's pose-predictable part, when pose refinement asks for it.
+fn pose_predictable(
+    config: &TrainConfig,
+    capture: &vinecs_datasets::Capture,
+    frames: &[FramePose],
+    device: &Device,
+) -> Option<PosePredictable> {
+    let poses = &config.pose_refinement;
+    if !poses.enabled || poses.prior_pose_predictable == 0.0 || poses.prior == 0.0 {
+        return None;
+    }
+    let parents: Vec<Option<usize>> = capture.skeleton.joints.iter().map(|joint| joint.parent).collect();
+    let predictable = PosePredictable::new(frames, &parents, device);
+    if predictable.is_none() {
+        tracing::warn!(
+            "pose_refinement.prior_pose_predictable: {} training frames are too few to tell a tracker's errors from \
+             pose-dependent ones at any joint (4 per feature); the prior weighs every correction alike",
+            frames.len()
+        );
+    }
+    predictable
 }
 
 /// Adam's epsilon: PyTorch's default, as in the paper. burn's default of 1e-5 is larger than
@@ -269,6 +294,7 @@ impl<'a> Trainer<'a> {
             width,
             chain: KinematicChain::of_skeleton(&capture.skeleton, capture.canonical_pose(), &device),
             tracked: TrackedMotion::new(&frames, &device),
+            pose_predictable: pose_predictable(config, capture, &frames, &device),
             frames,
             device,
         }
@@ -432,7 +458,14 @@ impl<'a> Trainer<'a> {
         if let (Some((rotations, shifts)), true) = (corrections, stage.refines_poses() && images) {
             let poses = &config.pose_refinement;
             if poses.prior > 0.0 {
-                objective.add(LossTerm::PosePrior, pose_refinement::prior_loss(rotations, shifts, poses), poses.prior);
+                let mut prior = pose_refinement::prior_loss(rotations, shifts, poses);
+                if let (Some(predictable), Some(c), true) =
+                    (&self.pose_predictable, &model.pose_corrections, poses.prior_pose_predictable > 0.0)
+                {
+                    let part = pose_refinement::pose_predictable_loss(c, predictable, poses);
+                    prior = prior + part * poses.prior_pose_predictable;
+                }
+                objective.add(LossTerm::PosePrior, prior, poses.prior);
             }
             let smoothness = model.pose_corrections.as_ref().and_then(|c| {
                 pose_refinement::smoothness_loss(c, &self.tracked, poses).filter(|_| poses.smoothness > 0.0)
