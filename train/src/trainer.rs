@@ -214,7 +214,7 @@ pub struct Trainer<'a> {
     /// The training frames' tracked motion, for the smoothness of the corrected motion.
     pub tracked: TrackedMotion,
     /// What the tracked poses predict of the corrections, for the prior.
-    pub pose_predictable: Option<pose_refinement::PosePredictable>,
+    pub pose_predictable: Option<PosePredictable>,
 }
 
 /// The prior's pose-predictable part, when pose refinement asks for it.
@@ -459,9 +459,7 @@ impl<'a> Trainer<'a> {
             let poses = &config.pose_refinement;
             if poses.prior > 0.0 {
                 let mut prior = pose_refinement::prior_loss(rotations, shifts, poses);
-                if let (Some(predictable), Some(c), true) =
-                    (&self.pose_predictable, &model.pose_corrections, poses.prior_pose_predictable > 0.0)
-                {
+                if let (Some(predictable), Some(c)) = (&self.pose_predictable, &model.pose_corrections) {
                     let part = pose_refinement::pose_predictable_loss(c, predictable, poses);
                     prior = prior + part * poses.prior_pose_predictable;
                 }
