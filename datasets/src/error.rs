@@ -79,6 +79,11 @@ pub fn write_atomically(file: &Path, bytes: &[u8]) -> Result<(), CaptureError> {
         std::fs::create_dir_all(parent).map_err(|e| CaptureError::io(parent, e))?;
     }
     let tmp = temporary_path(file);
-    std::fs::write(&tmp, bytes).map_err(|e| CaptureError::io(&tmp, e))?;
-    std::fs::rename(&tmp, file).map_err(|e| CaptureError::io(file, e))
+    let written = std::fs::write(&tmp, bytes)
+        .map_err(|e| CaptureError::io(&tmp, e))
+        .and_then(|()| std::fs::rename(&tmp, file).map_err(|e| CaptureError::io(file, e)));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
 }

@@ -185,23 +185,22 @@ impl PosePredictable {
                     .collect()
             })
             .collect();
+        // A column over slots: `value` of each slotted frame's features, zero elsewhere.
+        let column = |value: &dyn Fn(&[f32]) -> f32| -> Vec<f32> {
+            let mut column = vec![0f32; f];
+            for (p, features) in slotted.iter().zip(&smoothed) {
+                column[p.slot.expect("filtered")] = value(features);
+            }
+            column
+        };
         let bases: Vec<Vec<Vec<f32>>> = (0..j)
             .map(|joint| {
                 let mut neighbours = vec![joint];
                 neighbours.extend(parents[joint]);
                 neighbours.extend((0..j).filter(|&c| parents[c] == Some(joint)));
-                let mut columns = vec![vec![0f32; f]];
-                for p in &slotted {
-                    columns[0][p.slot.expect("filtered")] = 1.0;
-                }
+                let mut columns = vec![column(&|_| 1.0)];
                 for &n in &neighbours {
-                    for axis in 0..3 {
-                        let mut column = vec![0f32; f];
-                        for (p, features) in slotted.iter().zip(&smoothed) {
-                            column[p.slot.expect("filtered")] = features[3 * n + axis];
-                        }
-                        columns.push(column);
-                    }
+                    columns.extend((0..3).map(|axis| column(&|features| features[3 * n + axis])));
                 }
                 if slotted.len() < 4 * columns.len() {
                     return Vec::new();
