@@ -25,8 +25,11 @@ pub fn write_distances(path: &Path, d: &SilhouetteDistances) -> Result<(), Captu
         .with_channel("inside")
         .with_pixel_fn(|p: Vec2<usize>| (d.outside[p.y() * w + p.x()], d.inside[p.y() * w + p.x()]));
     let tmp = temporary_path(path);
+    // One thread: parallel compression writes the blocks in the order they finish, so the
+    // same distances would give files that differ from run to run.
     let written = Image::from_channels((d.width, d.height), pixels)
         .write()
+        .non_parallel()
         .to_file(&tmp)
         .map_err(|e| CaptureError::content(&tmp, format!("cannot write EXR: {e}")))
         .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| CaptureError::io(path, e)));

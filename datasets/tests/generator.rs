@@ -119,7 +119,8 @@ fn distance_transforms_are_cached_and_reused() {
     std::fs::write(&cache, &bytes[..bytes.len() / 2]).unwrap();
     let third = capture.distances(2, frame, &KeyOptions::default()).unwrap();
     assert_eq!(first.outside, third.outside);
-    assert_eq!(std::fs::read(&cache).unwrap(), bytes, "the damaged cache was not replaced");
+    let replaced = vinecs_datasets::distance_cache::read_distances(&cache).expect("the damaged cache was not replaced");
+    assert_eq!((replaced.outside, replaced.inside), (first.outside, first.inside));
 }
 
 /// The cache knows what it was made from: a mask replaced by other content with an older
