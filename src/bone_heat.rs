@@ -4,7 +4,9 @@
 //! Bones run from each joint to each of its children. Pinocchio gives leaf joints no bone, but
 //! real rigs hang whole body parts on leaf joints (CesiumMan's head, hands and feet: 55% of its
 //! vertices), so by default a leaf joint gets a bone that continues its parent bone's direction
-//! to 90% of the way to the surface (an Embree ray cast from the joint). Each vertex
+//! to 90% of the way to the surface (an Embree ray cast from the joint), unless it is a helper
+//! beside a real bone. Production rigs put several joints at one place (one-axis chains,
+//! scale and offset joints, `crate::skinning_joints`): those make no point-sized bones. Each vertex
 //! is heated by its nearest bone whose closest point it can see (the segment between them is
 //! not blocked by the mesh, tested with Embree), with `H_ii = c / d_i^2`. For every bone `b`
 //! the weights solve `(-Delta + H) w_b = H p_b` with the area-weighted cotangent Laplacian,
@@ -23,6 +25,7 @@ use crate::laplacian::{FactorError, SpdSolver, add_diagonal, cotangent_laplacian
 use crate::mesh::TriMesh;
 use crate::raycast::RayScene;
 use crate::skeleton::Skeleton;
+use crate::skinning_joints::same_place_tolerance;
 use crate::topology::connected_components;
 
 /// Pinocchio's heat constant `c` in `H_ii = c / d_i^2`.
@@ -76,31 +79,64 @@ impl Default for BoneHeatOptions {
 
 /// Bones of `skeleton` with joint positions `joints` (for example in the canonical pose):
 /// one per parent-child pair, owned by the parent, and with `leaf_bones` one per leaf joint.
+/// Joints at one place (within [`same_place_tolerance`]: one-axis chains, prismatic offsets)
+/// make no bone, since a point-sized bone ties with the real bone that starts there and
+/// splits its vertices between the chain's members; a helper leaf beside a real bone makes
+/// none ([`helper_leaves`]).
 pub fn bones(skeleton: &Skeleton, joints: &[Vec3], scene: &RayScene, options: &BoneHeatOptions) -> Vec<Bone> {
+    let tolerance = same_place_tolerance(skeleton);
+    let helper = helper_leaves(skeleton, joints, tolerance);
     let mut bones: Vec<Bone> = skeleton
         .joints
         .iter()
         .enumerate()
         .filter_map(|(child, j)| {
-            j.parent.map(|parent| Bone { joint: parent, start: joints[parent], end: joints[child] })
+            let parent = j.parent?;
+            ((joints[child] - joints[parent]).length() > tolerance && !helper[child]).then(|| Bone {
+                joint: parent,
+                start: joints[parent],
+                end: joints[child],
+            })
         })
         .collect();
     if options.leaf_bones {
         for (leaf, joint) in skeleton.joints.iter().enumerate() {
-            let Some(parent) = joint.parent else { continue };
-            if skeleton.children(leaf).next().is_some() {
+            if joint.parent.is_none() || helper[leaf] || skeleton.children(leaf).next().is_some() {
                 continue;
             }
-            let direction = (joints[leaf] - joints[parent]).normalize_or_zero();
+            // The bone continues the last bone above the leaf (a leaf at its parent's place
+            // continues the one above).
+            let mut above = joint.parent;
+            while let Some(a) = above.filter(|&a| (joints[leaf] - joints[a]).length() <= tolerance) {
+                above = skeleton.joints[a].parent;
+            }
+            let Some(above) = above else { continue };
+            let direction = (joints[leaf] - joints[above]).normalize_or_zero();
             if direction == Vec3::ZERO {
                 continue;
             }
             let hit = scene.closest_hits(&[(joints[leaf], direction)], 0.0, f32::INFINITY)[0];
-            let reach = hit.map_or((joints[leaf] - joints[parent]).length(), |h| LEAF_REACH * h.t);
+            let reach = hit.map_or((joints[leaf] - joints[above]).length(), |h| LEAF_REACH * h.t);
             bones.push(Bone { joint: leaf, start: joints[leaf], end: joints[leaf] + direction * reach });
         }
     }
     bones
+}
+
+/// Leaves beside a real bone (a sibling farther than `tolerance` from their parent): helpers
+/// such as twist or roll bones half way along a limb. They make no bone: one towards them runs
+/// along the real bone, and one continuing them would run down the limb and take the next
+/// part's vertices.
+fn helper_leaves(skeleton: &Skeleton, joints: &[Vec3], tolerance: f32) -> Vec<bool> {
+    (0..skeleton.len())
+        .map(|leaf| {
+            let Some(parent) = skeleton.joints[leaf].parent else { return false };
+            skeleton.children(leaf).next().is_none()
+                && skeleton
+                    .children(parent)
+                    .any(|sibling| sibling != leaf && (joints[sibling] - joints[parent]).length() > tolerance)
+        })
+        .collect()
 }
 
 fn closest_on_segment(p: Vec3, a: Vec3, b: Vec3) -> Vec3 {

@@ -16,6 +16,7 @@ pub mod mesh_io;
 pub mod rasterizer;
 pub mod raycast;
 pub mod skeleton;
+pub mod skinning_joints;
 pub mod surface_metrics;
 pub mod topology;
 pub mod visibility;

@@ -101,3 +101,56 @@ fn parts_that_see_no_bone_take_the_nearest_body_weights() {
         assert_eq!(row, &weights[nearest * j..][..j]);
     }
 }
+
+/// On a production rig (one-axis chains, scale, twist and end-effector joints at CesiumMan's
+/// joints) bone heat weights only skinning joints, and gives the body the plain rig's parts:
+/// no point-sized bone splits a chain, no helper leaf runs down a limb.
+#[test]
+fn bone_heat_on_a_production_rig_keeps_the_plain_rigs_parts() {
+    use vinecs::skinning_joints::skinning_joints;
+    use vinecs_datasets::generator::ProductionRig;
+
+    let character = cesium_man().unwrap();
+    let mesh = weld(&character.mesh).mesh;
+    let scene = RayScene::new(&mesh).unwrap();
+    let plain = &character.skeleton;
+    assert!(skinning_joints(plain).iter().all(|&s| s), "every joint of a plain rig is a skinning joint");
+    let rig = ProductionRig::new(plain);
+    let heat = |skeleton: &vinecs::Skeleton| {
+        let joints = skeleton.joint_positions(&Pose::rest(skeleton.len()));
+        bone_heat_weights(&mesh, &scene, skeleton, &joints, &BoneHeatOptions::default()).unwrap().0
+    };
+    let (expected, weights) = (heat(plain), heat(&rig.skeleton));
+    let (jp, j) = (plain.len(), rig.skeleton.len());
+    let skinning = skinning_joints(&rig.skeleton);
+    // Each production joint's plain joint: the one whose name it extends.
+    let owner: Vec<usize> = rig
+        .skeleton
+        .joints
+        .iter()
+        .map(|joint| {
+            let stem = ["Scale", "EE", "Twist", "_t", "_rz", "_rx", "_ry"]
+                .iter()
+                .find_map(|suffix| joint.name.strip_suffix(suffix))
+                .unwrap_or(&joint.name);
+            plain.find(stem).unwrap_or(0)
+        })
+        .collect();
+    let mut mapped = vec![0f32; mesh.vertex_count() * jp];
+    for (v, row) in weights.chunks(j).enumerate() {
+        for (k, &w) in row.iter().enumerate() {
+            assert!(w == 0.0 || skinning[k], "vertex {v} has weight {w} on {}", rig.skeleton.joints[k].name);
+            mapped[v * jp + owner[k]] += w;
+        }
+    }
+    let worst = mapped.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    let agree = argmax_joints(&mapped, jp).iter().zip(argmax_joints(&expected, jp)).filter(|(a, b)| **a == *b).count();
+    println!(
+        "production vs plain bone heat: argmax agreement {agree} of {}, worst difference {worst:.3}",
+        mesh.vertex_count()
+    );
+    // What differs is next to the leaves: an end effector's bone starts half a bone past the
+    // leaf and so reaches a little farther.
+    assert!(agree as f64 >= 0.99 * mesh.vertex_count() as f64, "{agree}");
+    assert!(worst < 0.2, "{worst}");
+}

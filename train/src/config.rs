@@ -262,6 +262,14 @@ pub struct TrainConfig {
     pub template_refinement: TemplateRefinementConfig,
     /// Per-frame corrections of the tracked poses.
     pub pose_refinement: PoseRefinementConfig,
+    /// A joint that turns less than this (degrees) against its parent over the training
+    /// frames shares its parent's learned correction (`crate::still_joints`): the images cannot
+    /// tell their weights apart, so they keep the initial weights' split. 0 turns it off.
+    pub still_joint_degrees: f32,
+    /// Learn weights on the skeleton's skinning joints only (`vinecs::skinning_joints`: not on
+    /// the inner members of one-axis chains), besides any joint the initial weights use. Off
+    /// by default: measured worse on a real Skeletool rig (README, production skeletons).
+    pub skinning_joints_only: bool,
 }
 
 impl Default for TrainConfig {
@@ -293,6 +301,8 @@ impl Default for TrainConfig {
             displacement_scale: 0.05,
             template_refinement: TemplateRefinementConfig::default(),
             pose_refinement: PoseRefinementConfig::default(),
+            still_joint_degrees: 10.0,
+            skinning_joints_only: false,
         }
     }
 }
@@ -329,6 +339,8 @@ impl TrainConfig {
                 prior_pose_predictable: 0.0,
                 ..PoseRefinementConfig::default()
             },
+            // Runs from before production skeletons were handled learned every joint apart.
+            still_joint_degrees: 0.0,
             ..TrainConfig::default()
         };
         TrainConfig::read_over(path, before_pose_fields)
@@ -487,6 +499,9 @@ impl TrainConfig {
                 return Err(format!("field `{field}` must be a non-negative number, got {value}"));
             }
         }
+        if !(self.still_joint_degrees >= 0.0 && self.still_joint_degrees <= 180.0) {
+            return Err(format!("field `still_joint_degrees` must be in [0, 180], got {}", self.still_joint_degrees));
+        }
         if !(self.pose_noise >= 0.0 && self.pose_noise <= std::f64::consts::PI) {
             return Err(format!("field `pose_noise` must be in [0, pi] radians, got {}", self.pose_noise));
         }
@@ -588,6 +603,23 @@ mod tests {
         let resumed = TrainConfig::read_resolved(&path).unwrap();
         assert_eq!((resumed.pose_conditioning, resumed.pose_noise), (PoseConditioning::Global, 0.0));
         assert_eq!(TrainConfig::read(&path).unwrap(), current, "a user's file that omits them gets the defaults");
+    }
+
+    #[test]
+    fn a_run_from_before_still_joints_resumes_learning_every_joint_apart() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("config.toml");
+        let older: String = TrainConfig::default()
+            .to_toml()
+            .lines()
+            .filter(|line| !line.starts_with("still_joint_degrees"))
+            .map(|line| format!("{line}\n"))
+            .collect();
+        std::fs::write(&path, older).unwrap();
+        let resumed = TrainConfig::read_resolved(&path).unwrap();
+        assert_eq!(resumed.still_joint_degrees, 0.0);
+        let fresh = TrainConfig::read(&path).unwrap();
+        assert_eq!(fresh.still_joint_degrees, 10.0);
     }
 
     #[test]

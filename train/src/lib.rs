@@ -18,6 +18,7 @@ pub mod run;
 pub mod run_dir;
 pub mod sampling;
 pub mod scans;
+pub mod still_joints;
 pub mod template_refinement;
 pub mod trainer;
 pub mod update_stats;

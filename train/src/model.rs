@@ -88,6 +88,8 @@ impl ModelSpec {
                 hidden: config.skin_net.hidden,
                 depth: config.skin_net.depth,
                 pose_conditioning: config.pose_conditioning,
+                joint_groups: Vec::new(),
+                support: Vec::new(),
             },
             displacement_net: DisplacementNetConfig {
                 encoding: encoding(config.skin_net.frequencies),
@@ -180,6 +182,20 @@ impl QueryPoints {
     }
 }
 
+/// The joints the learned skinning may use: the skeleton's skinning joints
+/// (`vinecs::skinning_joints`) and every joint the initial weights `[N, J]` use (weights a
+/// user gave on an inner joint of a chain stay reachable).
+pub fn skinning_support(skeleton: &vinecs::Skeleton, initial: &[f32]) -> Vec<bool> {
+    let j = skeleton.len();
+    let mut support = vinecs::skinning_joints::skinning_joints(skeleton);
+    for row in initial.chunks(j) {
+        for (s, &w) in support.iter_mut().zip(row) {
+            *s |= w > 0.0;
+        }
+    }
+    support
+}
+
 pub struct CharacterModel {
     pub spec: ModelSpec,
     pub skinning: Skinning,
@@ -205,7 +221,11 @@ const SHADOW_FILE: &str = "shadow_net.bpk";
 impl CharacterModel {
     pub fn new(spec: ModelSpec, initial_weights: &QueryPoints, device: &Device) -> CharacterModel {
         let skinning = match spec.variant {
-            Variant::Static => Skinning::Static(StaticWeights::new(initial_weights.initial.clone())),
+            Variant::Static => {
+                let weights = StaticWeights::new(initial_weights.initial.clone());
+                let support = &spec.skin_net.support;
+                Skinning::Static(if support.is_empty() { weights } else { weights.restricted_to(support) })
+            }
             Variant::Displacement => Skinning::Displacement(spec.displacement_net.init(device)),
             _ => Skinning::Net(spec.skin_net.init(device)),
         };

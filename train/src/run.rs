@@ -16,11 +16,14 @@ use crate::character::{TrainingCharacter, adopt_character_frame, check_character
 use crate::checkpoint::{self, CheckpointState};
 use crate::config::{Supervision, TrainConfig};
 use crate::data::ViewCache;
-use crate::model::{CharacterModel, ModelSpec, POSE_CORRECTIONS_FILE, TEMPLATE_OFFSETS_FILE, Variant};
+use crate::model::{
+    CharacterModel, ModelSpec, POSE_CORRECTIONS_FILE, TEMPLATE_OFFSETS_FILE, Variant, skinning_support,
+};
 use crate::objective::LossRecord;
 use crate::prepare::{PrepareOptions, prepare, settle_canonical_frame};
 use crate::run_dir::{RunDir, RunInfo, StageSummary, TrainSummary, capture_fingerprint, check_same_capture};
 use crate::scans::Scans;
+use crate::still_joints::joint_groups;
 use crate::template_refinement::{self, RefinementReport};
 use crate::trainer::{STAGES, Stage, Trainer, new_optimizer};
 
@@ -127,6 +130,42 @@ fn discard_unresumable(run: &RunDir, existed: bool) {
     }
 }
 
+/// Logs the joints outside the learned skinning's support.
+fn log_excluded(skeleton: &vinecs::Skeleton, support: &[bool]) {
+    let excluded: Vec<&str> =
+        skeleton.joints.iter().zip(support).filter(|(_, s)| !**s).map(|(joint, _)| joint.name.as_str()).collect();
+    if !excluded.is_empty() {
+        tracing::info!(
+            "skinning over {} of {} joints: the other {} lie inside one-axis chains or at their parent's place ({}{})",
+            skeleton.len() - excluded.len(),
+            skeleton.len(),
+            excluded.len(),
+            excluded.iter().take(6).copied().collect::<Vec<_>>().join(", "),
+            if excluded.len() > 6 { ", ..." } else { "" }
+        );
+    }
+}
+
+/// [`joint_groups`] of the training frames' poses, logged when any joint is still.
+fn still_joint_groups(config: &TrainConfig, capture: &Capture) -> Vec<usize> {
+    // The reader guarantees a pose for every frame of the splits.
+    let Some(canonical) = capture.pose(capture.subject.canonical_frame) else {
+        return (0..capture.skeleton.len()).collect();
+    };
+    let poses: Vec<vinecs::Pose> = capture.subject.train.iter().filter_map(|&f| capture.pose(f).cloned()).collect();
+    let groups = joint_groups(&capture.skeleton, canonical, &poses, config.still_joint_degrees);
+    let count = groups.iter().max().map_or(0, |g| g + 1);
+    if count < groups.len() {
+        tracing::info!(
+            "{} joints turn less than {} degrees against their parents over the training frames: they keep their \
+             parents' share of the initial weights ({count} joint groups learn)",
+            groups.len() - count,
+            config.still_joint_degrees
+        );
+    }
+    groups
+}
+
 /// The stages of a run whose folder is written, from its last checkpoint when resumed.
 fn train_run(
     options: &TrainOptions,
@@ -143,7 +182,14 @@ fn train_run(
 
     let device = options.device.burn_device()?.autodiff();
     device.seed(config.seed);
-    let spec = ModelSpec::new(&config, options.variant, &character.template, j);
+    let mut spec = ModelSpec::new(&config, options.variant, &character.template, j);
+    if config.skinning_joints_only {
+        spec.skin_net.support = skinning_support(&capture.skeleton, &character.weights);
+        log_excluded(&capture.skeleton, &spec.skin_net.support);
+    }
+    if config.still_joint_degrees > 0.0 {
+        spec.skin_net.joint_groups = still_joint_groups(&config, capture);
+    }
     write_json(&run.model(), &spec)?;
     let trainer = |character| {
         Trainer::new(&config, device.clone(), character, capture, cameras.clone(), views, &spec.skin_net.encoding)

@@ -12,8 +12,8 @@ use clap::Parser;
 use glam::Vec3;
 use vinecs_datasets::frame_range::FrameCount;
 use vinecs_datasets::generator::{
-    Deformation, FramePlan, GeneratorOptions, GroundTruthFrames, MotionSource, UP, generate, generate_with_up,
-    render_capture,
+    Deformation, FramePlan, GeneratorOptions, GroundTruthFrames, MotionSource, RigStyle, UP, generate,
+    generate_with_up, render_capture,
 };
 use vinecs_datasets::skeletool::{BoneRule, CharacterFile, SkeletoolCharacter, SkeletoolMotion, SkeletoolSkeleton};
 use vinecs_datasets::{Capture, Character, default_capture};
@@ -81,6 +81,11 @@ struct Args {
     /// Which frames get a ground-truth surface in gt/ (train frames serve `train --supervision scans`).
     #[arg(long, value_enum, default_value_t = GroundTruthFrames::Test)]
     gt_frames: GroundTruthFrames,
+    /// The skeleton the capture carries: the character's own, or `production`: the same
+    /// surface motion on one-axis joint chains with scale, twist and end-effector joints, as
+    /// real rigs have (glTF characters; a Skeletool rig already looks like that).
+    #[arg(long, value_enum, default_value_t = RigStyle::Plain)]
+    rig: RigStyle,
 }
 
 fn main() -> ExitCode {
@@ -128,11 +133,17 @@ fn run(args: &Args) -> anyhow::Result<()> {
         fps: args.fps,
         deform: args.deform,
         gt_frames: args.gt_frames,
+        rig: args.rig,
         ..GeneratorOptions::default()
     };
     let skeletool = args.character.as_deref().filter(|p| p.extension().is_some_and(|e| e == "character"));
     let character = match skeletool {
         Some(path) => {
+            if args.rig != RigStyle::Plain {
+                anyhow::bail!(
+                    "--rig production rebuilds a glTF character's skeleton; a Skeletool character keeps its own"
+                );
+            }
             let motion = match &args.motion {
                 Some(MotionArg::File(file)) => {
                     let skeleton = SkeletoolSkeleton::read(&CharacterFile::read(path)?.resolved(path).skeleton)?;

@@ -2,6 +2,7 @@
 //! cameras and writes a complete capture (docs/DATASET.md), ground truth included.
 
 pub mod motion;
+pub mod production_rig;
 pub mod render;
 pub mod rig;
 
@@ -22,6 +23,7 @@ use crate::format::frame_file_name;
 use crate::gltf_character::Character;
 use crate::weights_file::write_weights;
 use crate::writer::write_metadata;
+pub use production_rig::{ProductionRig, RigStyle};
 use render::{Appearance, Lighting, PARSING_LABELS, render_view};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
@@ -66,6 +68,9 @@ pub struct GeneratorOptions {
     pub background: [u8; 3],
     pub deform: Deformation,
     pub gt_frames: GroundTruthFrames,
+    /// The skeleton the capture carries (the surface motion is the same).
+    #[serde(default)]
+    pub rig: RigStyle,
 }
 
 impl Default for GeneratorOptions {
@@ -82,6 +87,7 @@ impl Default for GeneratorOptions {
             background: [255, 0, 255],
             deform: Deformation::Lbs,
             gt_frames: GroundTruthFrames::Test,
+            rig: RigStyle::Plain,
         }
     }
 }
@@ -186,7 +192,17 @@ pub fn generate_with_up(
             (train, test)
         }
     };
-    let poses: Vec<Pose> = train.into_iter().chain(test).collect();
+    let mut poses: Vec<Pose> = train.into_iter().chain(test).collect();
+    let rigged;
+    let character = match options.rig {
+        RigStyle::Plain => character,
+        RigStyle::Production => {
+            let rig = ProductionRig::new(skeleton);
+            poses = poses.iter().map(|p| rig.pose(skeleton, p)).collect();
+            rigged = rig.character(character);
+            &rigged
+        }
+    };
     let plan = FramePlan {
         train: (0..options.train_frames as u32).collect(),
         test: (options.train_frames as u32..poses.len() as u32).collect(),

@@ -14,12 +14,12 @@
 //! a point's weights depend on the joints that move it and not on spurious correlations with
 //! the rest of the body in a few hundred training poses (SCANimate's localised pose encoding).
 
-use burn::module::Module;
+use burn::module::{Module, Param};
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation::{relu, softmax};
 
 use super::export::softmax_last_axis;
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 use super::PositionalEncoding;
@@ -27,6 +27,17 @@ use super::mlp::Mlp;
 
 /// `eps` of the prior logits `log(W_0 + eps)`.
 pub const PRIOR_EPSILON: f32 = 1e-6;
+
+/// Logit offset of a joint outside a skeleton's skinning joints
+/// (`vinecs::skinning_joints`): with the prior's `log(eps)` its weight `exp(-113.8)` underflows
+/// to exactly zero in f32, so its gradient is zero too. Not larger: the exported softmax
+/// ([`softmax_last_axis`]) stays exact while a row's largest logit is within 1400 of its mean.
+pub const UNSUPPORTED_LOGIT: f32 = -100.0;
+
+/// [`UNSUPPORTED_LOGIT`] for joints outside `support`, zero for the others.
+pub fn support_offsets(support: &[bool]) -> Vec<f32> {
+    support.iter().map(|&s| if s { 0.0 } else { UNSUPPORTED_LOGIT }).collect()
+}
 
 /// What part of the normalised pose reaches a point's hidden features.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
@@ -50,6 +61,14 @@ pub struct SkinNetConfig {
     pub depth: usize,
     #[serde(default)]
     pub pose_conditioning: PoseConditioning,
+    /// Joints whose learned correction is one (the group index of every joint, `[J]`), so that
+    /// their weights keep the initial weights' ratios; empty: one correction per joint. Runs
+    /// saved before the choice existed have none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub joint_groups: Vec<usize>,
+    /// The joints that may get weight (`[J]`; `vinecs::skinning_joints`); empty: all.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub support: Vec<bool>,
 }
 
 #[derive(Module, Debug)]
@@ -59,17 +78,56 @@ pub struct SkinNet {
     point_in: Linear,
     pose_in: Linear,
     body: Mlp,
+    /// `[G, J]`, one-hot rows: spreads the `G` group corrections over their joints (fixed).
+    groups: Option<Param<Tensor<2>>>,
+    /// `[J]` logit offsets, [`UNSUPPORTED_LOGIT`] outside the support (fixed).
+    support: Option<Param<Tensor<1>>>,
     #[module(skip)]
     pose_conditioning: PoseConditioning,
 }
 
+/// Corrections `[N, G]` -> `[N, J]`: through the group spread, plus the support offsets. The
+/// point axis is never reshaped (it stays dynamic in the one-pose graph).
+fn joint_corrections(
+    groups: &Option<Param<Tensor<2>>>,
+    support: &Option<Param<Tensor<1>>>,
+    correction: Tensor<2>,
+) -> Tensor<2> {
+    let correction = match groups {
+        Some(groups) => correction.matmul(groups.val()),
+        None => correction,
+    };
+    match support {
+        Some(offsets) => {
+            let j = offsets.val().dims()[0];
+            correction + offsets.val().reshape([1, j])
+        }
+        None => correction,
+    }
+}
+
 impl SkinNetConfig {
     pub fn init(&self, device: &Device) -> SkinNet {
+        let groups = (!self.joint_groups.is_empty()).then(|| {
+            let g = self.joint_groups.iter().max().map_or(0, |m| m + 1);
+            let mut spread = vec![0f32; g * self.joints];
+            for (joint, &group) in self.joint_groups.iter().enumerate() {
+                spread[group * self.joints + joint] = 1.0;
+            }
+            Param::from_tensor(Tensor::from_data(TensorData::new(spread, [g, self.joints]), device))
+                .set_require_grad(false)
+        });
+        let outputs = groups.as_ref().map_or(self.joints, |g| g.val().dims()[0]);
         SkinNet {
             point_in: LinearConfig::new(self.encoding.dims(), self.hidden).init(device),
             pose_in: LinearConfig::new(self.pose_dims, self.hidden).with_bias(false).init(device),
-            body: Mlp::new(self.hidden, self.hidden, self.depth.saturating_sub(1), self.joints, device)
+            body: Mlp::new(self.hidden, self.hidden, self.depth.saturating_sub(1), outputs, device)
                 .with_constant_output(0.0),
+            groups,
+            support: (!self.support.is_empty()).then(|| {
+                let offsets = Tensor::from_data(TensorData::new(support_offsets(&self.support), [self.joints]), device);
+                Param::from_tensor(offsets).set_require_grad(false)
+            }),
             pose_conditioning: self.pose_conditioning,
         }
     }
@@ -97,7 +155,9 @@ impl SkinNet {
         };
         let x = relu(hidden_points.reshape([1, n, h]) + hidden_poses);
         let correction = self.body.forward(x);
-        softmax(correction + prior.reshape([1, n, j]), 2)
+        let g = correction.dims()[2];
+        let correction = joint_corrections(&self.groups, &self.support, correction.reshape([b * n, g]));
+        softmax(correction.reshape([b, n, j]) + prior.reshape([1, n, j]), 2)
     }
 
     /// Weights `[N, J]` for one normalised pose `[1, 3J]`: [`SkinNet::forward`] with `B = 1`,
@@ -125,6 +185,8 @@ impl SkinNet {
         SkinNetPoseHalf {
             pose_in: self.pose_in.clone(),
             body: self.body.clone(),
+            groups: self.groups.clone(),
+            support: self.support.clone(),
             pose_conditioning: self.pose_conditioning,
         }
     }
@@ -135,6 +197,8 @@ impl SkinNet {
 pub struct SkinNetPoseHalf {
     pose_in: Linear,
     body: Mlp,
+    groups: Option<Param<Tensor<2>>>,
+    support: Option<Param<Tensor<1>>>,
     #[module(skip)]
     pose_conditioning: PoseConditioning,
 }
@@ -151,7 +215,8 @@ impl SkinNetPoseHalf {
             }
         };
         let x = relu(features + hidden_pose);
-        softmax_last_axis(self.body.forward(x) + prior)
+        let correction = joint_corrections(&self.groups, &self.support, self.body.forward(x));
+        softmax_last_axis(correction + prior)
     }
 }
 
@@ -185,10 +250,27 @@ mod tests {
 
     /// A SkinNet whose last layer is random, so that its correction depends on its inputs.
     fn random_net(pose_conditioning: PoseConditioning, device: &Device) -> SkinNet {
+        random_net_with_groups(pose_conditioning, Vec::new(), device)
+    }
+
+    fn random_net_with_groups(
+        pose_conditioning: PoseConditioning,
+        joint_groups: Vec<usize>,
+        device: &Device,
+    ) -> SkinNet {
+        let support = if joint_groups.is_empty() { Vec::new() } else { vec![true, true, true, false] };
         device.seed(5);
         let encoding = PositionalEncoding::for_bounds([0.0; 3], [1.0; 3], 2);
-        let config =
-            SkinNetConfig { encoding, joints: JOINTS, pose_dims: 3 * JOINTS, hidden: 16, depth: 3, pose_conditioning };
+        let config = SkinNetConfig {
+            encoding,
+            joints: JOINTS,
+            pose_dims: 3 * JOINTS,
+            hidden: 16,
+            depth: 3,
+            pose_conditioning,
+            joint_groups,
+            support,
+        };
         let mut net = config.init(device);
         let last = net.body.layers.last_mut().unwrap();
         let shape = last.weight.val().dims();
@@ -221,8 +303,11 @@ mod tests {
     fn the_batched_and_the_exported_forward_agree_for_both_conditionings() {
         let device = ComputeDevice::default_compiled().burn_device().unwrap();
         let (encoded, prior) = inputs(&device);
-        for conditioning in [PoseConditioning::Global, PoseConditioning::Local] {
-            let net = random_net(conditioning, &device);
+        let grouped = |c| random_net_with_groups(c, vec![0, 1, 1, 2], &device);
+        let nets = [PoseConditioning::Global, PoseConditioning::Local]
+            .into_iter()
+            .flat_map(|c| [(c, random_net(c, &device)), (c, grouped(c))]);
+        for (conditioning, net) in nets {
             let poses = [pose_with(1, [0.4, -0.2, 0.3], &device), pose_with(3, [-0.7, 0.5, 0.1], &device)];
             let batched = net.forward(encoded.clone(), Tensor::cat(poses.to_vec(), 0), prior.clone());
             let [b, n, j] = batched.dims();
@@ -232,6 +317,24 @@ mod tests {
                 let gap = one.iter().zip(&from_batch).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
                 assert!(gap < 1e-5, "{conditioning:?}, pose {k} of {b}: the two forwards differ by {gap}");
             }
+        }
+    }
+
+    /// Joints 1 and 2 share one correction: points split evenly between them stay split evenly
+    /// in every pose, and joint 3, outside the support, gets no weight.
+    #[test]
+    fn grouped_joints_keep_their_initial_ratio() {
+        let device = ComputeDevice::default_compiled().burn_device().unwrap();
+        let (encoded, prior) = inputs(&device);
+        let net = random_net_with_groups(PoseConditioning::Local, vec![0, 1, 1, 2], &device);
+        let ungrouped = random_net(PoseConditioning::Local, &device);
+        for pose in [pose_with(1, [0.4, -0.2, 0.3], &device), pose_with(0, [-0.7, 0.5, 0.1], &device)] {
+            let w = values(net.forward_one_pose(encoded.clone(), pose.clone(), prior.clone()));
+            for row in w.chunks(JOINTS).skip(4) {
+                assert!((row[1] - row[2]).abs() < 1e-6 && row[3] == 0.0, "{row:?}");
+            }
+            let free = values(ungrouped.forward_one_pose(encoded.clone(), pose, prior.clone()));
+            assert!(free.chunks(JOINTS).skip(4).any(|row| (row[1] - row[2]).abs() > 1e-3), "the check cannot fail");
         }
     }
 
