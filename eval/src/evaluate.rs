@@ -68,6 +68,7 @@ impl LoadedRun {
             joint_names
         );
         let spec: ModelSpec = read_json(&run.model())?;
+        spec.skin_net.check().map_err(|e| anyhow::anyhow!("{}: {e}", run.model().display()))?;
         anyhow::ensure!(
             spec.joints == capture.skeleton.len() && spec.vertices == character.template.vertex_count(),
             "{}: networks for {} joints and {} vertices, but the skeleton has {} joints and the template {} vertices",

@@ -107,6 +107,32 @@ fn joint_corrections(
 }
 
 impl SkinNetConfig {
+    /// What a `model.json` from elsewhere must satisfy before the network is built (sizes that
+    /// would otherwise allocate from the file or panic): one group per joint, fewer groups
+    /// than joints, one support flag per joint.
+    pub fn check(&self) -> Result<(), String> {
+        if !self.joint_groups.is_empty() {
+            if self.joint_groups.len() != self.joints {
+                return Err(format!(
+                    "field `skin_net.joint_groups`: expected one group per joint ({}), found {}",
+                    self.joints,
+                    self.joint_groups.len()
+                ));
+            }
+            if let Some(g) = self.joint_groups.iter().find(|&&g| g >= self.joints) {
+                return Err(format!("field `skin_net.joint_groups`: expected groups below {}, found {g}", self.joints));
+            }
+        }
+        if !self.support.is_empty() && self.support.len() != self.joints {
+            return Err(format!(
+                "field `skin_net.support`: expected one flag per joint ({}), found {}",
+                self.joints,
+                self.support.len()
+            ));
+        }
+        Ok(())
+    }
+
     pub fn init(&self, device: &Device) -> SkinNet {
         let groups = (!self.joint_groups.is_empty()).then(|| {
             let g = self.joint_groups.iter().max().map_or(0, |m| m + 1);
@@ -318,6 +344,26 @@ mod tests {
                 assert!(gap < 1e-5, "{conditioning:?}, pose {k} of {b}: the two forwards differ by {gap}");
             }
         }
+    }
+
+    #[test]
+    fn a_model_file_with_groups_or_support_of_another_size_is_refused() {
+        let encoding = PositionalEncoding::for_bounds([0.0; 3], [1.0; 3], 2);
+        let config = |joint_groups: Vec<usize>, support: Vec<bool>| SkinNetConfig {
+            encoding: encoding.clone(),
+            joints: JOINTS,
+            pose_dims: 3 * JOINTS,
+            hidden: 8,
+            depth: 2,
+            pose_conditioning: PoseConditioning::Local,
+            joint_groups,
+            support,
+        };
+        assert!(config(vec![0, 1, 1, 2], vec![true; 4]).check().is_ok());
+        let err = config(vec![0, 1], Vec::new()).check().unwrap_err();
+        assert!(err.contains("joint_groups") && err.contains("found 2"), "{err}");
+        assert!(config(vec![0, 1, 1, 1_000_000_000], Vec::new()).check().unwrap_err().contains("below 4"));
+        assert!(config(Vec::new(), vec![true]).check().unwrap_err().contains("skin_net.support"));
     }
 
     /// Joints 1 and 2 share one correction: points split evenly between them stay split evenly
