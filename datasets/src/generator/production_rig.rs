@@ -37,6 +37,7 @@ struct Chain {
     twist: Option<(usize, usize, Vec3)>,
 }
 
+/// The production-like rig of a plain skeleton (see the module documentation).
 #[derive(Clone, Debug)]
 pub struct ProductionRig {
     pub skeleton: Skeleton,
