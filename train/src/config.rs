@@ -586,6 +586,17 @@ mod tests {
         assert!(err.contains("skinning.iterations"), "{err}");
     }
 
+    /// Writes `config` to `path` without the lines of `fields`: a file from a build before them.
+    fn write_without(path: &Path, config: &TrainConfig, fields: &[&str]) {
+        let older: String = config
+            .to_toml()
+            .lines()
+            .filter(|line| !fields.iter().any(|field| line.starts_with(field)))
+            .map(|line| format!("{line}\n"))
+            .collect();
+        std::fs::write(path, older).unwrap();
+    }
+
     #[test]
     fn a_resolved_file_from_before_the_pose_fields_resumes_as_it_was_trained() {
         let dir = tempfile::tempdir().unwrap();
@@ -593,13 +604,7 @@ mod tests {
         let current = TrainConfig::default();
         std::fs::write(&path, current.to_toml()).unwrap();
         assert_eq!(TrainConfig::read_resolved(&path).unwrap(), current);
-        let older: String = current
-            .to_toml()
-            .lines()
-            .filter(|line| !line.starts_with("pose_conditioning") && !line.starts_with("pose_noise"))
-            .map(|line| format!("{line}\n"))
-            .collect();
-        std::fs::write(&path, older).unwrap();
+        write_without(&path, &current, &["pose_conditioning", "pose_noise"]);
         let resumed = TrainConfig::read_resolved(&path).unwrap();
         assert_eq!((resumed.pose_conditioning, resumed.pose_noise), (PoseConditioning::Global, 0.0));
         assert_eq!(TrainConfig::read(&path).unwrap(), current, "a user's file that omits them gets the defaults");
@@ -609,13 +614,7 @@ mod tests {
     fn a_run_from_before_still_joints_resumes_learning_every_joint_apart() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("config.toml");
-        let older: String = TrainConfig::default()
-            .to_toml()
-            .lines()
-            .filter(|line| !line.starts_with("still_joint_degrees"))
-            .map(|line| format!("{line}\n"))
-            .collect();
-        std::fs::write(&path, older).unwrap();
+        write_without(&path, &TrainConfig::default(), &["still_joint_degrees"]);
         let resumed = TrainConfig::read_resolved(&path).unwrap();
         assert_eq!(resumed.still_joint_degrees, 0.0);
         let fresh = TrainConfig::read(&path).unwrap();
@@ -629,13 +628,7 @@ mod tests {
         let mut current = TrainConfig::default();
         current.pose_refinement.enabled = true;
         assert!(current.pose_refinement.prior_pose_predictable > 0.0);
-        let older: String = current
-            .to_toml()
-            .lines()
-            .filter(|line| !line.starts_with("prior_pose_predictable"))
-            .map(|line| format!("{line}\n"))
-            .collect();
-        std::fs::write(&path, older).unwrap();
+        write_without(&path, &current, &["prior_pose_predictable"]);
         let resumed = TrainConfig::read_resolved(&path).unwrap();
         assert!(resumed.pose_refinement.enabled);
         assert_eq!(resumed.pose_refinement.prior_pose_predictable, 0.0);
