@@ -38,6 +38,10 @@ pub struct PerturbOptions {
     /// uniformly from `[-mask_noise_pixels, mask_noise_pixels]`.
     pub mask_noise_pixels: f64,
     pub seed: u64,
+    /// Also perturb the test frames' poses (not their masks), as when the test poses come
+    /// from the same tracker: `eval --fit-test-poses` then has something to fit.
+    #[serde(default)]
+    pub test_poses: bool,
 }
 
 /// `perturbation.json`: what [`perturb_capture`] did.
@@ -49,6 +53,9 @@ pub struct Perturbation {
     /// The frames whose poses and masks were perturbed (the train split less the canonical
     /// frame).
     pub frames: Vec<u32>,
+    /// The test frames whose poses were perturbed (with `test_poses`; their masks never are).
+    #[serde(default)]
+    pub test_frames: Vec<u32>,
     /// The true motion of every frame, relative to the capture root.
     pub true_motion: PathBuf,
     /// Per camera name, the erosion (< 0) or dilation radius in pixels of each frame of
@@ -142,6 +149,13 @@ pub fn perturb_capture(input: &Path, output: &Path, options: &PerturbOptions) ->
         let perturbed = perturb_pose(&capture.motion[&frame], sigma, options.root_noise_meters, &mut rng);
         motion.insert(frame, perturbed);
     }
+    // Drawn after the training frames', so that these stay as without `test_poses`.
+    let mut test_rng = ChaCha8Rng::seed_from_u64(options.seed.wrapping_add(1));
+    let test_frames: Vec<u32> = if options.test_poses { capture.subject.test.clone() } else { Vec::new() };
+    for &frame in &test_frames {
+        let perturbed = perturb_pose(&capture.motion[&frame], sigma, options.root_noise_meters, &mut test_rng);
+        motion.insert(frame, perturbed);
+    }
     std::fs::create_dir_all(output.join("truth")).map_err(|e| CaptureError::io(&output.join("truth"), e))?;
     write_motion(&output.join(TRUE_MOTION_FILE), &capture.motion)?;
     write_motion(&output.join("motion.json"), &motion)?;
@@ -170,6 +184,7 @@ pub fn perturb_capture(input: &Path, output: &Path, options: &PerturbOptions) ->
         source: input.to_path_buf(),
         options: *options,
         frames,
+        test_frames,
         true_motion: PathBuf::from(TRUE_MOTION_FILE),
         mask_radii,
     };
@@ -190,7 +205,7 @@ pub fn read_perturbation(capture: &Capture) -> Result<Option<(Perturbation, True
     }
     let record: Perturbation = read_json(&file)?;
     let truth = read_motion(&capture.root.join(&record.true_motion), &capture.skeleton)?;
-    for &frame in &record.frames {
+    for &frame in record.frames.iter().chain(&record.test_frames) {
         if !truth.contains_key(&frame) {
             return Err(CaptureError::field(&file, "frames", "frames of the true motion", frame));
         }
@@ -260,8 +275,13 @@ mod tests {
 
     #[test]
     fn implausible_noise_is_refused_with_its_flag() {
-        let options =
-            PerturbOptions { pose_noise_degrees: 90.0, root_noise_meters: 0.0, mask_noise_pixels: 0.0, seed: 1 };
+        let options = PerturbOptions {
+            pose_noise_degrees: 90.0,
+            root_noise_meters: 0.0,
+            mask_noise_pixels: 0.0,
+            seed: 1,
+            test_poses: false,
+        };
         assert!(options.validate().unwrap_err().contains("--pose-noise"));
         let options = PerturbOptions { pose_noise_degrees: 1.0, root_noise_meters: -1.0, ..options };
         assert!(options.validate().unwrap_err().contains("--root-noise"));

@@ -211,7 +211,13 @@ fn perturbed_captures_keep_the_truth_of_canonical_and_test_frames() {
     use vinecs_datasets::perturb::{PerturbOptions, perturb_capture, read_perturbation, rotation_error};
     let (dir, capture) = render(MotionSource::Random);
     let out = dir.path().join("noisy");
-    let options = PerturbOptions { pose_noise_degrees: 3.0, root_noise_meters: 0.01, mask_noise_pixels: 2.0, seed: 5 };
+    let options = PerturbOptions {
+        pose_noise_degrees: 3.0,
+        root_noise_meters: 0.01,
+        mask_noise_pixels: 2.0,
+        seed: 5,
+        test_poses: false,
+    };
     let record = perturb_capture(&capture.root, &out, &options).unwrap();
     let noisy = Capture::open(&out).unwrap();
     let (read, truth) = read_perturbation(&noisy).unwrap().expect("a perturbed capture says so");
@@ -254,4 +260,15 @@ fn perturbed_captures_keep_the_truth_of_canonical_and_test_frames() {
     assert_eq!(Capture::open(&capture.root).unwrap().motion, capture.motion);
     let error = perturb_capture(&out, &dir.path().join("twice"), &options).unwrap_err().to_string();
     assert!(error.contains("already perturbed"), "{error}");
+    // With `test_poses` the test frames' poses are perturbed too, the training frames' as before.
+    let with_test = dir.path().join("noisy-test");
+    let record = perturb_capture(&capture.root, &with_test, &PerturbOptions { test_poses: true, ..options }).unwrap();
+    let perturbed = Capture::open(&with_test).unwrap();
+    assert_eq!(record.test_frames, capture.subject.test);
+    for &frame in &capture.subject.test {
+        assert_ne!(perturbed.pose(frame), capture.pose(frame), "test frame {frame} is perturbed");
+    }
+    for &frame in capture.subject.train.iter() {
+        assert_eq!(perturbed.pose(frame), noisy.pose(frame), "training frame {frame} as without test poses");
+    }
 }

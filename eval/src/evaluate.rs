@@ -8,8 +8,8 @@ use burn::tensor::Device;
 use glam::Vec3;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
-use vinecs::TriMesh;
 use vinecs::closest_point::SurfaceQuery;
+use vinecs::{Pose, TriMesh};
 use vinecs_datasets::Capture;
 use vinecs_datasets::error::read_json;
 use vinecs_models::ComputeDevice;
@@ -209,19 +209,35 @@ impl ReferenceWeights {
     }
 }
 
+/// Test poses fitted to the images (`vinecs_train::test_pose_fitting`), per method: those
+/// fitted with the initial weights and those fitted with each run's skinning.
+pub struct FittedTestPoses {
+    pub initial: BTreeMap<u32, Pose>,
+    /// One map per run, in the order of the runs.
+    pub runs: Vec<BTreeMap<u32, Pose>>,
+}
+
+/// What the rows of the methods scored with fitted test poses are called after the method.
+pub const FITTED_SUFFIX: &str = ", fitted test poses";
+
 /// Evaluates `runs` (the first also gives the `initial` baseline) and the `reference`
-/// weights, if any (last row), on every test frame.
+/// weights, if any (last row), on every test frame, in the capture's test poses or, with
+/// `fitted`, each method in the poses fitted to its own skinning (rows named with
+/// [`FITTED_SUFFIX`]; no reference row and no pose dependence, which the default rows give).
 pub fn evaluate(
     capture: &Capture,
     runs: &[LoadedRun],
     reference: Option<&ReferenceWeights>,
+    fitted: Option<&FittedTestPoses>,
     progress: bool,
 ) -> anyhow::Result<Evaluation> {
     let frames = capture.subject.test.clone();
     anyhow::ensure!(!frames.is_empty(), "{}: the test split is empty", capture.root.join("subject.json").display());
-    let mut methods = vec![INITIAL.to_string()];
+    let suffix = if fitted.is_some() { FITTED_SUFFIX } else { "" };
+    let reference = reference.filter(|_| fitted.is_none());
+    let mut methods = vec![format!("{INITIAL}{suffix}")];
     for run in runs {
-        let mut name = run.name.clone();
+        let mut name = format!("{}{suffix}", run.name);
         if methods.contains(&name) {
             name = format!("{name} ({})", run.dir.display());
         }
@@ -230,6 +246,21 @@ pub fn evaluate(
     if let Some(reference) = reference {
         methods.push(reference.name.clone());
     }
+    if let Some(fitted) = fitted {
+        anyhow::ensure!(
+            fitted.runs.len() == runs.len(),
+            "fitted test poses for {} runs, not {}",
+            fitted.runs.len(),
+            runs.len()
+        );
+    }
+    // The pose each method is scored in at a test frame.
+    let pose_of = |method: usize, frame: u32, tracked: &FramePose| -> anyhow::Result<FramePose> {
+        let Some(fitted) = fitted else { return Ok(tracked.clone()) };
+        let poses = if method == 0 { &fitted.initial } else { &fitted.runs[method - 1] };
+        let pose = poses.get(&frame).ok_or_else(|| anyhow::anyhow!("test frame {frame}: no fitted pose"))?;
+        Ok(frame_pose(capture, frame, pose))
+    };
     let bar = if progress { ProgressBar::new(frames.len() as u64) } else { ProgressBar::hidden() };
     bar.set_style(
         ProgressStyle::with_template("evaluating [{bar:30}] {pos}/{len} frames, ETA {eta}")?.progress_chars("=> "),
@@ -260,10 +291,12 @@ pub fn evaluate(
     let mut surface_distances = Vec::new();
     for (&frame, pose) in frames.iter().zip(&poses) {
         let gt = ground_truth(capture, frame)?;
+        let initial_pose = pose_of(0, frame, pose)?;
         let mut posed: Vec<(String, TriMesh)> =
-            vec![(methods[0].clone(), runs[0].character.template.with_positions(runs[0].pose_initial(pose)))];
-        for (run, name) in runs.iter().zip(&methods[1..]) {
-            posed.push((name.clone(), run.character.template.with_positions(run.pose(pose))));
+            vec![(methods[0].clone(), runs[0].character.template.with_positions(runs[0].pose_initial(&initial_pose)))];
+        for (k, (run, name)) in runs.iter().zip(&methods[1..]).enumerate() {
+            let run_pose = pose_of(k + 1, frame, pose)?;
+            posed.push((name.clone(), run.character.template.with_positions(run.pose(&run_pose))));
         }
         if let Some(reference) = reference {
             let template = &runs[0].character.template;
@@ -291,8 +324,12 @@ pub fn evaluate(
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let pose_dependence =
-        runs.iter().zip(&methods[1..]).map(|(run, name)| (name.clone(), pose_dependence(run, &poses))).collect();
+    let pose_dependence = match fitted {
+        Some(_) => BTreeMap::new(),
+        None => {
+            runs.iter().zip(&methods[1..]).map(|(run, name)| (name.clone(), pose_dependence(run, &poses))).collect()
+        }
+    };
     Ok(Evaluation { frames, methods, per_frame, surface_distances, pose_dependence })
 }
 
@@ -300,6 +337,14 @@ pub fn evaluate(
 pub const INITIAL: &str = "initial";
 
 impl Evaluation {
+    /// `other`'s rows (the same test frames) after this evaluation's.
+    pub fn append(&mut self, other: Evaluation) {
+        self.methods.extend(other.methods);
+        self.per_frame.extend(other.per_frame);
+        self.surface_distances.extend(other.surface_distances);
+        self.pose_dependence.extend(other.pose_dependence);
+    }
+
     /// The method name of the first evaluated run (`methods` is [`INITIAL`], one name per run,
     /// then the reference weights' row if any).
     pub fn first_run(&self) -> &str {

@@ -9,9 +9,11 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use vinecs_datasets::Capture;
-use vinecs_eval::evaluate::{INITIAL, LoadedRun, ReferenceWeights, evaluate};
+use vinecs_eval::evaluate::{FittedTestPoses, INITIAL, LoadedRun, ReferenceWeights, evaluate};
+use vinecs_eval::pose_error::pose_errors;
 use vinecs_eval::report::write_report;
 use vinecs_eval::{figures, resolution};
+use vinecs_train::run_dir::RunDir;
 
 #[derive(Parser, Debug)]
 #[command(about = "Evaluate trained VINECS characters on the held-out frames of their capture")]
@@ -37,6 +39,12 @@ struct Args {
     /// template/weights.npy).
     #[arg(long)]
     weights: Option<PathBuf>,
+    /// Also score each method in test poses fitted to the test frames' images with its own
+    /// skinning frozen (the initial weights for `initial`): rows named `..., fitted test poses`,
+    /// beside the default rows, never instead of them. For test poses from the same tracker as
+    /// the training poses.
+    #[arg(long)]
+    fit_test_poses: bool,
 }
 
 /// Fig. 3-5 of the first run, on up to three test frames spread over the split.
@@ -93,7 +101,11 @@ fn run(args: Args) -> anyhow::Result<()> {
         runs.push(LoadedRun::open(other, &capture)?);
     }
     let reference = args.weights.as_deref().map(|path| ReferenceWeights::read(path, &capture, &runs[0])).transpose()?;
-    let evaluation = evaluate(&capture, &runs, reference.as_ref(), true)?;
+    let mut evaluation = evaluate(&capture, &runs, reference.as_ref(), None, true)?;
+    let fitted = if args.fit_test_poses { Some(fit_test_poses(&capture, &runs)?) } else { None };
+    if let Some(fitted) = &fitted {
+        evaluation.append(evaluate(&capture, &runs, None, Some(fitted), true)?);
+    }
     let mut resolutions = Vec::new();
     for &factor in args.resolutions.iter().filter(|_| !args.no_resolutions) {
         match resolution::evaluate_resolution(&capture, &runs[0], factor)? {
@@ -108,8 +120,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     // The training poses' errors, where the capture knows the truth (a perturbed capture).
-    let pose_errors =
-        vinecs_eval::pose_error::pose_error_report(&capture, &vinecs_train::run_dir::RunDir::new(&args.run))?;
+    let pose_errors = vinecs_eval::pose_error::pose_error_report(&capture, &RunDir::new(&args.run))?;
     // Written only once everything is computed: a failure leaves the last report intact.
     let out = args.run.join("eval");
     let trained_vertices = runs[0].character.template.vertex_count();
@@ -132,6 +143,45 @@ fn run(args: Args) -> anyhow::Result<()> {
             vinecs_eval::pose_error::csv(report).as_bytes(),
         )?;
     }
+    if let Some(fitted) = &fitted {
+        vinecs_datasets::writer::write_motion(&out.join(FITTED_TEST_MOTION), &fitted.runs[0])?;
+        if let Some(line) = test_pose_errors(&capture, fitted)? {
+            print!("{line}");
+        }
+    }
     println!("wrote {}", out.display());
     Ok(())
+}
+
+/// Where `eval --fit-test-poses` keeps the first run's fitted test poses (motion format).
+const FITTED_TEST_MOTION: &str = "fitted_test_motion.json";
+
+/// The test frames' poses fitted with the initial weights and with each run's skinning.
+fn fit_test_poses(capture: &Capture, runs: &[LoadedRun]) -> anyhow::Result<FittedTestPoses> {
+    use vinecs_train::test_pose_fitting::fit_test_poses;
+    use vinecs_train::trainer::PosesSkinning;
+    let initial = fit_test_poses(&RunDir::new(&runs[0].dir), capture, PosesSkinning::Initial, true)?;
+    let runs = runs
+        .iter()
+        .map(|run| fit_test_poses(&RunDir::new(&run.dir), capture, PosesSkinning::Model, true))
+        .collect::<anyhow::Result<_>>()?;
+    Ok(FittedTestPoses { initial, runs })
+}
+
+/// The test poses' errors, given and fitted, where the capture knows the true poses.
+fn test_pose_errors(capture: &Capture, fitted: &FittedTestPoses) -> anyhow::Result<Option<String>> {
+    let Some((_, truth)) = vinecs_datasets::perturb::read_perturbation(capture)? else { return Ok(None) };
+    let test = &capture.subject.test;
+    let error = |poses: &std::collections::BTreeMap<u32, vinecs::Pose>| pose_errors(capture, test, poses, &truth);
+    let given = error(&capture.motion)?;
+    let (initial, run) = (error(&fitted.initial)?, error(&fitted.runs[0])?);
+    Ok(Some(format!(
+        "test poses against the truth: given {:.2} deg per joint, root {:.2} cm; fitted with the initial weights {:.2} deg, {:.2} cm; with the run's skinning {:.2} deg, {:.2} cm\n",
+        given.mean_rotation_degrees,
+        given.root_translation_cm,
+        initial.mean_rotation_degrees,
+        initial.root_translation_cm,
+        run.mean_rotation_degrees,
+        run.root_translation_cm
+    )))
 }

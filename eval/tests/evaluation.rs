@@ -33,7 +33,7 @@ fn skinning_only(iterations: usize) -> TrainConfig {
 fn chamfer_of(data: &Path, run: &Path) -> (f64, f64) {
     let capture = Capture::open(data).unwrap();
     let runs = vec![LoadedRun::open(run, &capture).unwrap()];
-    let evaluation = evaluate(&capture, &runs, None, false).unwrap();
+    let evaluation = evaluate(&capture, &runs, None, None, false).unwrap();
     let metrics = write_report(
         &evaluation,
         &run.join("eval"),
@@ -120,7 +120,9 @@ fn copy_dir(from: &Path, to: &Path) {
 fn open_error(data: &Path, run: &Path) -> String {
     let capture = Capture::open(data).unwrap();
     match LoadedRun::open(run, &capture) {
-        Ok(loaded) => evaluate(&capture, &[loaded], None, false).err().map(|e| format!("{e:#}")).unwrap_or_default(),
+        Ok(loaded) => {
+            evaluate(&capture, &[loaded], None, None, false).err().map(|e| format!("{e:#}")).unwrap_or_default()
+        }
         Err(e) => format!("{e:#}"),
     }
 }

@@ -57,7 +57,7 @@ fn chamfers(data: &Path, run: &Path, truth: &Path) -> (f64, f64, f64) {
     let capture = Capture::open(data).unwrap();
     let loaded = LoadedRun::open(run, &capture).unwrap();
     let reference = ReferenceWeights::read(truth, &capture, &loaded).unwrap();
-    let evaluation = evaluate(&capture, &[loaded], Some(&reference), false).unwrap();
+    let evaluation = evaluate(&capture, &[loaded], Some(&reference), None, false).unwrap();
     assert_eq!(evaluation.methods.len(), 3, "{:?}", evaluation.methods);
     let mean = |method: &str| evaluation.mean(method).chamfer;
     (mean(&evaluation.methods[0]), mean(&evaluation.methods[1]), mean(&evaluation.methods[2]))

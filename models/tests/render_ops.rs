@@ -159,7 +159,7 @@ fn targets_of(points: &[Vec3], cameras: &[Camera], topology: &Topology) -> (Arc<
     let masks: Vec<Vec<bool>> =
         raster.chunks(w * h).map(|view| view.iter().map(|p| triangle_at(p).is_some()).collect()).collect();
     let views = masks.iter().map(|m| Arc::new(SilhouetteTarget::new(&SilhouetteDistances::new(m, w, h)))).collect();
-    (Arc::new(SilhouetteTargets { views, radius: 0.05 * h as f32, data_to_model_weight: 1.0 }), masks)
+    (Arc::new(SilhouetteTargets { views, radius: 0.05 * h as f32, data_to_model_weight: 1.0, robust: 0.0 }), masks)
 }
 
 fn mean_iou(points: &[Vec3], cameras: &[Camera], topology: &Topology, masks: &[Vec<bool>]) -> f32 {
@@ -186,7 +186,7 @@ fn silhouette_gradient_matches_finite_differences() {
     let topology = Topology::new(welded.mesh.faces.clone());
     let weld = |points: Vec<Vec3>| -> Vec<Vec3> { welded.source.iter().map(|&i| points[i as usize]).collect() };
     let mut pose = Pose::rest(character.skeleton.len());
-    let (targets, _) = targets_of(&weld(generator::pose_character(&character, &pose)), cameras, &topology);
+    let (squared, _) = targets_of(&weld(generator::pose_character(&character, &pose)), cameras, &topology);
     pose.root_translation = Vec3::new(0.03, -0.02, 0.015);
     let points = weld(generator::pose_character(&character, &pose));
     let clip = clip_of(&points, cameras);
@@ -195,15 +195,34 @@ fn silhouette_gradient_matches_finite_differences() {
     let as4: Vec<[f32; 4]> = clip.chunks(4).map(|c| [c[0], c[1], c[2], c[3]]).collect();
     let raster: Vec<f32> = rasterize_views(&as4, n, &topology.faces, w, h).into_iter().flatten().collect();
     let dims = [cameras.len(), n, 4];
-    let (loss, grad) = silhouette::loss_and_gradient(&clip, &dims, &raster, &topology, &targets);
+    // The squared residuals of DDC, and the Huber function at 1 pixel, which most residuals of
+    // this 3 cm shift exceed.
+    for robust in [0.0, 1.0] {
+        let targets = Arc::new(SilhouetteTargets { robust, ..(*squared).clone() });
+        check_silhouette_gradient(&clip, &dims, &raster, &topology, &targets, cameras.len(), (w, h));
+    }
+}
+
+/// The silhouette loss's gradient at `clip` against central finite differences, and the op on
+/// every device against the host computation.
+fn check_silhouette_gradient(
+    clip: &[f32],
+    dims: &[usize; 3],
+    raster: &[f32],
+    topology: &Arc<Topology>,
+    targets: &Arc<SilhouetteTargets>,
+    views: usize,
+    (w, h): (usize, usize),
+) {
+    let (loss, grad) = silhouette::loss_and_gradient(clip, dims, raster, topology, targets);
     assert!(loss > 0.0);
     // Partial derivatives of outline vertices' x, y and w. The loss is only piecewise smooth:
     // kinks where an edge point's nearest outline vertex changes or a vertex crosses between
     // pixel cells of the distance field, jumps where rho flips. So each coordinate is tried at
     // a few step sizes; it counts as smooth at a step where the one-sided differences agree,
     // and there the analytic partial must match. Most (60%) must be smooth at one of the steps.
-    let at = |c: &[f32]| silhouette::loss_and_gradient(c, &dims, &raster, &topology, &targets).0;
-    let base = at(&clip);
+    let at = |c: &[f32]| silhouette::loss_and_gradient(c, dims, raster, topology, targets).0;
+    let base = at(clip);
     let active: Vec<usize> = (0..clip.len()).filter(|&k| k % 4 != 2 && grad[k] != 0.0).collect();
     assert!(active.len() > 100, "only {} coordinates with a gradient", active.len());
     // Partials far below the largest are resolved only to f32 steps of the coordinates.
@@ -214,7 +233,7 @@ fn silhouette_gradient_matches_finite_differences() {
         let analytic = grad[k] as f64;
         for relative in [1e-4f32, 3e-5, 1e-5] {
             let step = relative * clip[k - k % 4 + 3];
-            let (mut plus, mut minus) = (clip.clone(), clip.clone());
+            let (mut plus, mut minus) = (clip.to_vec(), clip.to_vec());
             plus[k] += step;
             minus[k] -= step;
             let right = (at(&plus) - base) / (plus[k] - clip[k]) as f64;
@@ -231,13 +250,13 @@ fn silhouette_gradient_matches_finite_differences() {
         }
     }
     assert!(smooth * 10 >= sampled * 6, "only {smooth} of {sampled} sampled coordinates are locally smooth");
-    println!("{smooth} of {sampled} sampled coordinates smooth, all matching");
+    println!("robust {}: {smooth} of {sampled} sampled coordinates smooth, all matching", targets.robust);
     // The op on every device gives the same loss and, under autodiff, the same gradient.
     for (name, device) in devices() {
         let dev = device.autodiff();
-        let c = Tensor::<3>::from_data(TensorData::new(clip.clone(), dims), &dev).require_grad();
-        let r = Tensor::<4>::from_data(TensorData::new(raster.clone(), [cameras.len(), h, w, 4]), &dev);
-        let l = silhouette_loss(c.clone(), r, &topology, &targets);
+        let c = Tensor::<3>::from_data(TensorData::new(clip.to_vec(), *dims), &dev).require_grad();
+        let r = Tensor::<4>::from_data(TensorData::new(raster.to_vec(), [views, h, w, 4]), &dev);
+        let l = silhouette_loss(c.clone(), r, topology, targets);
         let value = to_vec(l.clone())[0];
         assert!((value as f64 - loss).abs() < 1e-6 * loss.max(1.0), "{name}: {value} vs {loss}");
         let g = to_vec(c.grad(&(l * 2.0).sum().backward()).unwrap());

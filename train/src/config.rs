@@ -227,6 +227,9 @@ pub struct TrainConfig {
     pub silhouette_radius: f32,
     /// `lambda_d2m` of the silhouette loss.
     pub silhouette_data_to_model: f32,
+    /// Huber threshold of the silhouette loss's residuals, pixels: beyond it a residual pulls
+    /// with a constant force (a segmenter's gross errors), 0 keeps them squared.
+    pub silhouette_robust_pixels: f32,
     /// Stage 1: SkinNet without the rendering loss.
     pub skinning: StageConfig,
     /// Stage 1 under scan supervision: dense 3D targets take larger and more steps than
@@ -284,6 +287,7 @@ impl Default for TrainConfig {
             checkpoint_every: 50,
             silhouette_radius: 0.05,
             silhouette_data_to_model: 1.0,
+            silhouette_robust_pixels: 0.0,
             skinning: StageConfig { iterations: 600, learning_rate: 1e-3, decay: 0.05 },
             scan_skinning: StageConfig { iterations: 3000, learning_rate: 1e-2, decay: 0.05 },
             albedo: StageConfig { iterations: 600, learning_rate: 3e-3, decay: 0.1 },
@@ -341,6 +345,8 @@ impl TrainConfig {
             },
             // Runs from before production skeletons were handled learned every joint apart.
             still_joint_degrees: 0.0,
+            // Runs from before the robust silhouette loss squared every residual.
+            silhouette_robust_pixels: 0.0,
             ..TrainConfig::default()
         };
         TrainConfig::read_over(path, before_pose_fields)
@@ -507,6 +513,18 @@ impl TrainConfig {
         }
         if !(self.silhouette_radius > 0.0 && self.silhouette_radius <= 1.0) {
             return Err(format!("field `silhouette_radius` must be in (0, 1], got {}", self.silhouette_radius));
+        }
+        if !(self.silhouette_data_to_model >= 0.0 && self.silhouette_data_to_model.is_finite()) {
+            return Err(format!(
+                "field `silhouette_data_to_model` must be a non-negative number, got {}",
+                self.silhouette_data_to_model
+            ));
+        }
+        if !(self.silhouette_robust_pixels >= 0.0 && self.silhouette_robust_pixels <= 1000.0) {
+            return Err(format!(
+                "field `silhouette_robust_pixels` must be in [0, 1000] pixels, got {}",
+                self.silhouette_robust_pixels
+            ));
         }
         if self.vertices < 100 {
             return Err(format!("field `vertices` must be at least 100, got {}", self.vertices));

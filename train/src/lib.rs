@@ -20,5 +20,6 @@ pub mod sampling;
 pub mod scans;
 pub mod still_joints;
 pub mod template_refinement;
+pub mod test_pose_fitting;
 pub mod trainer;
 pub mod update_stats;

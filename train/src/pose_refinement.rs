@@ -296,15 +296,15 @@ pub fn mean_correction_degrees(corrections: &PoseCorrections) -> f32 {
     mean.to_degrees()
 }
 
-/// The training frames' poses of `capture` with their corrections applied (host copies by slot,
+/// The poses of `frames` (in slot order) with their corrections applied (host copies by slot,
 /// [`PoseCorrections::to_host`]), by frame number; the canonical frame keeps its pose.
 pub fn refined_poses(
     capture: &vinecs_datasets::Capture,
+    frames: &[u32],
     rotations: &[Vec<Vec3>],
     shifts: &[Vec3],
 ) -> BTreeMap<u32, Pose> {
-    let train = &capture.subject.train;
-    train
+    frames
         .iter()
         .enumerate()
         .map(|(slot, &frame)| {
@@ -353,7 +353,7 @@ pub fn write_refined_motion(
         train.len()
     );
     let (rotations, shifts) = corrections.to_host()?;
-    vinecs_datasets::writer::write_motion(&run.refined_motion(), &refined_poses(capture, &rotations, &shifts))?;
+    vinecs_datasets::writer::write_motion(&run.refined_motion(), &refined_poses(capture, train, &rotations, &shifts))?;
     let names: Vec<&str> = capture.skeleton.joints.iter().map(|j| j.name.as_str()).collect();
     crate::figures::plot_pose_corrections(&names, &mean_correction_per_joint(&rotations), &run.pose_corrections_png())?;
     tracing::info!(

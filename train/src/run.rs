@@ -386,7 +386,7 @@ fn prepare_options(options: &TrainOptions) -> PrepareOptions {
 
 /// The prepared character of the run, checked against the capture's skeleton and canonical
 /// frame.
-fn read_character(run: &RunDir, capture: &Capture) -> anyhow::Result<TrainingCharacter> {
+pub(crate) fn read_character(run: &RunDir, capture: &Capture) -> anyhow::Result<TrainingCharacter> {
     let j = capture.skeleton.len();
     let character = TrainingCharacter::read(&run.character(), j)?;
     check_character_frame(capture, &character.summary, &run.character().join("character.json"))?;
@@ -403,7 +403,7 @@ fn read_character(run: &RunDir, capture: &Capture) -> anyhow::Result<TrainingCha
 
 /// The run's training cameras, checked as `start_run` checked them (a resumed run's capture
 /// may have changed since).
-fn training_cameras(info: &RunInfo, capture: &Capture) -> anyhow::Result<Vec<(usize, vinecs::Camera)>> {
+pub(crate) fn training_cameras(info: &RunInfo, capture: &Capture) -> anyhow::Result<Vec<(usize, vinecs::Camera)>> {
     check_training_cameras(capture, &info.cameras)?;
     Ok(info.cameras.iter().map(|&c| (c, capture.cameras[c].clone())).collect())
 }

@@ -188,6 +188,16 @@ struct ViewedBatch<'a> {
     views: Vec<Arc<crate::data::ViewData>>,
 }
 
+/// The skinning that the `poses` stage fits the corrections with.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PosesSkinning {
+    /// The initial weights, which SkinNet starts from (training: nothing is learned yet).
+    #[default]
+    Initial,
+    /// The model's own skinning, frozen (test-time fitting of a trained run).
+    Model,
+}
+
 /// Constants of a training run on one device.
 pub struct Trainer<'a> {
     pub config: &'a TrainConfig,
@@ -215,6 +225,8 @@ pub struct Trainer<'a> {
     pub tracked: TrackedMotion,
     /// What the tracked poses predict of the corrections, for the prior.
     pub pose_predictable: Option<PosePredictable>,
+    /// What the `poses` stage poses the template with.
+    pub poses_skinning: PosesSkinning,
 }
 
 /// The prior's pose-predictable part, when pose refinement asks for it.
@@ -295,9 +307,21 @@ impl<'a> Trainer<'a> {
             chain: KinematicChain::of_skeleton(&capture.skeleton, capture.canonical_pose(), &device),
             tracked: TrackedMotion::new(&frames, &device),
             pose_predictable: pose_predictable(config, capture, &frames, &device),
+            poses_skinning: PosesSkinning::Initial,
             frames,
             device,
         }
+    }
+
+    /// The same constants for other `frames` of the capture (the test frames, for test-time
+    /// fitting): each frame in the slot of its index, the canonical frame without one. The
+    /// prior weighs every correction alike: which part of a correction the pose predicts is
+    /// learned from many training frames, not from a few test frames.
+    pub fn with_frames(mut self, capture: &vinecs_datasets::Capture, frames: &[u32]) -> Trainer<'a> {
+        self.frames = crate::data::frame_poses(capture, frames);
+        self.tracked = TrackedMotion::new(&self.frames, &self.device);
+        self.pose_predictable = None;
+        self
     }
 
     /// The frames `stage` sees in one iteration: `frames_per_iteration` training frames drawn
@@ -431,8 +455,9 @@ impl<'a> Trainer<'a> {
             None => poses.clone(),
         };
         let (posed, skin_weights) = match stage {
-            // The corrections are fitted to the initial weights, which SkinNet starts from.
-            Stage::Poses => {
+            // In training the corrections are fitted to the initial weights, which SkinNet
+            // starts from.
+            Stage::Poses if self.poses_skinning == PosesSkinning::Initial => {
                 let [n, j] = self.points.initial.dims();
                 let weights = self.points.initial.clone().reshape([1, n, j]).repeat_dim(0, frames.len());
                 (lbs(self.points.positions.clone(), weights.clone(), transforms.clone()), weights)
@@ -539,6 +564,7 @@ impl<'a> Trainer<'a> {
             views: viewed.views.iter().map(|v| v.target.clone()).collect(),
             radius: self.config.silhouette_radius * self.height as f32,
             data_to_model_weight: self.config.silhouette_data_to_model,
+            robust: self.config.silhouette_robust_pixels,
         });
         silhouette_loss(viewed.clip.clone(), viewed.raster.clone(), &self.topology, &targets)
     }

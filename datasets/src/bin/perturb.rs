@@ -34,6 +34,10 @@ struct Args {
     mask_noise: f64,
     #[arg(long, default_value_t = 1)]
     noise_seed: u64,
+    /// Also perturb the test frames' poses (not their masks) by the same noise, as when the
+    /// test poses come from the same tracker (for `eval --fit-test-poses`).
+    #[arg(long)]
+    test_poses: bool,
 }
 
 fn main() -> ExitCode {
@@ -44,12 +48,14 @@ fn main() -> ExitCode {
             root_noise_meters: args.root_noise,
             mask_noise_pixels: args.mask_noise,
             seed: args.noise_seed,
+            test_poses: args.test_poses,
         };
         let record = perturb_capture(&args.data, &args.out, &options)?;
         println!(
-            "wrote {}: {} training frames perturbed ({} deg per axis, {} m at the root, masks by up to {} px); the truth is in {}",
+            "wrote {}: {} training and {} test frames perturbed ({} deg per axis, {} m at the root, training masks by up to {} px); the truth is in {}",
             args.out.display(),
             record.frames.len(),
+            record.test_frames.len(),
             options.pose_noise_degrees,
             options.root_noise_meters,
             options.mask_noise_pixels,

@@ -10,8 +10,12 @@
 //! model's raster next to them), `n_i` their projected outward normal and `E_c` the mask's
 //! boundary points (midpoints between foreground and background pixel centres):
 //!
-//! `L_c = 1/|B_c| sum_{i in B_c} rho_ci s_c(p_i)^2
-//!      + lambda_d2m / |E_c| sum_{q in E_c, |p(q) - q| < r} |p(q) - q|^2`,
+//! `L_c = 1/|B_c| sum_{i in B_c} rho_ci h(s_c(p_i))
+//!      + lambda_d2m / |E_c| sum_{q in E_c, |p(q) - q| < r} h(|p(q) - q|)`,
+//!
+//! with `h(x) = x^2`, as DDC has it, or the Huber function of `x` with a threshold `delta` in
+//! pixels (`SilhouetteTargets::robust`), which pulls no harder than `2 delta` beyond it: a
+//! segmenter's gross errors then weigh like any other pixel of the outline.
 //!
 //! in pixels squared, `rho_ci = 1 if n_i . grad s_c(p_i) >= 0 else 0`, `p(q)` the point of the
 //! projected outline closest to `q` (on the contour edges at the outline vertex nearest to
@@ -107,6 +111,21 @@ pub struct SilhouetteTargets {
     pub radius: f32,
     /// `lambda_d2m`.
     pub data_to_model_weight: f32,
+    /// Huber threshold `delta` in pixels ([`huber`]): residuals beyond it pull with a constant
+    /// force, so that a segmenter's gross errors (a limb it cut off, a blob it added) do not
+    /// dominate; 0 keeps the squared residuals of DDC.
+    pub robust: f32,
+}
+
+/// `rho(r)` and `rho'(r) / r` of a residual of `r` pixels given its square: `r^2` below
+/// `delta` (and everywhere for `delta = 0`), `2 delta |r| - delta^2` above, continuous with its
+/// derivative at `delta`.
+fn huber(r2: f32, delta: f32) -> (f32, f32) {
+    if delta <= 0.0 || r2 <= delta * delta {
+        return (r2, 2.0);
+    }
+    let r = r2.sqrt();
+    (2.0 * delta * r - delta * delta, 2.0 * delta / r)
 }
 
 #[backend_extension(Autodiff, NdArray: cfg(feature = "ndarray"), Cube: cfg(feature = "wgpu"), Fusion: cfg(feature = "wgpu"))]
@@ -241,9 +260,10 @@ fn view_terms(
     for &(i, n) in &outline.vertices {
         let (s, ds) = target.sample(pixels[i]);
         if n[0] * ds[0] + n[1] * ds[1] >= 0.0 {
-            loss += (per_vertex * s * s) as f64;
-            grad[i][0] += per_vertex * 2.0 * s * ds[0];
-            grad[i][1] += per_vertex * 2.0 * s * ds[1];
+            let (rho, slope) = huber(s * s, targets.robust);
+            loss += (per_vertex * rho) as f64;
+            grad[i][0] += per_vertex * slope * s * ds[0];
+            grad[i][1] += per_vertex * slope * s * ds[1];
         }
     }
     if targets.data_to_model_weight > 0.0 && !target.edge_points.is_empty() {
@@ -285,10 +305,11 @@ fn view_terms(
             let p =
                 [pixels[a][0] + t * (pixels[b][0] - pixels[a][0]), pixels[a][1] + t * (pixels[b][1] - pixels[a][1])];
             let d = [p[0] - q[0], p[1] - q[1]];
-            loss += (per_point * d2) as f64;
+            let (rho, slope) = huber(d2, targets.robust);
+            loss += (per_point * rho) as f64;
             for (v, share) in [(a, 1.0 - t), (b, t)] {
-                grad[v][0] += per_point * 2.0 * d[0] * share;
-                grad[v][1] += per_point * 2.0 * d[1] * share;
+                grad[v][0] += per_point * slope * d[0] * share;
+                grad[v][1] += per_point * slope * d[1] * share;
             }
         }
     }
