@@ -3,7 +3,7 @@
 # Embree 3 (ray casting), Mesa's lavapipe Vulkan driver and the Vulkan loader (wgpu backend
 # on machines without a GPU), pkg-config, Python 3 with venv (trimesh and onnxruntime
 # cross-checks), Node.js with npm (the Khronos glTF validator of the GLB tests, three.js of
-# the viewer), Chromium (the viewer's headless test) and Blender with numpy (the GLB import test).
+# the viewer), Chromium (the viewer's headless test) and Blender with numpy (the GLB import test and the Blender capture generator).
 set -euo pipefail
 packages=(libembree-dev mesa-vulkan-drivers libvulkan1 pkg-config python3 python3-venv chromium blender python3-numpy ffmpeg)
 missing=()
