@@ -152,11 +152,11 @@ impl<'a> ViewCache<'a> {
             views.iter().zip(&kinds).filter(|(_, k)| **k == kind).map(|(v, _)| *v).collect()
         };
         let (empty, full) = (of_kind(Silhouette::Empty), of_kind(Silhouette::Full));
-        tracing::info!("read the {} training views in {:.1} s", views.len(), started.elapsed().as_secs_f32());
+        tracing::info!("read the {} views in {:.1} s", views.len(), started.elapsed().as_secs_f32());
         let first = |list: &[(u32, usize)]| self.silhouette_source(list[0].1, list[0].0).display().to_string();
         anyhow::ensure!(
             empty.is_empty() || empty.len() < views.len(),
-            "{}: none of the {} training views ({} frames x {} cameras) has a foreground pixel (first: {}); nothing can be learned from these silhouettes",
+            "{}: none of the {} views ({} frames x {} cameras) has a foreground pixel (first: {}); nothing can be learned from these silhouettes",
             if self.capture.has_masks { "masks" } else { "colour keying" },
             views.len(),
             frames.len(),
@@ -165,7 +165,7 @@ impl<'a> ViewCache<'a> {
         );
         if !empty.is_empty() {
             tracing::warn!(
-                "{} of {} training views have no foreground pixel (first: {}); their silhouettes pull the model away and they teach no colour",
+                "{} of {} views have no foreground pixel (first: {}); their silhouettes pull the model away and they teach no colour",
                 empty.len(),
                 views.len(),
                 first(&empty)
@@ -173,7 +173,7 @@ impl<'a> ViewCache<'a> {
         }
         if !full.is_empty() {
             tracing::warn!(
-                "{} of {} training views have no background pixel (first: {}); is the mask inverted (foreground is > 127), or the subject filling the image?",
+                "{} of {} views have no background pixel (first: {}); is the mask inverted (foreground is > 127), or the subject filling the image?",
                 full.len(),
                 views.len(),
                 first(&full)
