@@ -201,7 +201,8 @@ def unfilter_sequential(kind, line, previous, bpp):
 
 
 # ----------------------------------------------------------------------------------------------
-# Kinematics
+# Kinematics: written again from the format's description rather than imported from
+# make_capture.py, so that a mistake there cannot pass its own check.
 
 
 def matrix_from_quat(q):
