@@ -149,7 +149,8 @@ pub fn perturb_capture(input: &Path, output: &Path, options: &PerturbOptions) ->
         let perturbed = perturb_pose(&capture.motion[&frame], sigma, options.root_noise_meters, &mut rng);
         motion.insert(frame, perturbed);
     }
-    // Drawn after the training frames', so that these stay as without `test_poses`.
+    // From a generator of their own, so that the training frames' poses and the masks' radii
+    // drawn after them stay as without `test_poses`.
     let mut test_rng = ChaCha8Rng::seed_from_u64(options.seed.wrapping_add(1));
     let test_frames: Vec<u32> = if options.test_poses { capture.subject.test.clone() } else { Vec::new() };
     for &frame in &test_frames {
