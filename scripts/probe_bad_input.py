@@ -1,10 +1,12 @@
 #!/usr/bin/env python3
-"""Feeds bad inputs to `train`, `eval`, `export` and `animate` and sorts what each command did.
+"""Feeds bad inputs to every command (`make-dataset`, `perturb`, `import-dynacap`, `train`,
+`reconstruct`, `eval`, `pose`, `export`, `animate`) and sorts what each command did.
 
-Not part of CI (about five minutes): run it after touching a reader, a command's checks or the
-order in which a command validates and writes.
+    python3 scripts/probe_bad_input.py [--bin target/release] [--out probe-report] [--only NAME] [--quick]
 
-    python3 scripts/probe_bad_input.py [--bin target/release] [--out probe-report] [--only NAME]
+The whole set takes ten minutes or so; run it after touching a reader, a command's checks or
+the order in which a command validates and writes. `--quick` runs one probe or two per class
+and command, as the test command (scripts/test.sh) does.
 
 Every probe copies a small generated capture (4 views, 96 px, 9 frames) together with a run
 trained on it and its export, damages one thing, runs one command under `timeout` and a 12 GiB
@@ -14,15 +16,18 @@ address-space limit, and gets one verdict:
   the field or the flag); for probes that expect a warning, refusing this way is fine too;
 - `warned` / `ok`: ran to the end and printed the expected warning / was expected to run;
 - `vague`: refused without naming the expected file or field;
+- `refused`: refused an input it should have taken;
 - `accepted`: exit 0 where the input must be refused, or no warning where one is expected;
 - `panic`, `abort` (killed by a signal, an allocation failure), `hang` (ran past the limit);
 - `wrote`: refused, but only after it had written into its output folder (a retry is refused
-  and `--resume` fails), or it rewrote the report it refused to replace;
+  and `--resume` fails), or left a staging folder behind, or rewrote the report it refused to
+  replace;
 - `memory`: peak resident memory over 1 GiB on an input that must be refused cheaply.
 
-The report (`probes.md`, a table and the count per verdict) goes to --out. Only the standard
-library is used, so any Python 3.9+ runs it; the commands come from --bin (build them with
-`cargo build --release --workspace` first).
+GOOD is clear, warned and ok; WEAK is vague and refused; everything else is BAD, and the
+script exits with an error when any probe is BAD. The report (`probes.md`, a table and the
+counts) goes to --out. Only the standard library is used, so any Python 3.9+ runs it; the
+commands come from --bin (build them with `cargo build --release --workspace` first).
 """
 
 from __future__ import annotations
@@ -44,6 +49,8 @@ from pathlib import Path
 from typing import Callable
 
 GOOD = ("clear", "warned", "ok")
+# Refused, but without naming what was wrong (or refused where it should have run).
+WEAK = ("vague", "refused")
 ADDRESS_SPACE = 12 << 30
 MEMORY_LIMIT_KIB = 1 << 20
 TIMEOUT_S = 60
@@ -143,12 +150,15 @@ class Probe:
     damage: Callable[[Path], list[str]]  # damages the workspace, returns the command line
     check: Callable[[Path, int, str], tuple[str, str] | None] | None = None
     memory_bound: bool = True
+    cwd: str | None = None  # the folder of the workspace the command runs in
 
 
 @dataclass
 class Context:
     bins: Path
+    base: Path | None = None
     probes: list[Probe] = field(default_factory=list)
+    quick_names: set[str] = field(default_factory=set)  # the subset `--quick` runs (CI)
 
     def train(self, *extra: str, out: str = "new-run", config: str = "fast.toml") -> list[str]:
         args = [str(self.bins / "train"), "--data", "capture", "--out", out]
@@ -648,6 +658,275 @@ def register(ctx: Context) -> None:
     add("animate a garbage skin_net.onnx", "5", "error", ["skin_net.onnx"], then(replace("export/skin_net.onnx", b"\x08\x07garbage"), ctx.animate))
     add("animate a template.ply cut short", "5", "error", ["template.ply"], then(truncate("export/template.ply", 0.5), ctx.animate))
 
+    register_other_commands(ctx, add, then, replace, overwrite_middle, truncate)
+
+
+def register_other_commands(ctx: "Context", add, then, replace, overwrite_middle, truncate) -> None:
+    """Every command besides train and eval, and what they share with them: out-of-range
+    numbers that would give NaN, requests sized by a flag, strict option files, graphs that
+    are not what character.json says, outputs checked before any work and written whole,
+    damaged files and byte-order marks. Classes 33.1 to 33.7 follow the bad-input issue."""
+    bins = ctx.bins
+    quick = ctx.quick_names
+
+    def cmd(name: str, *args: str) -> list[str]:
+        return [str(bins / name), *args]
+
+    def probe(name, cls, expect, needles, damage, check=None, is_quick=False):
+        add(name, cls, expect, needles, damage, check)
+        if is_quick:
+            quick.add(name)
+
+    def refuse(name, cls, needles, argv: list[str], is_quick=False, before: Callable[[Path], None] | None = None):
+        def damage(ws: Path) -> list[str]:
+            if before is not None:
+                before(ws)
+            return argv
+
+        probe(name, cls, "error", needles, damage, None, is_quick)
+
+    def accept(name, cls, argv: list[str], before: Callable[[Path], None] | None = None, produced: str | None = None):
+        def damage(ws: Path) -> list[str]:
+            if before is not None:
+                before(ws)
+            return argv
+
+        def check(ws: Path, rc: int, output: str):
+            if rc == 0 and produced is not None and not (ws / produced).exists():
+                return "accepted", f"exit 0 but {produced} was not written"
+            return None
+
+        probe(name, cls, "ok", [], damage, check)
+
+    j = len(json.loads((ctx.base / "capture" / "skeleton.json").read_text())["joints"]) if ctx.base else 19
+
+    def motion_with(rotation=None, root=None, joint=1) -> bytes:
+        rotations = [[0.0, 0.0, 0.0] for _ in range(j)]
+        if rotation is not None:
+            rotations[joint] = rotation
+        frame = {"frame": 3, "root_translation": root or [0.0, 0.0, 0.0], "rotations": rotations}
+        return json.dumps({"frames": [frame]}).encode()
+
+    def write(rel: str, content: bytes):
+        def change(ws: Path) -> None:
+            path = ws / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(content)
+
+        return change
+
+    def edit(rel: str, change: Callable[[dict], None]):
+        return lambda ws: edit_json(ws / rel, change)
+
+    # --- make-dataset ---------------------------------------------------------------------------
+    make = lambda *a: cmd("make-dataset", "--out", "new-capture", *a)  # noqa: E731
+    for flag, value, is_quick in [
+        ("--res", "100000", True), ("--res", "0", False), ("--res", "8", False),
+        ("--views", "100000000", True), ("--views", "0", False),
+        ("--train-frames", "1000000000", True), ("--train-frames", "0", False), ("--test-frames", "100000000", False),
+        ("--fps", "nan", False), ("--fps", "0", False), ("--fps", "1e30", False), ("--clip", "99", False),
+    ]:
+        refuse(f"make-dataset {flag} {value}", "33.2", [flag if flag != "--clip" else "clip"], make(flag, value), is_quick)
+    refuse("make-dataset --character missing", "33.6", ["missing.gltf"], make("--character", "missing.gltf"))
+    refuse("make-dataset --character garbage", "33.6", ["garbage.gltf"], make("--character", "garbage.gltf"), before=write("garbage.gltf", b"{nope"))
+    refuse("make-dataset --motion bogus", "33.3", ["--motion"], make("--motion", "bogus"))
+    refuse("make-dataset --out a file", "33.5", ["not a folder"], cmd("make-dataset", "--out", "fast.toml"), True)
+    refuse("make-dataset --out a capture", "33.5", ["not empty"], cmd("make-dataset", "--out", "capture"))
+    refuse("make-dataset --out under a missing folder", "33.5", ["parent folder"], cmd("make-dataset", "--out", "no/such/capture"))
+
+    def refused_then_retried(ws: Path) -> list[str]:
+        subprocess.run(make("--res", "100000"), cwd=ws, capture_output=True)
+        return make("--views", "2", "--res", "32", "--train-frames", "2", "--test-frames", "1")
+
+    def retried(ws: Path, rc: int, output: str):
+        return None if rc != 0 or (ws / "new-capture" / "subject.json").exists() else ("accepted", "no capture written")
+
+    probe("make-dataset retried after a refusal", "33.5", "ok", [], refused_then_retried, retried, True)
+
+    # --- perturb --------------------------------------------------------------------------------
+    perturb = lambda *a: cmd("perturb", "--data", "capture", "--out", "new-perturbed", *a)  # noqa: E731
+    for flag, value in [("--pose-noise", "-1"), ("--pose-noise", "nan"), ("--pose-noise", "1e9"), ("--root-noise", "1e9"), ("--mask-noise", "1e9")]:
+        refuse(f"perturb {flag} {value}", "33.2", [flag], perturb(f"{flag}={value}"))
+    refuse("perturb --data missing", "33.5", ["no-such"], cmd("perturb", "--data", "no-such", "--out", "new-perturbed"))
+    refuse("perturb --out a capture", "33.5", ["not empty"], cmd("perturb", "--data", "capture", "--out", "run"))
+    refuse("perturb a capture with a damaged motion", "33.5", ["motion.json"], perturb("--pose-noise", "1"), before=write("capture/motion.json", b"{"))
+    refuse("perturb --mask-noise of a keyed capture", "33.3", ["mask-noise"], perturb("--mask-noise", "1"), before=lambda ws: shutil.rmtree(ws / "capture" / "masks"))
+    accept("perturb --test-poses", "33.5", perturb("--pose-noise", "1", "--test-poses"), produced="new-perturbed/motion.json")
+
+    # --- import-dynacap -------------------------------------------------------------------------
+    dynacap = lambda *a: cmd("import-dynacap", "--out", "new-capture", *a)  # noqa: E731
+    refuse("import-dynacap --resize 100000", "33.2", ["--resize"], dynacap("--root", "capture", "--resize", "100000"), True)
+    refuse("import-dynacap --resize 0", "33.2", ["--resize"], dynacap("--root", "capture", "--resize", "0"))
+    refuse("import-dynacap --step 0", "33.3", ["--step"], dynacap("--root", "capture", "--step", "0"))
+    refuse("import-dynacap --fps nan", "33.3", ["--fps"], dynacap("--root", "capture", "--fps", "nan"))
+    refuse("import-dynacap --root missing", "33.5", ["no-such"], dynacap("--root", "no-such"))
+    refuse("import-dynacap --root no DynaCap folder", "33.5", ["calibration"], dynacap("--root", "capture"))
+    refuse("import-dynacap --out a capture", "33.5", ["not empty"], cmd("import-dynacap", "--root", "capture", "--out", "capture"))
+
+    # --- reconstruct ----------------------------------------------------------------------------
+    def reconstruct(*a: str, out: str = "new-reconstruction") -> list[str]:
+        return cmd("reconstruct", "--data", "capture", "--out", out, "--resolution", "16", "--iterations", "2", *a)
+
+    def options_file(change: Callable[[dict], None]):
+        def before(ws: Path) -> None:
+            defaults = json.loads((ctx.base / "reconstruction-options.json").read_text())
+            change(defaults)
+            (ws / "options.json").write_text(json.dumps(defaults))
+
+        return before
+
+    option_probes = [
+        ("unknown key", lambda o: o["refine"].__setitem__("rays_per_iteraton", 10), ["rays_per_iteraton"]),
+        ("rays_per_iteration 0", lambda o: o["refine"].__setitem__("rays_per_iteration", 0), ["rays_per_iteration"]),
+        ("rebuild_every 0", lambda o: o["refine"].__setitem__("rebuild_every", 0), ["rebuild_every"]),
+        ("sdf_step -1e30", lambda o: o["refine"].__setitem__("sdf_step", -1e30), ["sdf_step"]),
+        ("samples_per_ray 10^9", lambda o: o["refine"].__setitem__("samples_per_ray", 10**9), ["samples_per_ray"]),
+        ("band 0", lambda o: o["refine"].__setitem__("band", 0.0), ["band"]),
+        ("eikonal weight NaN", lambda o: o["refine"].__setitem__("eikonal_weight", "nan"), ["eikonal_weight"]),
+        ("top-level unknown key", lambda o: o.__setitem__("resolutoin", 64), ["resolutoin"]),
+    ]
+    for label, change, needles in option_probes:
+        refuse(f"reconstruct --options {label}", "33.3", needles, reconstruct("--options", "options.json"), label == "unknown key", before=options_file(change))
+    refuse("reconstruct --options garbage", "33.3", ["options.json"], reconstruct("--options", "options.json"), before=write("options.json", b"[1,"))
+    refuse("reconstruct --hull-tolerance 100", "33.3", ["--hull-tolerance"], reconstruct("--hull-tolerance", "100"), True)
+    refuse("reconstruct --resolution 100000", "33.2", ["--resolution"], cmd("reconstruct", "--data", "capture", "--out", "new-reconstruction", "--resolution", "100000"))
+    refuse("reconstruct --iterations 0", "33.3", ["--iterations"], cmd("reconstruct", "--data", "capture", "--out", "new-reconstruction", "--iterations", "0"))
+    refuse("reconstruct --key-tolerance 1000", "33.3", ["--key-tolerance"], reconstruct("--key-tolerance", "1000"))
+    refuse("reconstruct --out a file", "33.5", ["not a folder"], reconstruct(out="fast.toml"), True)
+    refuse("reconstruct --out a capture", "33.5", ["not empty"], reconstruct(out="capture"))
+    accept("reconstruct --options with a byte-order mark", "33.7", reconstruct("--options", "options.json"), before=lambda ws: (ws / "options.json").write_bytes(b"\xef\xbb\xbf" + (ctx.base / "reconstruction-options.json").read_bytes()), produced="new-reconstruction/mesh.obj")
+
+    # --- pose -------------------------------------------------------------------------------------
+    pose = lambda motion="motion.json", out="new-poses", run="run": cmd("pose", "--run", run, "--motion", motion, "--out", out)  # noqa: E731
+    refuse("pose a rotation of 1e30 rad", "33.1", ["motion.json", "rotations[1]"], pose(), True, before=write("motion.json", motion_with([1e30, 0, 0])))
+    refuse("pose a rotation of 1e5 rad", "33.1", ["motion.json", "rotations[1]"], pose(), before=write("motion.json", motion_with([1e5, 0, 0])))
+    refuse("pose a root at 1e30 m", "33.1", ["motion.json", "root_translation"], pose(), before=write("motion.json", motion_with(root=[1e30, 0, 0])))
+    accept("pose a motion with a byte-order mark", "33.7", pose(), before=write("motion.json", b"\xef\xbb\xbf" + motion_with()), produced="new-poses/000003.ply")
+    refuse("pose a run of huge parameters", "33.1", ["skinning.bpk"], pose(), True, before=lambda ws: (write("motion.json", motion_with())(ws), fill_middle(ws / "run" / "skinning.bpk", 0x7F)))
+    refuse("pose --out a file", "33.5", ["not a folder"], pose(out="fast.toml"), before=write("motion.json", motion_with()))
+    refuse("pose --out a capture", "33.5", ["not empty"], pose(out="capture"), before=write("motion.json", motion_with()))
+    refuse("pose --run missing", "33.5", ["no-such-run"], pose(run="no-such-run"), before=write("motion.json", motion_with()))
+
+    # --- export -----------------------------------------------------------------------------------
+    gltf = lambda *a, out="new.glb": cmd("export", "--run", "run", "--format", "gltf", "--out", out, *a)  # noqa: E731
+    refuse("export gltf a motion of 1e30 rad", "33.1", ["motion.json", "rotations[1]"], gltf("--motion", "motion.json"), True, before=write("motion.json", motion_with([1e30, 0, 0])))
+    refuse("export gltf --out a folder", "33.5", ["--out", "folder"], gltf(out="capture"))
+    refuse("export gltf --targets 100000", "33.2", ["--targets"], gltf("--targets", "100000"))
+    refuse("export onnx --out a capture", "33.5", ["not empty"], cmd("export", "--run", "run", "--out", "capture"), True)
+    refuse("export a run of huge parameters", "33.1", ["skinning.bpk"], cmd("export", "--run", "run", "--out", "new-export"), before=lambda ws: fill_middle(ws / "run" / "skinning.bpk", 0x7F))
+    accept("export onnx over an earlier export", "33.5", cmd("export", "--run", "run", "--out", "export"), produced="export/character.json")
+
+    # --- animate ----------------------------------------------------------------------------------
+    animate = lambda motion="motion.json", out="new-animation": cmd("animate", "--export", "export", "--motion", motion, "--out", out)  # noqa: E731
+    refuse("animate a rotation of 1e30 rad", "33.1", ["motion.json", "rotations[1]"], animate(), True, before=write("motion.json", motion_with([1e30, 0, 0])))
+    refuse("animate a rotation of 1e5 rad", "33.1", ["motion.json", "rotations[1]"], animate(), before=write("motion.json", motion_with([1e5, 0, 0])))
+    refuse("animate a root at 1e30 m", "33.1", ["root_translation"], animate(), before=write("motion.json", motion_with(root=[1e30, 0, 0])))
+    accept("animate a rotation of 999 rad", "33.1", animate(), before=write("motion.json", motion_with([999.0, 0, 0])), produced="new-animation/000003.ply")
+    accept("animate a motion with a byte-order mark", "33.7", animate(), before=write("motion.json", b"\xef\xbb\xbf" + motion_with()), produced="new-animation/000003.ply")
+    manifest_probes = [
+        ("half_extent 0", lambda v: v["skinning"]["point_graph"]["encoding"].__setitem__("half_extent", 0.0), ["half_extent"], True),
+        ("prior_epsilon -1", lambda v: v["skinning"].__setitem__("prior_epsilon", -1.0), ["prior_epsilon"], True),
+        ("frequencies 1000", lambda v: v["skinning"]["graph"]["encoding"].__setitem__("frequencies", 1000), ["frequencies"], False),
+        ("centre 1e30", lambda v: v["albedo_net"]["encoding"].__setitem__("centre", [1e30, 0, 0]), ["centre"], False),
+        ("a graph file outside the folder", lambda v: v["albedo_net"].__setitem__("file", "../albedo_net.onnx"), ["albedo_net.file"], False),
+        ("10^12 template vertices", lambda v: v["template"].__setitem__("vertices", 10**12), ["template.vertices"], False),
+        ("a joint offset of 1e30", lambda v: v["skeleton"][1].__setitem__("offset", [1e30, 0, 0]), ["skeleton[1]"], False),
+        ("canonical rotation of 1e30", lambda v: v["canonical_pose"]["rotations"].__setitem__(1, [1e30, 0, 0]), ["canonical_pose"], False),
+    ]
+    for label, change, needles, is_quick in manifest_probes:
+        refuse(f"animate character.json {label}", "33.1", ["character.json", *needles] if "canonical" not in label else needles, animate(), is_quick, before=lambda ws, change=change: (write("motion.json", motion_with())(ws), edit_json(ws / "export" / "character.json", change)))
+    swap = lambda ws: (write("motion.json", motion_with())(ws), shutil.copy(ws / "export" / "albedo_net.onnx", ws / "export" / "skin_net.onnx"))  # noqa: E731
+    refuse("animate another graph as skin_net.onnx", "33.4", ["skin_net.onnx"], animate(), True, before=swap)
+    swap_points = lambda ws: (write("motion.json", motion_with())(ws), shutil.copy(ws / "export" / "albedo_net.onnx", ws / "export" / "skin_net_points.onnx"))  # noqa: E731
+    refuse("animate another graph as skin_net_points.onnx", "33.4", ["skin_net_points.onnx"], animate(), before=swap_points)
+
+    def far_template(ws: Path) -> None:
+        write("motion.json", motion_with())(ws)
+        path = ws / "export" / "template.ply"
+        data = bytearray(path.read_bytes())
+        start = data.index(b"end_header\n") + len(b"end_header\n")
+        data[start : start + 4] = struct.pack("<f", 1e30)
+        path.write_bytes(bytes(data))
+
+    refuse("animate a template vertex at 1e30", "33.1", ["template.ply", "vertex 0"], animate(), before=far_template)
+    refuse("animate --out a file", "33.5", ["not a folder"], animate(out="fast.toml"), before=write("motion.json", motion_with()))
+    refuse("animate --out a capture", "33.5", ["not empty"], animate(out="capture"), True, before=write("motion.json", motion_with()))
+    refuse("animate --out under a missing folder", "33.5", ["parent folder"], animate(out="no/such/out"), before=write("motion.json", motion_with()))
+
+    def animated_twice(ws: Path) -> list[str]:
+        write("motion.json", motion_with())(ws)
+        subprocess.run(animate(), cwd=ws, capture_output=True)
+        return animate()
+
+    probe("animate over an earlier animation", "33.5", "ok", [], animated_twice, None)
+
+    # --- train and eval: what the same classes reach there ----------------------------------------
+    def config(text: str):
+        return lambda ws: (ws / "probe.toml").write_text(FAST_CONFIG + "\n" + text)
+
+    train = ctx.train(config="probe.toml")
+    refuse("train learning_rate 1e30", "33.3", ["skinning.learning_rate"], train, True, before=lambda ws: (ws / "probe.toml").write_text(FAST_CONFIG.replace("[skinning]\n", "[skinning]\nlearning_rate = 1e30\n")))
+    refuse("train pose refinement learning_rate 10", "33.3", ["pose_refinement.learning_rate"], train, before=config("[pose_refinement]\nlearning_rate = 10.0"))
+    refuse("train silhouette_data_to_model -1", "33.3", ["silhouette_data_to_model"], train, before=lambda ws: (ws / "probe.toml").write_text("silhouette_data_to_model = -1.0\n" + FAST_CONFIG))
+    refuse("train a loss weight of 1e30", "33.3", ["losses.laplacian"], train, before=config("[losses]\nlaplacian = 1e30"))
+    refuse("train displacement_scale 0", "33.3", ["displacement_scale"], train, before=lambda ws: (ws / "probe.toml").write_text("displacement_scale = 0.0\n" + FAST_CONFIG))
+    accept("train a config with a byte-order mark", "33.7", ctx.train(config="probe.toml"), before=lambda ws: (ws / "probe.toml").write_bytes(b"\xef\xbb\xbf" + FAST_CONFIG.encode()), produced="new-run/train_summary.json")
+
+    def capture_json(rel: str, change: Callable[[dict], None]):
+        return lambda ws: edit_json(ws / "capture" / rel, change)
+
+    refuse("train a motion rotation of 1e30 rad", "33.1", ["motion.json", "rotations[2]"], ctx.train(), True, before=capture_json("motion.json", lambda v: v["frames"][1]["rotations"].__setitem__(2, [1e30, 0, 0])))
+    refuse("train a motion rotation of 1e5 rad", "33.1", ["motion.json", "rotations[2]"], ctx.train(), before=capture_json("motion.json", lambda v: v["frames"][1]["rotations"].__setitem__(2, [1e5, 0, 0])))
+    refuse("train a root translation of 1e30 m", "33.1", ["motion.json", "root_translation"], ctx.train(), before=capture_json("motion.json", lambda v: v["frames"][1].__setitem__("root_translation", [1e30, 0, 0])))
+    refuse("train a joint offset of 1e30 m", "33.1", ["skeleton.json", "offset"], ctx.train(), before=capture_json("skeleton.json", lambda v: v["joints"][1].__setitem__("offset", [1e30, 0, 0])))
+    refuse("train a camera 1e30 m away", "33.1", ["cameras.json", "t"], ctx.train(), before=capture_json("cameras.json", lambda v: v["cameras"][0].__setitem__("t", [1e30, 0, 0])))
+
+    def far_vertex(ws: Path) -> None:
+        path = ws / "capture" / "template" / "mesh.obj"
+        lines = path.read_text().splitlines()
+        first = next(i for i, l in enumerate(lines) if l.startswith("v "))
+        lines[first] = "v 1e30 0 0" + "".join(" " + x for x in lines[first].split()[4:])
+        path.write_text("\n".join(lines) + "\n")
+
+    refuse("train a template vertex at 1e30 m", "33.1", ["mesh.obj", "vertex 0"], ctx.train(), before=far_vertex)
+    accept("train a subject.json with a byte-order mark", "33.7", ctx.train(), before=lambda ws: (ws / "capture" / "subject.json").write_bytes(b"\xef\xbb\xbf" + (ws / "capture" / "subject.json").read_bytes()), produced="new-run/train_summary.json")
+
+    refuse("eval a run of huge parameters", "33.1", ["skinning.bpk"], ctx.eval(), True, before=lambda ws: fill_middle(ws / "run" / "skinning.bpk", 0x7F))
+    refuse("eval model.json with half_extent 0", "33.1", ["model.json", "half_extent"], ctx.eval(), before=edit("run/model.json", lambda v: v["skin_net"]["encoding"].__setitem__("half_extent", 0.0)))
+    refuse("eval model.json with hidden 10^9", "33.2", ["model.json", "hidden"], ctx.eval(), before=edit("run/model.json", lambda v: v["albedo_net"].__setitem__("hidden", 10**9)))
+
+    def trailing_gt(ws: Path) -> None:
+        path = ws / "capture" / "gt" / "000006.ply"
+        path.write_bytes(path.read_bytes() + bytes(4096))
+
+    refuse("eval a gt PLY with trailing bytes", "33.6", ["000006.ply", "after the last element"], ctx.eval(), True, before=trailing_gt)
+    accept("eval from another folder", "33.7", [str(bins / "eval"), "--run", "../run", "--no-resolutions"], before=lambda ws: (ws / "elsewhere").mkdir())
+    ctx.probes[-1].cwd = "elsewhere"
+
+    def resume(change: Callable[[Path], None]):
+        def damage(ws: Path) -> list[str]:
+            (ws / "run" / "train_summary.json").unlink()
+            change(ws)
+            return [str(bins / "train"), "--out", "run", "--resume"]
+
+        return damage
+
+    def cut_losses(ws: Path) -> None:
+        path = ws / "run" / "checkpoint" / "losses.csv"
+        path.write_text("".join(l + "\n" for l in path.read_text().splitlines()[:2]))
+
+    probe("--resume with losses.csv cut short", "33.6", "error", ["losses.csv"], resume(cut_losses), None, True)
+    probe("--resume with a damaged optimiser state", "33.6", "error", ["optimizer.bpk", "damaged"], resume(lambda ws: fill_middle(ws / "run" / "checkpoint" / "optimizer.bpk", 0xFF, 16)), None, True)
+    probe("--resume with huge network parameters", "33.6", "error", ["skinning.bpk"], resume(lambda ws: fill_middle(ws / "run" / "checkpoint" / "skinning.bpk", 0x7F)))
+
+
+def fill_middle(path: Path, value: int, length: int = 512) -> None:
+    """Sets `length` bytes in the middle of `path` to `value` (0x7F: floats of 3.4e38)."""
+    data = bytearray(path.read_bytes())
+    middle = len(data) // 2
+    data[middle - length // 2 : middle + length // 2] = bytes([value]) * length
+    path.write_bytes(bytes(data))
+
 
 # ---------------------------------------------------------------------------------------------
 # Running and judging
@@ -705,10 +984,16 @@ def judge(probe: Probe, ws: Path, rc: int | None, rss_kib: int, output: str, rep
     return ("clear" if named else "vague"), message
 
 
+OUTPUTS = ("new-run", "new-export", "new-animation", "new-capture", "new-perturbed", "new-reconstruction", "new-poses", "new.glb")
+
+
 def wrote_before_refusing(ws: Path, report_before: bytes | None) -> bool:
-    for out in ("new-run", "new-export", "new-animation"):
+    for out in OUTPUTS:
         if (ws / out).exists():
             return True
+    # A staging folder or file left beside an output (`.NAME.partial-...`).
+    if any(p.name.startswith(".") and ".partial-" in p.name for p in ws.iterdir()):
+        return True
     metrics = ws / "run" / "eval" / "metrics.json"
     return report_before is not None and (not metrics.exists() or metrics.read_bytes() != report_before)
 
@@ -736,11 +1021,15 @@ def build_base(bins: Path, base: Path) -> None:
         [str(bins / "train"), "--data", "capture", "--out", "run", "--config", "fast.toml"],
         [str(bins / "eval"), "--run", "run", "--no-resolutions"],
         [str(bins / "export"), "--run", "run", "--out", "export"],
+        # A small reconstruction: its options.json is what the reconstruct probes damage.
+        [str(bins / "reconstruct"), "--data", "capture", "--out", "reconstruction", "--resolution", "16", "--iterations", "2"],
     ]
     for argv in steps:
         done = subprocess.run(argv, cwd=base, capture_output=True, text=True)
         if done.returncode != 0:
             sys.exit(f"building the probe base failed at {' '.join(argv)}:\n{done.stdout}\n{done.stderr}")
+    shutil.move(base / "reconstruction" / "options.json", base / "reconstruction-options.json")
+    shutil.rmtree(base / "reconstruction")
 
 
 def main() -> None:
@@ -748,14 +1037,12 @@ def main() -> None:
     parser.add_argument("--bin", default="target/release", type=Path, help="folder of the built commands")
     parser.add_argument("--out", default="probe-report", type=Path, help="where probes.md and the logs go")
     parser.add_argument("--only", help="run only the probes whose name contains this")
+    parser.add_argument("--quick", action="store_true", help="run only the quick subset (one probe per class and command; CI)")
     args = parser.parse_args()
     bins = args.bin.resolve()
-    for command in ("make-dataset", "train", "eval", "export", "animate"):
+    for command in ("make-dataset", "perturb", "import-dynacap", "train", "reconstruct", "eval", "pose", "export", "animate"):
         if not (bins / command).is_file():
             sys.exit(f"{bins / command}: not built (cargo build --release --workspace)")
-    ctx = Context(bins)
-    register(ctx)
-    probes = [p for p in ctx.probes if not args.only or args.only in p.name]
     args.out.mkdir(parents=True, exist_ok=True)
     logs = args.out / "logs"
     logs.mkdir(exist_ok=True)
@@ -763,6 +1050,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="vinecs-probes-") as scratch:
         base = Path(scratch) / "base"
         build_base(bins, base)
+        ctx = Context(bins, base)
+        register(ctx)
+        probes = [p for p in ctx.probes if (not args.only or args.only in p.name) and (not args.quick or p.name in ctx.quick_names)]
         for index, probe in enumerate(probes, 1):
             ws = Path(scratch) / f"probe-{index:03}"
             shutil.copytree(base, ws)
@@ -770,24 +1060,29 @@ def main() -> None:
             metrics = ws / "run" / "eval" / "metrics.json"
             report_before = metrics.read_bytes() if argv and Path(argv[0]).name == "eval" else None
             log = logs / f"{index:03}.log"
-            rc, rss, seconds = run_command(argv, ws, log)
+            rc, rss, seconds = run_command(argv, ws / probe.cwd if probe.cwd else ws, log)
             output = log.read_text(errors="replace")
             verdict, detail = judge(probe, ws, rc, rss, output, report_before)
             rows.append((index, probe, verdict, detail, rc, rss, seconds))
             print(f"{index:3} {verdict:9} {probe.name}: {detail[:150]}", flush=True)
             shutil.rmtree(ws, ignore_errors=True)
-    write_report(args.out / "probes.md", rows)
+    bad = write_report(args.out / "probes.md", rows)
+    if bad:
+        sys.exit(f"{bad} probes BAD (see {args.out / 'probes.md'})")
 
 
-def write_report(path: Path, rows) -> None:
+def write_report(path: Path, rows) -> int:
+    """Writes the table; returns how many probes are BAD."""
     counts: dict[str, int] = {}
     for _, _, verdict, *_ in rows:
         counts[verdict] = counts.get(verdict, 0) + 1
     good = sum(counts.get(v, 0) for v in GOOD)
+    weak = sum(counts.get(v, 0) for v in WEAK)
+    bad = len(rows) - good - weak
     lines = [
         "# Bad-input probes",
         "",
-        f"{good} of {len(rows)} probes handled well ({', '.join(f'{v} {n}' for v, n in sorted(counts.items()))}).",
+        f"GOOD {good} / WEAK {weak} / BAD {bad} of {len(rows)} probes ({', '.join(f'{v} {n}' for v, n in sorted(counts.items()))}).",
         "",
         "| # | class | probe | expects | verdict | exit | peak MiB | s | message |",
         "|---:|---|---|---|---|---:|---:|---:|---|",
@@ -797,6 +1092,7 @@ def write_report(path: Path, rows) -> None:
         lines.append(f"| {index} | {probe.cls} | {probe.name} | {probe.expect} | {verdict} | {rc} | {rss >> 10} | {seconds:.1f} | {detail} |")
     path.write_text("\n".join(lines) + "\n")
     print(f"\n{lines[2]}\nreport: {path}")
+    return bad
 
 
 if __name__ == "__main__":

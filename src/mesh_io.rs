@@ -54,6 +54,22 @@ fn read_bounded_line(
     Ok(n > 0)
 }
 
+/// Writers refuse a mesh with a non-finite position or normal: no reader can use it, and
+/// the caller, which knows what produced it, names the cause.
+fn check_finite(path: &Path, mesh: &TriMesh) -> Result<(), MeshIoError> {
+    let normals = mesh.normals.iter().flatten();
+    match mesh.positions.iter().chain(normals).position(|p| !p.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(MeshIoError::Invalid {
+            path: path.to_path_buf(),
+            message: match i < mesh.positions.len() {
+                true => format!("not written: vertex {i} is at {}, not a finite position", mesh.positions[i]),
+                false => format!("not written: normal {} is not finite", i - mesh.positions.len()),
+            },
+        }),
+    }
+}
+
 fn io_err(path: &Path) -> impl FnOnce(io::Error) -> MeshIoError + '_ {
     move |source| MeshIoError::Io { path: path.to_path_buf(), source }
 }
@@ -172,6 +188,7 @@ fn resolve_obj_index(token: &str, count: usize) -> Option<u32> {
 }
 
 pub fn write_obj(path: &Path, mesh: &TriMesh) -> Result<(), MeshIoError> {
+    check_finite(path, mesh)?;
     let mut w = BufWriter::new(File::create(path).map_err(io_err(path))?);
     let result = (|| -> io::Result<()> {
         writeln!(w, "# {} vertices, {} triangles", mesh.positions.len(), mesh.faces.len())?;
@@ -414,6 +431,18 @@ pub fn read_ply(path: &Path) -> Result<TriMesh, MeshIoError> {
             }
         }
     }
+    // What the header declares is the whole file: anything after it is damage (a file
+    // written twice into one, a download with garbage appended), not part of the mesh.
+    let rest = source.unread();
+    if rest.iter().any(|b| format != PlyFormat::Ascii || !b.is_ascii_whitespace()) {
+        return Err(MeshIoError::Invalid {
+            path: path.to_path_buf(),
+            message: format!(
+                "{} bytes after the last element the header declares (a damaged or concatenated file)",
+                rest.len()
+            ),
+        });
+    }
     let count = mesh.positions.len();
     mesh.colors = (colors.len() == count && count > 0).then_some(colors);
     mesh.normals = (normals.len() == count && count > 0).then_some(normals);
@@ -471,6 +500,11 @@ impl<'a> PlySource<'a> {
         }
     }
 
+    /// The bytes not read yet.
+    fn unread(&self) -> &'a [u8] {
+        &self.body[self.offset.min(self.body.len())..]
+    }
+
     /// An ascii record is one line: drop anything left on it.
     fn end_record(&mut self) {
         self.tokens = Vec::new().into_iter();
@@ -480,6 +514,7 @@ impl<'a> PlySource<'a> {
 /// Writes binary little-endian PLY with float positions, optional float normals and byte
 /// colours.
 pub fn write_ply(path: &Path, mesh: &TriMesh) -> Result<(), MeshIoError> {
+    check_finite(path, mesh)?;
     let mut w = BufWriter::new(File::create(path).map_err(io_err(path))?);
     let result = (|| -> io::Result<()> {
         writeln!(w, "ply\nformat binary_little_endian 1.0\nelement vertex {}", mesh.positions.len())?;

@@ -42,6 +42,8 @@ pub struct Capture {
     pub motion: BTreeMap<u32, Pose>,
     pub has_masks: bool,
     pub has_parsing: bool,
+    /// Whether a cache could not be written already (warned once, not for every view).
+    pub(crate) cache_warned: std::sync::atomic::AtomicBool,
 }
 
 /// Every number must stay finite once it is an f32, which is how the pipeline holds it (1e300 is a
@@ -52,6 +54,61 @@ fn finite(file: &Path, field: &str, values: &[f64]) -> Result<(), CaptureError> 
             Err(CaptureError::field(file, field, "finite numbers within the f32 range (|x| < 3.4e38)", number(*v)))
         }
         None => Ok(()),
+    }
+}
+
+/// A template or ground-truth surface of a capture, its vertices within [`MAX_COORDINATE`].
+fn read_surface(path: &Path) -> Result<TriMesh, CaptureError> {
+    let mesh = read_mesh(path).map_err(|e| CaptureError::content(path, e.to_string()))?;
+    match vertex_out_of_range(&mesh) {
+        Some(message) => Err(CaptureError::content(path, message)),
+        None => Ok(mesh),
+    }
+}
+
+/// What is wrong with the first vertex of `mesh` that is not finite within [`MAX_COORDINATE`]
+/// metres of the origin, if one is not.
+pub fn vertex_out_of_range(mesh: &TriMesh) -> Option<String> {
+    let v = mesh.positions.iter().position(|p| !p.is_finite() || p.abs().max_element() as f64 > MAX_COORDINATE)?;
+    Some(format!(
+        "vertex {v} is at {}; expected finite coordinates within {MAX_COORDINATE} m of the origin (units are metres)",
+        mesh.positions[v]
+    ))
+}
+
+/// Longest axis-angle rotation a motion may hold, radians: trackers write a few turns at
+/// most, and past about 10^4 an f32 angle keeps no precision (the runtime has the same bound).
+pub const MAX_ROTATION_RADIANS: f64 = 1000.0;
+/// Largest coordinate of a position (a root translation, a joint offset, a camera centre), in
+/// metres: 10 km, far beyond any capture volume.
+pub const MAX_COORDINATE: f64 = 1.0e4;
+
+/// `values` are finite coordinates within [`MAX_COORDINATE`] metres.
+fn position(file: &Path, field: &str, values: &[f64]) -> Result<(), CaptureError> {
+    finite(file, field, values)?;
+    match values.iter().find(|v| v.abs() > MAX_COORDINATE) {
+        Some(v) => Err(CaptureError::field(
+            file,
+            field,
+            format!("coordinates within {MAX_COORDINATE} m of the origin (units are metres)"),
+            number(*v),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// `r` is a finite axis-angle vector of at most [`MAX_ROTATION_RADIANS`].
+fn rotation(file: &Path, field: &str, r: &[f64; 3]) -> Result<(), CaptureError> {
+    finite(file, field, r)?;
+    let angle = r.iter().map(|v| v * v).sum::<f64>().sqrt();
+    match angle <= MAX_ROTATION_RADIANS {
+        true => Ok(()),
+        false => Err(CaptureError::field(
+            file,
+            field,
+            format!("an axis-angle rotation of at most {MAX_ROTATION_RADIANS} radians"),
+            format!("{} radians", number(angle)),
+        )),
     }
 }
 
@@ -95,7 +152,16 @@ impl Capture {
                 "nothing",
             ));
         }
-        let capture = Capture { root: root.to_path_buf(), subject, cameras, skeleton, motion, has_masks, has_parsing };
+        let capture = Capture {
+            root: root.to_path_buf(),
+            subject,
+            cameras,
+            skeleton,
+            motion,
+            has_masks,
+            has_parsing,
+            cache_warned: Default::default(),
+        };
         capture.check_camera_folders()?;
         capture.check_images()?;
         for warning in capture.implausible_cameras().into_iter().chain(capture.implausible_frames()) {
@@ -238,7 +304,7 @@ impl Capture {
         if !path.exists() {
             return Ok(None);
         }
-        read_mesh(&path).map(Some).map_err(|e| CaptureError::content(&path, e.to_string()))
+        read_surface(&path).map(Some)
     }
 
     /// Path of the ground-truth surface of a frame (`gt/<frame>.ply` or `.obj`), if any.
@@ -258,7 +324,7 @@ impl Capture {
         }
         match self.gt_path(frame) {
             None => Ok(None),
-            Some(path) => read_mesh(&path).map(Some).map_err(|e| CaptureError::content(&path, e.to_string())),
+            Some(path) => read_surface(&path).map(Some),
         }
     }
 
@@ -427,7 +493,7 @@ pub fn camera_from_entry(file: &Path, i: usize, c: &CameraEntry) -> Result<Camer
     }
     finite(file, &field("K"), c.k.as_flattened())?;
     finite(file, &field("R"), c.r.as_flattened())?;
-    finite(file, &field("t"), &c.t)?;
+    position(file, &field("t"), &c.t)?;
     let k = c.k;
     // Finite (checked above), so `<=` also refuses nothing else.
     if k[0][0] <= 0.0 {
@@ -522,7 +588,7 @@ fn read_skeleton(file: &Path) -> Result<Skeleton, CaptureError> {
                 ));
             }
         };
-        finite(file, &field("offset"), &j.offset)?;
+        position(file, &field("offset"), &j.offset)?;
         let rest_rotation = match j.rotation {
             None => Quat::IDENTITY,
             Some(q) => {
@@ -561,9 +627,9 @@ pub fn read_motion(file: &Path, skeleton: &Skeleton) -> Result<BTreeMap<u32, Pos
                 f.rotations.len(),
             ));
         }
-        finite(file, &field("root_translation"), &f.root_translation)?;
+        position(file, &field("root_translation"), &f.root_translation)?;
         for (j, r) in f.rotations.iter().enumerate() {
-            finite(file, &format!("frames[{i}].rotations[{j}]"), r)?;
+            rotation(file, &format!("frames[{i}].rotations[{j}]"), r)?;
         }
         let pose = Pose {
             root_translation: vec3(f.root_translation),

@@ -13,6 +13,7 @@ const STACK_BYTES: usize = 8 << 20;
 /// microseconds on virtual machines (as long as a whole operator at training size; see
 /// `models/benches/lbs.rs`).
 pub fn run_main(run: impl FnOnce() -> anyhow::Result<()> + Send) -> ExitCode {
+    ensure_runtime_dir();
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
         .with_writer(std::io::stderr)
@@ -26,6 +27,24 @@ pub fn run_main(run: impl FnOnce() -> anyhow::Result<()> + Send) -> ExitCode {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
+    }
+}
+
+/// Points `XDG_RUNTIME_DIR` at a private folder when it is unset or not a folder: the Vulkan
+/// drivers behind wgpu print a warning on every device start without one (four lines on every
+/// `--resume`), which says nothing about our work.
+fn ensure_runtime_dir() {
+    use std::os::unix::fs::PermissionsExt;
+    if std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| std::path::Path::new(&d).is_dir()) {
+        return;
+    }
+    let user = std::env::var("USER").unwrap_or_else(|_| "user".into());
+    let dir = std::env::temp_dir().join(format!("vinecs-runtime-{user}"));
+    let private = std::fs::create_dir_all(&dir)
+        .and_then(|()| std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)));
+    if private.is_ok() {
+        // SAFETY: called first thing in `run_main`, before this program starts any thread.
+        unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
     }
 }
 

@@ -108,7 +108,10 @@ impl Capture {
         // The old key goes first, so that it never vouches for a half-replaced file.
         let _ = std::fs::remove_file(key_path(&cache));
         if let Err(e) = write_distances(&cache, &d).and_then(|()| store_key(&cache, &source)) {
-            tracing::warn!("distance transform not cached: {e}");
+            // Once per capture: a read-only capture fails every one of its views the same way.
+            if !self.cache_warned.swap(true, std::sync::atomic::Ordering::Relaxed) {
+                tracing::warn!("distance transforms not cached (each is computed again when needed): {e}");
+            }
         }
         Ok(d)
     }

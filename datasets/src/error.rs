@@ -41,10 +41,16 @@ impl CaptureError {
     }
 }
 
+/// `text` without a leading UTF-8 byte-order mark, which some editors write and which
+/// RFC 8259 (section 8.1) lets a JSON reader ignore.
+pub fn without_byte_order_mark(text: &str) -> &str {
+    text.strip_prefix('\u{feff}').unwrap_or(text)
+}
+
 /// Reads and parses one JSON file strictly, reporting the path of the failing field.
 pub fn read_json<T: serde::de::DeserializeOwned>(file: &Path) -> Result<T, CaptureError> {
     let text = std::fs::read_to_string(file).map_err(|e| CaptureError::io(file, e))?;
-    let mut deserializer = serde_json::Deserializer::from_str(&text);
+    let mut deserializer = serde_json::Deserializer::from_str(without_byte_order_mark(&text));
     let value = serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
         let field = e.path().to_string();
         CaptureError::Parse { file: file.to_path_buf(), field, message: e.into_inner().to_string() }

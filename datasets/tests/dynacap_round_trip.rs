@@ -163,3 +163,56 @@ fn rendered_skeletool_character_survives_a_dynacap_round_trip() {
         }
     }
 }
+
+/// Runs `binary`, which must refuse; returns its stderr.
+fn refused(binary: &str, args: &[&str]) -> String {
+    let output = Command::new(binary).args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(!output.status.success(), "{binary} {args:?} succeeded");
+    assert!(!stderr.contains("panicked") && output.status.code() == Some(1), "{binary} {args:?}: {stderr}");
+    stderr
+}
+
+#[test]
+fn refused_requests_write_nothing_and_can_be_retried() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("capture");
+    let out_arg = out.to_str().unwrap();
+    let make = env!("CARGO_BIN_EXE_make-dataset");
+    // Requests that would need more memory than any machine has, refused by their flag
+    // before anything is allocated or written.
+    for (flag, value) in [("--res", "100000"), ("--views", "100000000"), ("--train-frames", "1000000000")] {
+        let message = refused(make, &["--out", out_arg, flag, value]);
+        assert!(message.contains(flag), "{flag} {value}: {message}");
+        assert!(!out.exists(), "{flag} {value} left {}", out.display());
+    }
+    let message = refused(
+        env!("CARGO_BIN_EXE_import-dynacap"),
+        &["--root", "no-such-root", "--out", out_arg, "--resize", "100000"],
+    );
+    assert!(message.contains("--resize"), "{message}");
+    let message = refused(env!("CARGO_BIN_EXE_import-dynacap"), &["--root", "no-such-root", "--out", out_arg]);
+    assert!(message.contains("no-such-root"), "{message}");
+    assert!(!out.exists(), "a failed import left {}", out.display());
+    assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0, "nothing is left beside --out either");
+    // The same folder then takes a request that works.
+    run(make, &["--out", out_arg, "--views", "2", "--res", "32", "--train-frames", "2", "--test-frames", "1"]);
+    Capture::open(&out).unwrap();
+    let message = refused(make, &["--out", out_arg, "--views", "2", "--res", "32"]);
+    assert!(message.contains("--out") && message.contains("not empty"), "{message}");
+    let file = tmp.path().join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let message = refused(make, &["--out", file.to_str().unwrap()]);
+    assert!(message.contains("not a folder"), "{message}");
+
+    // perturb: a bad flag, then a capture that cannot be read, leave no folder behind.
+    let noisy = tmp.path().join("noisy");
+    let perturb = env!("CARGO_BIN_EXE_perturb");
+    let noisy_arg = noisy.to_str().unwrap();
+    let message = refused(perturb, &["--data", out_arg, "--out", noisy_arg, "--pose-noise=-1"]);
+    assert!(message.contains("pose") && !noisy.exists(), "{message}");
+    std::fs::write(out.join("motion.json"), "{").unwrap();
+    let message = refused(perturb, &["--data", out_arg, "--out", noisy_arg, "--pose-noise", "1"]);
+    assert!(message.contains("motion.json") && !noisy.exists(), "{message}");
+    assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 2, "only the capture and the file");
+}

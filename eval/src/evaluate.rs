@@ -67,8 +67,7 @@ impl LoadedRun {
             character.summary.joints,
             joint_names
         );
-        let spec: ModelSpec = read_json(&run.model())?;
-        spec.skin_net.check().map_err(|e| anyhow::anyhow!("{}: {e}", run.model().display()))?;
+        let spec = ModelSpec::read(&run.model())?;
         anyhow::ensure!(
             spec.joints == capture.skeleton.len() && spec.vertices == character.template.vertex_count(),
             "{}: networks for {} joints and {} vertices, but the skeleton has {} joints and the template {} vertices",
@@ -103,7 +102,7 @@ impl LoadedRun {
     pub fn open_with_capture(dir: &Path, data: Option<&Path>) -> anyhow::Result<(Capture, LoadedRun)> {
         let data = match data {
             Some(d) => d.to_path_buf(),
-            None => read_json::<RunInfo>(&RunDir::new(dir).info())?.capture,
+            None => read_json::<RunInfo>(&RunDir::new(dir).info())?.capture_path(dir),
         };
         let mut capture = Capture::open(&data)?;
         // A run whose template was reconstructed may be in the pose of another frame.
@@ -310,6 +309,13 @@ pub fn evaluate(
             ));
         }
         for ((name, mesh), correspondence) in posed.iter().zip(&correspondences) {
+            // A NaN vertex makes every metric NaN: refused, never reported.
+            if let Some(v) = mesh.positions.iter().position(|p| !p.is_finite()) {
+                anyhow::bail!(
+                    "{name}: frame {frame}: vertex {v} is posed to {}; no metrics are written (damaged networks or weights, or a pose out of range)",
+                    mesh.positions[v]
+                );
+            }
             let samples = sample_surface(mesh, SAMPLES_PER_SQUARE_METRE, 1_000_000 + frame as u64);
             let metrics = compare(mesh, &samples, &gt.query, &gt.samples)?;
             let vertex_error =

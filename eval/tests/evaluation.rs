@@ -177,6 +177,32 @@ fn mismatched_runs_and_captures_are_named() {
     std::fs::write(&file, bytes).unwrap();
     let err = open_error(&data, &damaged);
     assert!(err.contains("skinning.bpk"), "{err}");
+
+    // Bytes set to 0x7F: finite parameters of 3.4e38, which would make every metric NaN.
+    let huge = dir.path().join("huge-run");
+    copy_dir(&run, &huge);
+    let file = huge.join("skinning.bpk");
+    let mut bytes = std::fs::read(&file).unwrap();
+    let middle = bytes.len() / 2;
+    bytes[middle - 256..middle + 256].fill(0x7f);
+    std::fs::write(&file, bytes).unwrap();
+    let err = open_error(&data, &huge);
+    assert!(err.contains("skinning.bpk") && err.contains("at most"), "{err}");
+
+    // A ground-truth PLY with bytes after its last element, and one with a vertex far out.
+    let trailing = dir.path().join("trailing");
+    copy_dir(&data, &trailing);
+    let gt = Capture::open(&trailing).unwrap().gt_path(frame).unwrap();
+    let mut bytes = std::fs::read(&gt).unwrap();
+    bytes.extend_from_slice(&[0u8; 4096]);
+    std::fs::write(&gt, bytes).unwrap();
+    let err = open_error(&trailing, &run);
+    assert!(err.contains(&gt.display().to_string()) && err.contains("4096 bytes after"), "{err}");
+    let mut mesh = vinecs::mesh_io::read_mesh(&Capture::open(&data).unwrap().gt_path(frame).unwrap()).unwrap();
+    mesh.positions[0].x = 1e30;
+    vinecs::mesh_io::write_ply(&gt, &mesh).unwrap();
+    let err = open_error(&trailing, &run);
+    assert!(err.contains(&gt.display().to_string()) && err.contains("vertex 0"), "{err}");
 }
 
 #[test]
@@ -193,6 +219,17 @@ fn a_refused_evaluation_leaves_the_last_report_as_it_was() {
             .unwrap()
     };
     assert!(eval(&["--no-resolutions"]).status.success());
+    // The run names its capture by an absolute path: eval from another folder finds it.
+    let elsewhere = tempfile::tempdir().unwrap();
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_eval"))
+        .arg("--run")
+        .arg(std::path::absolute(&run).unwrap())
+        .arg("--no-resolutions")
+        .current_dir(elsewhere.path())
+        .env("RUST_LOG", "error")
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
     let report = run.join("eval").join("metrics.json");
     let written = std::fs::read(&report).unwrap();
     let modified = std::fs::metadata(&report).unwrap().modified().unwrap();

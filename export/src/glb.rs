@@ -34,6 +34,28 @@ pub struct GlbCharacter<'a> {
     pub morph_weights: Vec<Vec<f32>>,
 }
 
+impl GlbCharacter<'_> {
+    /// The first array holding a value that is not finite, if any: a GLB of NaN loads in
+    /// no viewer, so none is written.
+    pub fn first_non_finite(&self) -> Option<&'static str> {
+        let vec3s = |v: &[Vec3]| v.iter().all(|p| p.is_finite());
+        let checks: [(&'static str, bool); 11] = [
+            ("a template position", vec3s(self.positions)),
+            ("a normal", vec3s(self.normals)),
+            ("a colour", vec3s(self.colors)),
+            ("a skinning weight", self.influences.iter().flatten().all(|(_, w)| w.is_finite())),
+            ("a rest transform", self.rest.iter().all(|(t, q)| t.is_finite() && q.is_finite())),
+            ("an inverse bind matrix", self.inverse_bind.iter().all(|g| g.is_finite())),
+            ("a morph target", self.targets.iter().all(|t| vec3s(t))),
+            ("a keyframe time", self.times.iter().all(|t| t.is_finite())),
+            ("a joint rotation", self.rotations.iter().flatten().all(|q| q.is_finite())),
+            ("a root translation", vec3s(&self.root_translations)),
+            ("a morph weight", self.morph_weights.iter().flatten().all(|w| w.is_finite())),
+        ];
+        checks.into_iter().find(|(_, ok)| !ok).map(|(what, _)| what)
+    }
+}
+
 struct Builder {
     bin: Vec<u8>,
     views: Vec<Value>,

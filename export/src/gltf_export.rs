@@ -104,6 +104,7 @@ pub fn export_gltf(
         k <= MAX_TARGETS,
         "--targets {k}: at most {MAX_TARGETS} morph targets (viewers fail past about 240)"
     );
+    anyhow::ensure!(!file.is_dir(), "{}: --out is a folder; expected the .glb file to write", file.display());
     let template = &run.character.template;
     let rest = &template.positions;
     let j = run.character.joints;
@@ -203,7 +204,14 @@ pub fn export_gltf(
         std::fs::create_dir_all(parent)
             .with_context(|| format!("{}: cannot create the directory", parent.display()))?;
     }
-    std::fs::write(file, write_glb(&character)).with_context(|| format!("{}: cannot write", file.display()))?;
+    if let Some(what) = character.first_non_finite() {
+        anyhow::bail!(
+            "{}: not written: {what} is not finite (damaged networks in {}, or a motion out of range)",
+            file.display(),
+            run.dir.display()
+        );
+    }
+    vinecs_output::write_file_whole(file, &write_glb(&character))?;
 
     let summary = ["train", "test", "motion"]
         .iter()
@@ -233,7 +241,6 @@ pub fn export_gltf(
         frames,
     };
     let report_path = file.with_extension("report.json");
-    std::fs::write(&report_path, serde_json::to_string_pretty(&report)? + "\n")
-        .with_context(|| format!("{}: cannot write", report_path.display()))?;
+    vinecs_output::write_file_whole(&report_path, (serde_json::to_string_pretty(&report)? + "\n").as_bytes())?;
     Ok(report)
 }

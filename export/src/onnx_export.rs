@@ -13,6 +13,7 @@ use vinecs_eval::evaluate::LoadedRun;
 use vinecs_models::burn::tensor::{Device, Tensor};
 use vinecs_models::nets::skin_net::PRIOR_EPSILON;
 use vinecs_models::nets::{AlbedoNet, PositionalEncoding, ShadowNet, SkinNet};
+use vinecs_output::{Existing, StagedDir};
 use vinecs_runtime::manifest::{
     Dimension, EncodingSpec, FORMAT, FORMAT_VERSION, GraphSpec, JointEntry, Manifest, NormalizedPoseSpec, PoseEntry,
     SkinningSpec, TemplateSpec, TensorSpec,
@@ -239,14 +240,19 @@ pub fn skeleton_entries(capture: &Capture) -> Vec<JointEntry> {
 }
 
 /// Writes the export of `run` (trained on `capture`) into `dir`, which is created.
-pub fn export_run(run: &LoadedRun, capture: &Capture, dir: &Path) -> anyhow::Result<ExportSummary> {
+pub fn export_run(run: &LoadedRun, capture: &Capture, target: &Path) -> anyhow::Result<ExportSummary> {
     if let Skinning::Displacement(_) = &run.model.skinning {
         anyhow::bail!(
             "{}: a `displacement` run poses displaced vertices, which this export format (weights for linear blend skinning) cannot hold; export a full, no-rend, albedo-only or static run",
             run.dir.display()
         );
     }
-    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the export directory", dir.display()))?;
+    // Checked before any work; the files go into a sibling folder, moved into place when all
+    // are written. An earlier export (its character.json) is replaced whole.
+    let own = |d: &Path| d.join(vinecs_runtime::manifest::MANIFEST_FILE).is_file();
+    let existing = Existing::Replace { what: "an earlier export (character.json)", is_own: &own };
+    let staged = StagedDir::begin(target, "--out", existing)?;
+    let dir = staged.path();
     let spec = &run.model.spec;
     let joints = spec.joints;
     let mut files = Vec::new();
@@ -311,5 +317,5 @@ pub fn export_run(run: &LoadedRun, capture: &Capture, dir: &Path) -> anyhow::Res
     };
     manifest.write(dir)?;
     files.push(vinecs_runtime::manifest::MANIFEST_FILE.to_string());
-    Ok(ExportSummary { dir: dir.to_path_buf(), files })
+    Ok(ExportSummary { dir: staged.commit()?, files })
 }

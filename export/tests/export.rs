@@ -120,13 +120,14 @@ fn exported_graphs_equal_burn_in_tract_and_onnxruntime() {
     // The point graph once, then the pose graph on its features.
     let burn_features = values(net.point_features(tensor(&encoded, [POINTS, e])));
     let h = burn_features.len() / POINTS;
-    let points_graph = Graph::load(&export.join("skin_net_points.onnx"), &[vec![POINTS, e]]).unwrap();
+    let points_graph = Graph::load(&export.join("skin_net_points.onnx"), &[vec![POINTS, e]], &[POINTS, h]).unwrap();
     let features = points_graph.run(&[(&encoded, &[POINTS, e])]).unwrap();
     let features_error = max_abs(&features, &burn_features);
     println!("skin_net_points: tract max abs error {features_error:.3e}");
     assert!(features_error < 1e-5, "tract SkinNet point features differ from burn by {features_error}");
     let graph =
-        Graph::load(&export.join("skin_net.onnx"), &[vec![POINTS, h], vec![1, 3 * j], vec![POINTS, j]]).unwrap();
+        Graph::load(&export.join("skin_net.onnx"), &[vec![POINTS, h], vec![1, 3 * j], vec![POINTS, j]], &[POINTS, j])
+            .unwrap();
     let mut tract_weights = Vec::new();
     for k in 0..POSES {
         let pose = &poses[k * 3 * j..(k + 1) * 3 * j];
@@ -141,7 +142,7 @@ fn exported_graphs_equal_burn_in_tract_and_onnxruntime() {
     let ea = spec.albedo_net.encoding.dims();
     let encoded_albedo = values(spec.albedo_net.encoding.encode(&points, &device));
     let burn_albedo = values(run.model.albedo.forward(tensor(&encoded_albedo, [POINTS, ea])));
-    let graph = Graph::load(&export.join("albedo_net.onnx"), &[vec![POINTS, ea]]).unwrap();
+    let graph = Graph::load(&export.join("albedo_net.onnx"), &[vec![POINTS, ea]], &[POINTS, 3]).unwrap();
     let albedo_error = max_abs(&graph.run(&[(&encoded_albedo, &[POINTS, ea])]).unwrap(), &burn_albedo);
     println!("albedo_net: tract max abs error {albedo_error:.3e}");
     assert!(albedo_error < 1e-5, "tract AlbedoNet differs from burn by {albedo_error}");
@@ -166,7 +167,7 @@ fn exported_graphs_equal_burn_in_tract_and_onnxruntime() {
     ));
     assert!(burn_shading.iter().any(|s| (s - 1.0).abs() > 1e-4), "the trained ShadowNet must not be constant 1");
     let shapes = [vec![POINTS, es], vec![POINTS, 3 * j], vec![POINTS, 3], vec![POINTS, 3]];
-    let graph = Graph::load(&export.join("shadow_net.onnx"), &shapes).unwrap();
+    let graph = Graph::load(&export.join("shadow_net.onnx"), &shapes, &[POINTS, burn_shading.len() / POINTS]).unwrap();
     let tract_shading = graph
         .run(&[
             (&encoded_shadow, &[POINTS, es]),
@@ -291,14 +292,105 @@ fn exported_graphs_equal_burn_in_tract_and_onnxruntime() {
     }
 
     bad_inputs(&export, dir.path(), &character);
+    bad_command_inputs(&run.dir, &capture, dir.path());
 }
 
-fn copy_export(from: &Path, to: &Path) -> PathBuf {
+/// Runs one of this package's commands; returns whether it succeeded and its stderr.
+fn command(name: &str, args: &[&std::ffi::OsStr]) -> (bool, String) {
+    let binary = match name {
+        "pose" => env!("CARGO_BIN_EXE_pose"),
+        _ => env!("CARGO_BIN_EXE_export"),
+    };
+    let output = std::process::Command::new(binary).args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(!stderr.contains("panicked"), "{name} panicked: {stderr}");
+    (output.status.success(), stderr)
+}
+
+/// `pose` and `export` on out-of-range motions, damaged networks and output paths that may
+/// not be written: one clear error, nothing written.
+fn bad_command_inputs(run: &Path, capture: &vinecs_datasets::Capture, scratch: &Path) {
+    let j = capture.skeleton.len();
+    let huge = scratch.join("huge_motion.json");
+    let mut rotations = vec![[0.0f64; 3]; j];
+    rotations[3] = [1e30, 0.0, 0.0];
+    let frame =
+        serde_json::json!({"frames": [{"frame": 7, "root_translation": [0.0, 0.0, 0.0], "rotations": rotations}]});
+    std::fs::write(&huge, frame.to_string()).unwrap();
+    let out = scratch.join("never-posed");
+    let (ok, message) = command(
+        "pose",
+        &["--run".as_ref(), run.as_os_str(), "--motion".as_ref(), huge.as_os_str(), "--out".as_ref(), out.as_os_str()],
+    );
+    assert!(!ok && message.contains("huge_motion.json") && message.contains("rotations[3]"), "{message}");
+    assert!(!out.exists(), "a refused `pose` wrote {}", out.display());
+    let glb = scratch.join("never.glb");
+    let (ok, message) = command(
+        "export",
+        &[
+            "--run".as_ref(),
+            run.as_os_str(),
+            "--format".as_ref(),
+            "gltf".as_ref(),
+            "--motion".as_ref(),
+            huge.as_os_str(),
+            "--out".as_ref(),
+            glb.as_os_str(),
+        ],
+    );
+    assert!(!ok && message.contains("rotations[3]"), "{message}");
+    assert!(!glb.exists(), "a refused export wrote {}", glb.display());
+
+    // An output folder that holds something else is refused before any work.
+    let occupied = scratch.join("occupied");
+    std::fs::create_dir_all(&occupied).unwrap();
+    std::fs::write(occupied.join("notes.txt"), "mine").unwrap();
+    let (ok, message) = command("export", &["--run".as_ref(), run.as_os_str(), "--out".as_ref(), occupied.as_os_str()]);
+    assert!(!ok && message.contains("--out") && message.contains("not empty"), "{message}");
+    assert_eq!(std::fs::read_dir(&occupied).unwrap().count(), 1, "the occupied folder was written into");
+
+    // Networks whose bytes were overwritten with 0x7F: finite parameters of 3.4e38, which
+    // would pose every vertex at NaN.
+    let damaged = scratch.join("damaged-run");
+    copy_tree(run, &damaged);
+    let file = damaged.join("skinning.bpk");
+    let mut bytes = std::fs::read(&file).unwrap();
+    let middle = bytes.len() / 2;
+    bytes[middle - 256..middle + 256].fill(0x7F);
+    std::fs::write(&file, bytes).unwrap();
+    let out = scratch.join("never-posed-damaged");
+    let motion = capture.root.join("motion.json");
+    let (ok, message) = command(
+        "pose",
+        &[
+            "--run".as_ref(),
+            damaged.as_os_str(),
+            "--motion".as_ref(),
+            motion.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ],
+    );
+    assert!(!ok && message.contains("skinning.bpk"), "{message}");
+    assert!(!out.exists());
+}
+
+fn copy_tree(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).unwrap();
     for entry in std::fs::read_dir(from).unwrap() {
         let entry = entry.unwrap();
-        std::fs::copy(entry.path(), to.join(entry.file_name())).unwrap();
+        let target = to.join(entry.file_name());
+        match entry.file_type().unwrap().is_dir() {
+            true => copy_tree(&entry.path(), &target),
+            false => {
+                std::fs::copy(entry.path(), target).unwrap();
+            }
+        }
     }
+}
+
+fn copy_export(from: &Path, to: &Path) -> PathBuf {
+    copy_tree(from, to);
     to.to_path_buf()
 }
 
@@ -366,4 +458,69 @@ fn bad_inputs(export: &Path, scratch: &Path, character: &Character) {
     assert!(matches!(&error, RuntimeError::Input { field, .. } if field == "pose.rotations[2]"), "{error}");
     let error = character.pose_from(&rotations[..j - 1], [0.0; 3]).unwrap_err();
     assert!(error.to_string().contains("joints"), "{error}");
+
+    // Rotations far beyond any tracker's are refused; the longest accepted still poses finitely.
+    rotations[2] = [1e30, 0.0, 0.0];
+    let error = character.pose_from(&rotations, [0.0; 3]).unwrap_err();
+    assert!(matches!(&error, RuntimeError::Input { field, .. } if field == "pose.rotations[2]"), "{error}");
+    rotations[2] = [999.0, 0.0, 0.0];
+    let posed = character.pose_from(&rotations, [0.0; 3]).unwrap();
+    assert!(posed.iter().flatten().all(|x| x.is_finite()), "999 radians posed a vertex at NaN");
+    let far = character.pose_from(&vec![[0.0; 3]; j], [2e4, 0.0, 0.0]).unwrap_err();
+    assert!(far.to_string().contains("root_translation"), "{far}");
+
+    // A motion file with such a rotation: refused before the output folder appears.
+    let mut frame_rotations = vec![[0.0f64; 3]; j];
+    frame_rotations[1] = [1e30, 0.0, 0.0];
+    let frame = serde_json::json!({"frames": [{"frame": 4, "root_translation": [0.0, 0.0, 0.0], "rotations": frame_rotations}]});
+    std::fs::write(&motion, frame.to_string()).unwrap();
+    let never = scratch.join("never");
+    let message = vinecs_runtime::animate::animate(export, &motion, &never, false).unwrap_err().to_string();
+    assert!(message.contains("frames[0]") && message.contains("rotations[1]"), "{message}");
+    assert!(!never.exists(), "a refused animate left {}", never.display());
+
+    // A byte-order mark before the JSON (some editors write one) is ignored; the output
+    // folder of an earlier animate is replaced, one holding anything else is refused.
+    let still = vec![[0.0f64; 3]; j];
+    let zero = serde_json::json!({"frames": [{"frame": 4, "root_translation": [0.0, 0.0, 0.0], "rotations": still}]});
+    std::fs::write(&motion, format!("\u{feff}{zero}")).unwrap();
+    let posed = scratch.join("posed-again");
+    assert_eq!(vinecs_runtime::animate::animate(export, &motion, &posed, false).unwrap().len(), 1);
+    assert_eq!(vinecs_runtime::animate::animate(export, &motion, &posed, false).unwrap().len(), 1);
+    std::fs::write(posed.join("notes.txt"), "mine").unwrap();
+    let message = vinecs_runtime::animate::animate(export, &motion, &posed, false).unwrap_err().to_string();
+    assert!(message.contains("--out") && message.contains("not empty"), "{message}");
+    assert!(posed.join("notes.txt").exists());
+
+    // Manifest values that would make every weight NaN.
+    let edit_manifest = |name: &str, change: &dyn Fn(&mut serde_json::Value)| -> String {
+        let dir = copy_export(export, &scratch.join(name));
+        let manifest = dir.join("character.json");
+        let mut value: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&manifest).unwrap()).unwrap();
+        change(&mut value);
+        std::fs::write(&manifest, serde_json::to_string_pretty(&value).unwrap()).unwrap();
+        open_error(&dir)
+    };
+    let message = edit_manifest("flat", &|v| v["skinning"]["point_graph"]["encoding"]["half_extent"] = 0.0.into());
+    assert!(message.contains("skinning.point_graph.encoding.half_extent"), "{message}");
+    let message = edit_manifest("epsilon", &|v| v["skinning"]["prior_epsilon"] = (-1.0).into());
+    assert!(message.contains("prior_epsilon"), "{message}");
+    let message = edit_manifest("escape", &|v| v["albedo_net"]["file"] = "../albedo_net.onnx".into());
+    assert!(message.contains("albedo_net.file"), "{message}");
+
+    // Another graph in SkinNet's place: an error naming it, not a panic inside tract.
+    let swapped = copy_export(export, &scratch.join("swapped"));
+    std::fs::copy(swapped.join("albedo_net.onnx"), swapped.join("skin_net.onnx")).unwrap();
+    let message = open_error(&swapped);
+    assert!(message.contains("skin_net.onnx") && message.contains("character.json"), "{message}");
+
+    // A template vertex far out of range.
+    let far = copy_export(export, &scratch.join("far"));
+    let mut template = vinecs_runtime::ply::read_ply(&far.join("template.ply")).unwrap();
+    template.positions[0] = [1e30, 0.0, 0.0];
+    template.normals = None;
+    template.colors = None;
+    vinecs_runtime::ply::write_ply(&far.join("template.ply"), &template.positions, &template.faces).unwrap();
+    let message = open_error(&far);
+    assert!(message.contains("template.ply") && message.contains("vertex 0"), "{message}");
 }

@@ -18,10 +18,12 @@ use vinecs_datasets::glb_container::glb_container;
 use vinecs_datasets::gltf_character::Character;
 use vinecs_datasets::skeletool::{Calibration, CharacterFile, SkeletoolMotion, SkeletoolSkeleton, SkeletoolSkin};
 use vinecs_datasets::weights_file::{read_weights, write_weights};
+use vinecs_export::onnx_export::{export_albedo_net, export_skin_net};
 use vinecs_models::ComputeDevice;
+use vinecs_reconstruct::ReconstructOptions;
 use vinecs_train::character::TrainingCharacter;
 use vinecs_train::config::{NetworkConfig, TrainConfig};
-use vinecs_train::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
+use vinecs_train::model::{CharacterModel, ModelSpec, QueryPoints, Skinning, Variant};
 use vinecs_train::prepare::{PrepareOptions, prepare};
 use vinecs_train::run_dir::{RunInfo, capture_fingerprint};
 
@@ -101,6 +103,7 @@ fn seed_run_files(capture: &Capture) -> Vec<(PathBuf, Vec<u8>)> {
     prepared.write(&dir.path().join("character"), capture, &options).expect("seed character written");
     let info = RunInfo {
         capture: capture.root.clone(),
+        capture_from_run: None,
         subject: capture.subject.name.clone(),
         device: "ndarray".into(),
         variant: Variant::Full,
@@ -120,6 +123,66 @@ fn seed_run_files(capture: &Capture) -> Vec<(PathBuf, Vec<u8>)> {
     files
 }
 
+/// An export folder of the seed networks (`character.json`, the SkinNet and AlbedoNet graphs,
+/// `template.ply`, the initial weights) for a skeleton of `spec.joints` joints in a row: what
+/// `animate` reads.
+fn seed_export(mesh: &TriMesh, spec: &ModelSpec, points: &QueryPoints) -> Vec<(PathBuf, Vec<u8>)> {
+    use vinecs_runtime::manifest::{
+        FORMAT, FORMAT_VERSION, JointEntry, Manifest, NormalizedPoseSpec, PoseEntry, SkinningSpec, TemplateSpec,
+    };
+    let dir = tempfile::tempdir().expect("temporary folder");
+    let device = ComputeDevice::default_compiled().burn_device().expect("a compiled-in device");
+    let model = CharacterModel::new(spec.clone(), points, &device);
+    let Skinning::Net(net) = &model.skinning else { unreachable!("the full variant has a SkinNet") };
+    let (point_graph, graph) =
+        export_skin_net(net, &spec.skin_net.encoding, spec.joints, &device, dir.path()).expect("seed SkinNet graphs");
+    let albedo_net =
+        export_albedo_net(&model.albedo, &spec.albedo_net.encoding, &device, dir.path()).expect("seed AlbedoNet graph");
+    vinecs_runtime::ply::write_ply(
+        &dir.path().join("template.ply"),
+        &mesh.positions.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
+        &mesh.faces,
+    )
+    .expect("seed template");
+    let weights: Vec<f32> = mesh.positions.iter().flat_map(|_| [0.5, 0.5]).collect();
+    write_weights(&dir.path().join("initial_weights.npy"), &weights, spec.joints).expect("seed weights");
+    let joints = (0..spec.joints)
+        .map(|j| JointEntry {
+            name: format!("joint{j}"),
+            parent: j as i64 - 1,
+            offset: [0.0, 0.0, if j == 0 { 0.0 } else { 0.5 }],
+            rotation: [0.0, 0.0, 0.0, 1.0],
+        })
+        .collect();
+    let manifest = Manifest {
+        format: FORMAT.into(),
+        version: FORMAT_VERSION,
+        subject: "seed".into(),
+        units: "meters".into(),
+        up: [0.0, 0.0, 1.0],
+        skeleton: joints,
+        canonical_pose: PoseEntry { root_translation: [0.0; 3], rotations: vec![[0.0; 3]; spec.joints] },
+        normalized_pose: NormalizedPoseSpec { length: 3 * spec.joints, layout: "seed".into(), removed: "seed".into() },
+        template: TemplateSpec {
+            file: "template.ply".into(),
+            vertices: mesh.vertex_count(),
+            faces: mesh.faces.len(),
+            initial_weights: "initial_weights.npy".into(),
+        },
+        skinning: SkinningSpec::SkinNet { point_graph, graph, prior_epsilon: 1e-3 },
+        albedo_net,
+        shadow_net: None,
+    };
+    manifest.write(dir.path()).expect("seed manifest");
+    std::fs::read_dir(dir.path())
+        .expect("seed export")
+        .map(|entry| {
+            let path = entry.expect("seed export entry").path();
+            (PathBuf::from(path.file_name().expect("a file")), std::fs::read(&path).expect("seed export file"))
+        })
+        .collect()
+}
+
 /// Every target; `scratch` holds what the seeds are made from (the seed capture).
 pub fn all_targets(scratch: &Path) -> Vec<Target> {
     let mesh = seed_mesh();
@@ -137,6 +200,9 @@ element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0
         .dofs
         .len();
     let (spec, points, networks) = seed_networks(&mesh);
+    let export = seed_export(&mesh, &spec, &points);
+    let reconstruction_options =
+        serde_json::to_vec_pretty(&ReconstructOptions::default()).expect("the options serialise");
     let capture = seed_capture(scratch);
     let opened = Capture::open(&capture).expect("seed capture opens");
     let run_files = seed_run_files(&opened);
@@ -176,6 +242,26 @@ element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0
                 capture.mask(0, frame, &Default::default()).map_err(string_error)?;
                 capture.template().map_err(string_error)?;
                 Ok(())
+            }),
+        },
+        Target {
+            name: "export",
+            files: export,
+            base: None,
+            read: Box::new(|dir| {
+                let character = vinecs_runtime::Character::open_with_threads(dir, 1).map_err(string_error)?;
+                let pose = character.checked_pose(&vec![[0.1, 0.0, 0.0]; character.joint_count()], [0.0; 3]);
+                character.pose(&pose.map_err(string_error)?).map(drop).map_err(string_error)
+            }),
+        },
+        Target {
+            name: "reconstruct-options",
+            files: vec![("options.json".into(), reconstruction_options)],
+            base: None,
+            read: Box::new(|dir| {
+                let options: ReconstructOptions = read_json(&dir.join("options.json")).map_err(string_error)?;
+                options.validate()?;
+                options.check_hull_tolerance(8)
             }),
         },
         Target {

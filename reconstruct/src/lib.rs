@@ -29,6 +29,7 @@ use grid::GridShape;
 use refine::{LevelReport, RefineOptions};
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct ReconstructOptions {
     /// Frame to reconstruct; when absent, the capture's canonical frame, unless the capture has
     /// no template and the canonical frame's limbs come close ([`frame_choice::choose_frame`]).
@@ -80,14 +81,30 @@ impl ReconstructOptions {
         levels
     }
 
+    /// Every field in its range (the flags' names for those a flag sets, the fields' for the
+    /// rest of an `--options` file).
     pub fn validate(&self) -> Result<(), String> {
         if !(16..=512).contains(&self.resolution) {
             return Err(format!("--resolution must be in 16..=512 nodes, got {}", self.resolution));
         }
-        if self.iterations > 100_000 {
-            return Err(format!("--iterations must be at most 100000, got {}", self.iterations));
+        if !(1..=100_000).contains(&self.iterations) {
+            return Err(format!("--iterations must be in 1..=100000, got {}", self.iterations));
         }
-        Ok(())
+        self.refine.validate()
+    }
+
+    /// The hull tolerance against the views that constrain the reconstruction: a point may
+    /// be outside at most a quarter of them, or the hull keeps what most views carve away
+    /// (with 8 views a tolerance of 100 keeps the whole box, a surface 72 cm off).
+    pub fn check_hull_tolerance(&self, views: usize) -> Result<(), String> {
+        let limit = views / 4;
+        match self.hull_tolerance <= limit {
+            true => Ok(()),
+            false => Err(format!(
+                "--hull-tolerance {}: at most {limit} with {views} views (a quarter of them), or the hull keeps what most views carve away",
+                self.hull_tolerance
+            )),
+        }
     }
 }
 
@@ -141,6 +158,7 @@ pub fn reconstruct(
     let pose = capture.pose(frame).ok_or(ReconstructError::NoPose(frame))?;
     let started = Instant::now();
     let views = views::load_views(capture, frame, key)?;
+    options.check_hull_tolerance(views.len()).map_err(ReconstructError::Options)?;
     let joints = capture.skeleton.joint_positions(pose);
     let (lo, hi) = visual_hull::subject_box(&views, &joints, frame, options.hull_tolerance)?;
     for name in visual_hull::views_missing_box(&views, lo, hi) {

@@ -24,7 +24,7 @@ use crate::views::View;
 use crate::visual_hull::{hull_grid, redistance};
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct RefineOptions {
     /// Grid resolution (nodes along the box's longest side) and iterations of each level;
     /// [`crate::ReconstructOptions::levels`] sets them from its resolution and iterations.
@@ -70,6 +70,42 @@ impl Default for RefineOptions {
             hull_slack: 0.5,
             seed: 0,
         }
+    }
+}
+
+impl RefineOptions {
+    /// Every field in a range that makes sense, named as in an options file (`refine.<field>`).
+    pub fn validate(&self) -> Result<(), String> {
+        let counts = [
+            ("rays_per_iteration", self.rays_per_iteration, 1, 1 << 20),
+            ("samples_per_ray", self.samples_per_ray, 1, 1024),
+            ("rebuild_every", self.rebuild_every, 1, usize::MAX),
+        ];
+        for (field, value, lo, hi) in counts {
+            if !(lo..=hi).contains(&value) {
+                let upper = if hi == usize::MAX { "".to_string() } else { format!(" to {hi}") };
+                return Err(format!("field `refine.{field}`: {value}, expected {lo}{upper}"));
+            }
+        }
+        let numbers = [
+            ("band", self.band, 0.5, 64.0, false),
+            ("dilate_pixels", self.dilate_pixels, 0.0, 256.0, true),
+            ("colour_weight", self.colour_weight, 0.0, 1e6, true),
+            ("mask_weight", self.mask_weight, 0.0, 1e6, true),
+            ("eikonal_weight", self.eikonal_weight, 0.0, 1e6, true),
+            ("smoothness_weight", self.smoothness_weight, 0.0, 1e6, true),
+            ("sdf_step", self.sdf_step, 0.0, 10.0, false),
+            ("colour_step", self.colour_step, 0.0, 10.0, false),
+            ("hull_slack", self.hull_slack, 0.0, 64.0, true),
+        ];
+        for (field, value, lo, hi, zero_allowed) in numbers {
+            let above = if zero_allowed { value >= lo } else { value > lo };
+            if !(above && value <= hi) {
+                let open = if zero_allowed { "[" } else { "(" };
+                return Err(format!("field `refine.{field}`: {value}, expected a number in {open}{lo}, {hi}]"));
+            }
+        }
+        Ok(())
     }
 }
 

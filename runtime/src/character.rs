@@ -149,9 +149,9 @@ impl Character {
                     let mut blocks = Vec::new();
                     for (start, len) in ranges {
                         if !typed.iter().any(|t| t.0 == len) {
-                            let points = Graph::load(&point_path, &[vec![len, e]])?;
+                            let points = Graph::load(&point_path, &[vec![len, e]], &[len, h])?;
                             let shapes = [vec![len, h], vec![1, 3 * j], vec![len, j]];
-                            typed.push((len, points, Arc::new(Graph::load(&path, &shapes)?)));
+                            typed.push((len, points, Arc::new(Graph::load(&path, &shapes, &[len, j])?)));
                         }
                         let (_, points, graph) = typed.iter().find(|t| t.0 == len).expect("typed above");
                         let block = points.run(&[(&encoded[start * e..(start + len) * e], &[len, e])])?;
@@ -218,6 +218,18 @@ impl Character {
                             (&prior[start * j..(start + len) * j], &[len, j]),
                         ],
                     )?;
+                    // Finite but huge parameters (a damaged graph) give NaN or infinite weights.
+                    if let Some(i) = weights.iter().position(|w| !w.is_finite()) {
+                        return Err(RuntimeError::file(
+                            block.graph.path(),
+                            format!(
+                                "weight {} of vertex {} is {}: the graph's parameters are damaged",
+                                i % j,
+                                start + i / j,
+                                weights[i]
+                            ),
+                        ));
+                    }
                     out.copy_from_slice(&weights);
                     Ok(())
                 };

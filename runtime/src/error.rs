@@ -14,6 +14,9 @@ pub enum RuntimeError {
     /// tract could not load or run a graph.
     #[error("{}: {message}", path.display())]
     Graph { path: PathBuf, message: String },
+    /// An output folder or file that may not be written, or could not be.
+    #[error(transparent)]
+    Output(#[from] vinecs_output::OutputError),
 }
 
 impl RuntimeError {

@@ -18,20 +18,43 @@ pub struct Graph {
 }
 
 impl Graph {
-    /// Loads `path` with input `k` of shape `shapes[k]` (float32).
-    pub fn load(path: &Path, shapes: &[Vec<usize>]) -> Result<Graph, RuntimeError> {
+    /// Loads `path` with input `k` of shape `inputs[k]` (float32); the graph must take exactly
+    /// those inputs and give a first output of shape `output` (what character.json says), so
+    /// that another graph in its place is an error here, not a failure inside tract.
+    pub fn load(path: &Path, inputs: &[Vec<usize>], output: &[usize]) -> Result<Graph, RuntimeError> {
         if !path.is_file() {
             return Err(RuntimeError::file(path, "missing (the export directory is incomplete)"));
         }
-        let load = || -> TractResult<Arc<TypedRunnableModel>> {
+        let load = || -> TractResult<Result<Arc<TypedRunnableModel>, String>> {
             let mut model = tract_onnx::onnx().model_for_path(path)?;
-            for (k, shape) in shapes.iter().enumerate() {
+            let declared = model.input_outlets()?.len();
+            if declared != inputs.len() {
+                return Ok(Err(format!(
+                    "the graph takes {declared} inputs; character.json describes {} (another graph in its place?)",
+                    inputs.len()
+                )));
+            }
+            for (k, shape) in inputs.iter().enumerate() {
                 model = model.with_input_fact(k, f32::fact(shape.as_slice()).into())?;
             }
-            model.into_optimized()?.into_runnable()
+            let model = model.into_optimized()?;
+            let found = model.output_fact(0)?.shape.as_concrete().map(|s| s.to_vec());
+            if found.as_deref() != Some(output) {
+                return Ok(Err(format!(
+                    "for inputs of shapes {inputs:?} the graph's first output has shape {found:?}; character.json describes {output:?}"
+                )));
+            }
+            Ok(Ok(model.into_runnable()?))
         };
-        let plan = load().map_err(|e| RuntimeError::graph(path, e))?;
+        let plan = guarded(path, load)?
+            .map_err(|e| RuntimeError::graph(path, e))?
+            .map_err(|message| RuntimeError::File { path: path.to_path_buf(), message })?;
         Ok(Graph { path: path.to_path_buf(), plan })
+    }
+
+    /// The graph's file.
+    pub fn path(&self) -> &Path {
+        &self.path
     }
 
     /// Runs the graph on float32 inputs `(values, shape)`; returns its first output, row-major.
@@ -54,6 +77,19 @@ impl Graph {
             let outputs = state.0.run(tensors?)?;
             Ok(outputs[0].to_plain_array_view::<f32>()?.iter().copied().collect())
         };
-        run().map_err(|e| RuntimeError::graph(&self.path, e))
+        guarded(&self.path, run)?.map_err(|e| RuntimeError::graph(&self.path, e))
     }
+}
+
+/// `work` with a panic inside tract (it indexes without checks on some malformed graphs)
+/// turned into an error naming the graph.
+fn guarded<T>(path: &Path, work: impl FnOnce() -> T) -> Result<T, RuntimeError> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(work)).map_err(|panic| {
+        let what = panic
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| panic.downcast_ref::<&str>().copied())
+            .unwrap_or("a panic");
+        RuntimeError::file(path, format!("the ONNX runtime (tract) stopped on this graph: {what}"))
+    })
 }

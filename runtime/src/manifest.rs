@@ -8,6 +8,13 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::RuntimeError;
+use crate::skeleton::MAX_COORDINATE;
+
+/// Most encoding frequencies a graph may take: 2^19 pi is already far below f32's resolution
+/// of a template coordinate, so more are a damaged file (the trainer caps them at 20 too).
+const MAX_FREQUENCIES: usize = 20;
+/// Most template vertices and triangles an export may declare.
+const MAX_TEMPLATE_ELEMENTS: usize = 50_000_000;
 
 pub const MANIFEST_FILE: &str = "character.json";
 pub const FORMAT: &str = "vinecs-character";
@@ -152,7 +159,9 @@ impl Manifest {
         let text =
             std::fs::read_to_string(&path).map_err(|e| RuntimeError::file(&path, format!("cannot read: {e}")))?;
         let value: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| RuntimeError::file(&path, format!("not JSON: {e}")))?;
+            // A leading byte-order mark (some editors write one) is ignored, as RFC 8259 allows.
+            serde_json::from_str(text.strip_prefix('\u{feff}').unwrap_or(&text))
+                .map_err(|e| RuntimeError::file(&path, format!("not JSON: {e}")))?;
         let format = value.get("format").and_then(|f| f.as_str());
         if format != Some(FORMAT) {
             return Err(RuntimeError::file(&path, format!("field `format`: expected \"{FORMAT}\", found {format:?}")));
@@ -197,8 +206,11 @@ impl Manifest {
                     joint.parent
                 ));
             }
-            if !joint.offset.iter().chain(&joint.rotation).all(|v| v.is_finite()) {
-                return Err(format!("{field}: offset and rotation must be finite"));
+            if !joint.offset.iter().all(|v| v.abs() <= MAX_COORDINATE) || !joint.rotation.iter().all(|v| v.is_finite())
+            {
+                return Err(format!(
+                    "{field}: offset and rotation must be finite, the offset within {MAX_COORDINATE} m"
+                ));
             }
             let norm = joint.rotation.iter().map(|v| v * v).sum::<f32>().sqrt();
             if (norm - 1.0).abs() > 1e-3 {
@@ -225,6 +237,57 @@ impl Manifest {
         }
         if !self.up.iter().all(|v| v.is_finite()) || self.up.iter().map(|v| v * v).sum::<f32>() < 1e-12 {
             return Err(format!("field `up`: {:?} is not a direction", self.up));
+        }
+        for (field, count) in [("template.vertices", self.template.vertices), ("template.faces", self.template.faces)] {
+            if count == 0 || count > MAX_TEMPLATE_ELEMENTS {
+                return Err(format!("field `{field}`: {count}, expected 1 to {MAX_TEMPLATE_ELEMENTS}"));
+            }
+        }
+        let mut files =
+            vec![("template.file", &self.template.file), ("template.initial_weights", &self.template.initial_weights)];
+        let mut graphs = vec![("albedo_net", &self.albedo_net)];
+        if let Some(shadow) = &self.shadow_net {
+            graphs.push(("shadow_net", shadow));
+        }
+        match &self.skinning {
+            SkinningSpec::SkinNet { point_graph, graph, prior_epsilon } => {
+                // The prior is log(W_0 + epsilon): zero or negative makes it -inf or NaN.
+                if !(*prior_epsilon > 0.0 && *prior_epsilon <= 1.0) {
+                    return Err(format!(
+                        "field `skinning.prior_epsilon`: {prior_epsilon}, expected a number in (0, 1]"
+                    ));
+                }
+                graphs.push(("skinning.point_graph", point_graph));
+                graphs.push(("skinning.graph", graph));
+            }
+            SkinningSpec::FixedWeights { file } => files.push(("skinning.file", file)),
+        }
+        for (field, graph) in &graphs {
+            let e = &graph.encoding;
+            if !e.centre.iter().all(|v| v.abs() <= MAX_COORDINATE) {
+                return Err(format!("field `{field}.encoding.centre`: {:?} is not a finite position", e.centre));
+            }
+            if !(e.half_extent > 0.0 && e.half_extent <= MAX_COORDINATE) {
+                return Err(format!(
+                    "field `{field}.encoding.half_extent`: {}, expected a positive length of at most {MAX_COORDINATE} m",
+                    e.half_extent
+                ));
+            }
+            if e.frequencies > MAX_FREQUENCIES {
+                return Err(format!(
+                    "field `{field}.encoding.frequencies`: {}, expected at most {MAX_FREQUENCIES}",
+                    e.frequencies
+                ));
+            }
+        }
+        let graph_files: Vec<(String, &String)> =
+            graphs.iter().map(|(field, graph)| (format!("{field}.file"), &graph.file)).collect();
+        for (field, file) in files.iter().map(|(f, n)| (f.to_string(), *n)).chain(graph_files) {
+            // Every file of an export lies in its folder: a name, not a path.
+            let plain = !file.is_empty() && file != "." && file != ".." && !file.contains(['/', '\\']);
+            if !plain {
+                return Err(format!("field `{field}`: {file:?} is not a file name inside the export folder"));
+            }
         }
         Ok(())
     }

@@ -34,7 +34,9 @@ pub struct MotionFrame {
 pub fn read_motion(path: &Path, joints: usize) -> Result<Vec<MotionFrame>, RuntimeError> {
     let text = std::fs::read_to_string(path).map_err(|e| RuntimeError::file(path, format!("cannot read: {e}")))?;
     let motion: MotionFile =
-        serde_json::from_str(&text).map_err(|e| RuntimeError::file(path, format!("invalid motion: {e}")))?;
+        // A leading byte-order mark (some editors write one) is ignored, as RFC 8259 allows.
+        serde_json::from_str(text.strip_prefix('\u{feff}').unwrap_or(&text))
+            .map_err(|e| RuntimeError::file(path, format!("invalid motion: {e}")))?;
     let mut seen = std::collections::HashSet::new();
     let mut frames = Vec::with_capacity(motion.frames.len());
     for (i, entry) in motion.frames.iter().enumerate() {

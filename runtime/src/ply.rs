@@ -7,6 +7,7 @@ use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use crate::error::RuntimeError;
+use crate::skeleton::MAX_COORDINATE;
 
 /// A triangle mesh with optional per-vertex normals and colours in `[0, 1]`.
 #[derive(Clone, Debug, PartialEq)]
@@ -115,8 +116,10 @@ pub fn read_ply(path: &Path) -> Result<Mesh, RuntimeError> {
     for v in 0..vertices {
         let at = v * vertex_size;
         let position = vec3(at);
-        if !position.iter().all(|x| x.is_finite()) {
-            return Err(error(format!("vertex {v}: position {position:?} is not finite")));
+        if !position.iter().all(|x| x.abs() <= MAX_COORDINATE) {
+            return Err(error(format!(
+                "vertex {v}: position {position:?} is not finite within {MAX_COORDINATE} m of the origin"
+            )));
         }
         mesh.positions.push(position);
         if let Some(normals) = &mut mesh.normals {
@@ -146,8 +149,15 @@ pub fn read_ply(path: &Path) -> Result<Mesh, RuntimeError> {
     Ok(mesh)
 }
 
-/// Writes positions and faces (no normals or colours) as binary little-endian PLY.
+/// Writes positions and faces (no normals or colours) as binary little-endian PLY; refuses
+/// non-finite positions, which no reader could use (the caller names what produced them).
 pub fn write_ply(path: &Path, positions: &[[f32; 3]], faces: &[[u32; 3]]) -> Result<(), RuntimeError> {
+    if let Some(v) = positions.iter().position(|p| !p.iter().all(|x| x.is_finite())) {
+        return Err(RuntimeError::file(
+            path,
+            format!("not written: vertex {v} is {:?}, not a finite position", positions[v]),
+        ));
+    }
     let write = || -> std::io::Result<()> {
         let mut w = BufWriter::new(std::fs::File::create(path)?);
         writeln!(w, "ply\nformat binary_little_endian 1.0\nelement vertex {}", positions.len())?;

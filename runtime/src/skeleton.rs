@@ -20,6 +20,15 @@ fn quat_to_axis_angle(q: Quat) -> Vec3 {
     if angle.abs() < 1e-12 { Vec3::ZERO } else { axis * angle }
 }
 
+/// Longest axis-angle rotation a pose may hold, radians. Trackers write angles within a few
+/// turns; beyond some 10^4 radians an f32 angle keeps no precision and the rotation turns to
+/// NaN, so what is longer is a unit or sign mistake, refused where it is read.
+pub const MAX_ROTATION_RADIANS: f32 = 1000.0;
+/// Largest coordinate a position (a root translation, a joint offset, a vertex) may have, in
+/// the capture's metres: 10 km, far beyond any capture volume, near where f32 positions lose
+/// millimetres.
+pub const MAX_COORDINATE: f32 = 1.0e4;
+
 /// A checked skeletal pose: one axis-angle rotation per joint and the root translation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pose {
@@ -28,7 +37,8 @@ pub struct Pose {
 }
 
 impl Pose {
-    /// Checks the joint count and that every value is finite; `field` names the pose in errors.
+    /// Checks the joint count and that every value is finite and in range
+    /// ([`MAX_ROTATION_RADIANS`], [`MAX_COORDINATE`]); `field` names the pose in errors.
     pub fn new(
         rotations: &[[f32; 3]],
         root_translation: [f32; 3],
@@ -41,16 +51,20 @@ impl Pose {
                 format!("{} rotations, but the skeleton has {joints} joints", rotations.len()),
             ));
         }
-        if let Some(i) = rotations.iter().position(|r| !r.iter().all(|v| v.is_finite())) {
+        let angle = |r: &[f32; 3]| r.iter().map(|v| (*v as f64).powi(2)).sum::<f64>().sqrt();
+        if let Some(i) = rotations.iter().position(|r| !(angle(r) <= MAX_ROTATION_RADIANS as f64)) {
             return Err(RuntimeError::input(
                 format!("{field}.rotations[{i}]"),
-                format!("{:?} is not a finite axis-angle vector", rotations[i]),
+                format!(
+                    "{:?} is not an axis-angle vector of at most {MAX_ROTATION_RADIANS} radians (finite numbers)",
+                    rotations[i]
+                ),
             ));
         }
-        if !root_translation.iter().all(|v| v.is_finite()) {
+        if !root_translation.iter().all(|v| v.abs() <= MAX_COORDINATE) {
             return Err(RuntimeError::input(
                 format!("{field}.root_translation"),
-                format!("{root_translation:?} is not finite"),
+                format!("{root_translation:?} is not a position within {MAX_COORDINATE} m of the origin"),
             ));
         }
         Ok(Pose {

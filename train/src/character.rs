@@ -48,7 +48,8 @@ fn read_npy<T: npyz::Deserialize>(path: &Path, shape: &[u64]) -> Result<Vec<T>, 
 pub fn read_summary(dir: &Path) -> Result<CharacterSummary, CharacterError> {
     let path = dir.join("character.json");
     let text = std::fs::read_to_string(&path).map_err(|e| file_error(&path, format!("cannot read: {e}")))?;
-    serde_json::from_str(&text).map_err(|e| file_error(&path, format!("invalid: {e}")))
+    serde_json::from_str(vinecs_datasets::error::without_byte_order_mark(&text))
+        .map_err(|e| file_error(&path, format!("invalid: {e}")))
 }
 
 /// Gives `capture` the canonical frame the character in `dir` was prepared in: a capture

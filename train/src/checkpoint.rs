@@ -5,6 +5,7 @@
 //! behind, so `--resume` loses at most one interval.
 
 use anyhow::Context;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use burn::optim::ModuleOptimizer;
@@ -13,6 +14,7 @@ use vinecs_models::burn;
 
 use crate::model::CharacterModel;
 use vinecs_datasets::error::{read_json, write_atomically, write_json};
+use vinecs_datasets::source_key::source_key;
 
 use crate::objective::LossRecord;
 use crate::run_dir::RunDir;
@@ -51,6 +53,54 @@ impl CheckpointState {
 const STATE: &str = "state.json";
 const OPTIMIZER: &str = "optimizer.bpk";
 const LOSSES: &str = "losses.csv";
+/// The content key of every other file of the checkpoint, checked by `--resume`: a damaged
+/// optimiser state or network file is named at once, not found as a NaN loss iterations later.
+const DIGESTS: &str = "digests.json";
+
+/// The content key ([`source_key`]) of every file in `dir` but the state and the digests.
+fn digests(dir: &Path) -> anyhow::Result<BTreeMap<String, String>> {
+    let mut digests = BTreeMap::new();
+    for entry in std::fs::read_dir(dir).with_context(|| format!("{}: cannot list", dir.display()))? {
+        let path = entry?.path();
+        let name = path.file_name().unwrap_or_default().to_string_lossy().into_owned();
+        if path.is_file() && name != STATE && name != DIGESTS {
+            digests.insert(name, source_key(std::slice::from_ref(&path), "checkpoint file")?);
+        }
+    }
+    Ok(digests)
+}
+
+/// Checks the files of the checkpoint `dir` against the digests it recorded (checkpoints of
+/// earlier builds have none) and its loss log against its state.
+fn verify(dir: &Path, state: &CheckpointState, losses: &[LossRecord]) -> anyhow::Result<()> {
+    let recorded = dir.join(DIGESTS);
+    if recorded.exists() {
+        let recorded: BTreeMap<String, String> = read_json(&recorded)?;
+        let found = digests(dir)?;
+        for (name, key) in &recorded {
+            match found.get(name) {
+                Some(now) if now == key => {}
+                Some(_) => anyhow::bail!(
+                    "{}: damaged: its content differs from what the checkpoint recorded when it was written; this checkpoint cannot be resumed",
+                    dir.join(name).display()
+                ),
+                None => anyhow::bail!("{}: missing from the checkpoint", dir.join(name).display()),
+            }
+        }
+    }
+    let logged: Vec<usize> = losses.iter().filter(|r| r.stage == state.stage).map(|r| r.iteration).collect();
+    if logged.len() != state.next_iteration || logged.iter().enumerate().any(|(k, &i)| k != i) {
+        anyhow::bail!(
+            "{}: holds {} iterations of stage {}, but {} says the stage continues at iteration {}: the loss log was cut short or edited",
+            dir.join(LOSSES).display(),
+            logged.len(),
+            state.stage.name(),
+            dir.join(STATE).display(),
+            state.next_iteration
+        );
+    }
+    Ok(())
+}
 
 pub fn losses_csv(records: &[LossRecord]) -> String {
     let mut text = String::from(LossRecord::CSV_HEADER);
@@ -94,6 +144,7 @@ pub fn save(
         .save(partial.join(OPTIMIZER))
         .with_context(|| format!("{}: cannot write the optimiser state", partial.display()))?;
     write_atomically(&partial.join(LOSSES), losses_csv(losses).as_bytes())?;
+    write_json(&partial.join(DIGESTS), &digests(&partial)?)?;
     write_json(&partial.join(STATE), state)?;
     if target.exists() {
         if old.exists() {
@@ -123,10 +174,11 @@ pub struct Restored {
 
 pub fn load(dir: &Path, model: CharacterModel, optimizer: ModuleOptimizer) -> anyhow::Result<Restored> {
     let state: CheckpointState = read_json(&dir.join(STATE))?;
+    let losses = parse_losses_csv(&dir.join(LOSSES))?;
+    verify(dir, &state, &losses)?;
     let model = model.load(dir)?;
     let optimizer = optimizer
         .load(dir.join(OPTIMIZER))
         .with_context(|| format!("{}: cannot read the optimiser state", dir.display()))?;
-    let losses = parse_losses_csv(&dir.join(LOSSES))?;
     Ok(Restored { state, model, optimizer, losses })
 }

@@ -356,11 +356,12 @@ impl TrainConfig {
     fn read_over(path: &Path, base: TrainConfig) -> Result<TrainConfig, ConfigError> {
         let name = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: name.clone(), source })?;
+        let text = vinecs_datasets::error::without_byte_order_mark(&text);
         let invalid = |message: String| ConfigError::Invalid { path: name.clone(), message };
         let given: serde_json::Value = if path.extension().is_some_and(|e| e == "json") {
-            serde_json::from_str(&text).map_err(|e| invalid(e.to_string()))?
+            serde_json::from_str(text).map_err(|e| invalid(e.to_string()))?
         } else {
-            toml::from_str(&text).map_err(|e| invalid(e.to_string()))?
+            toml::from_str(text).map_err(|e| invalid(e.to_string()))?
         };
         let config = TrainConfig::overlay(base, given).map_err(invalid)?;
         config.validate().map_err(invalid)?;
@@ -437,12 +438,19 @@ impl TrainConfig {
             ("albedo.learning_rate", self.albedo.learning_rate),
             ("shadow.learning_rate", self.shadow.learning_rate),
             ("refinement.learning_rate", self.refinement.learning_rate),
-            ("static_learning_rate_scale", self.static_learning_rate_scale),
             ("template_refinement.learning_rate", self.template_refinement.learning_rate),
+            ("pose_refinement.fit.learning_rate", self.pose_refinement.fit.learning_rate),
+            ("pose_refinement.learning_rate", self.pose_refinement.learning_rate),
         ] {
-            if !(rate > 0.0 && rate.is_finite()) {
-                return Err(format!("field `{field}` must be positive, got {rate}"));
+            // Adam's steps are in the parameters' units (network weights, metres, radians):
+            // beyond 1 every step throws the parameters across their whole range.
+            if !(rate > 0.0 && rate <= 1.0) {
+                return Err(format!("field `{field}` must be in (0, 1] (Adam's step), got {rate}"));
             }
+        }
+        let scale = self.static_learning_rate_scale;
+        if !(scale > 0.0 && scale <= 1e4) {
+            return Err(format!("field `static_learning_rate_scale` must be in (0, 10000], got {scale}"));
         }
         for (field, stage) in [
             ("skinning", &self.skinning),
@@ -465,8 +473,9 @@ impl TrainConfig {
             ("part", w.part),
             ("template_smoothness", w.template_smoothness),
         ] {
-            if !(value >= 0.0 && value.is_finite()) {
-                return Err(format!("field `losses.{field}` must be a non-negative number, got {value}"));
+            // Losses are in natural units of order one; a weight past 1e6 overflows them.
+            if !(value >= 0.0 && value <= 1e6) {
+                return Err(format!("field `losses.{field}` must be a number in [0, 1e6], got {value}"));
             }
         }
         let poses = &self.pose_refinement;
@@ -483,8 +492,6 @@ impl TrainConfig {
             ));
         }
         for (field, value) in [
-            ("pose_refinement.fit.learning_rate", poses.fit.learning_rate),
-            ("pose_refinement.learning_rate", poses.learning_rate),
             ("pose_refinement.rotation_scale_degrees", poses.rotation_scale_degrees),
             ("pose_refinement.translation_scale_meters", poses.translation_scale_meters),
         ] {
@@ -524,6 +531,12 @@ impl TrainConfig {
             return Err(format!(
                 "field `silhouette_robust_pixels` must be in [0, 1000] pixels, got {}",
                 self.silhouette_robust_pixels
+            ));
+        }
+        if !(self.displacement_scale > 0.0 && self.displacement_scale <= 10.0) {
+            return Err(format!(
+                "field `displacement_scale` must be in (0, 10] metres, got {}",
+                self.displacement_scale
             ));
         }
         if self.vertices < 100 {

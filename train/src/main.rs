@@ -117,7 +117,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         _ => None,
     };
     let data = match (&args.data, &recorded) {
-        (None, Some(info)) => info.capture.clone(),
+        (None, Some(info)) => info.capture_path(&out),
         _ => default_capture::data_or_default(args.data.as_deref(), true)?,
     };
     let variant = args.ablation.or(recorded.as_ref().map(|info| info.variant)).unwrap_or(Variant::Full);

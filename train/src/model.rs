@@ -73,6 +73,57 @@ pub struct ModelSpec {
 }
 
 impl ModelSpec {
+    /// Reads `model.json` and checks that every network it describes can be built and gives
+    /// finite values: sizes within the configuration's limits, encodings that divide by no
+    /// zero, the pose length of the skeleton.
+    pub fn read(path: &Path) -> anyhow::Result<ModelSpec> {
+        let spec: ModelSpec = vinecs_datasets::error::read_json(path)?;
+        spec.check().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        Ok(spec)
+    }
+
+    fn check(&self) -> Result<(), String> {
+        if !(1..=100_000).contains(&self.joints) || !(1..=10_000_000).contains(&self.vertices) {
+            return Err(format!(
+                "{} joints and {} vertices: expected 1 to 100000 and 1 to 10000000",
+                self.joints, self.vertices
+            ));
+        }
+        if self.skin_net.joints != self.joints {
+            return Err(format!(
+                "field `skin_net.joints`: {}, but the model has {} joints",
+                self.skin_net.joints, self.joints
+            ));
+        }
+        self.skin_net.check()?;
+        let d = &self.displacement_net;
+        let networks = [
+            ("skin_net", &self.skin_net.encoding, self.skin_net.hidden, self.skin_net.depth, self.skin_net.pose_dims),
+            ("displacement_net", &d.encoding, d.hidden, d.depth, d.pose_dims),
+            ("albedo_net", &self.albedo_net.encoding, self.albedo_net.hidden, self.albedo_net.depth, 3 * self.joints),
+            (
+                "shadow_net",
+                &self.shadow_net.encoding,
+                self.shadow_net.hidden,
+                self.shadow_net.depth,
+                self.shadow_net.pose_dims,
+            ),
+        ];
+        for (name, encoding, hidden, depth, pose_dims) in networks {
+            encoding.check(&format!("{name}.encoding"))?;
+            if !(1..=4096).contains(&hidden) || !(1..=32).contains(&depth) {
+                return Err(format!("field `{name}`: hidden {hidden}, depth {depth}; expected 1 to 4096 and 1 to 32"));
+            }
+            if pose_dims != 3 * self.joints {
+                return Err(format!("field `{name}.pose_dims`: {pose_dims}, expected 3 x {} joints", self.joints));
+            }
+        }
+        if !(d.scale > 0.0 && d.scale <= 10.0) {
+            return Err(format!("field `displacement_net.scale`: {}, expected a length in (0, 10] m", d.scale));
+        }
+        Ok(())
+    }
+
     pub fn new(config: &TrainConfig, variant: Variant, template: &vinecs::TriMesh, joints: usize) -> ModelSpec {
         let (lo, hi) = template.bounds();
         let encoding = |f: usize| PositionalEncoding::for_bounds(lo.to_array(), hi.to_array(), f);
@@ -134,11 +185,20 @@ fn frozen<M: Module>(module: &M) -> M {
     module.clone().no_grad()
 }
 
-/// `module`'s parameters read from the burnpack `file`, which must hold finite values.
+/// Largest parameter magnitude a saved network may hold. Trained weights, offsets (metres)
+/// and pose corrections (radians) stay far below it; a value beyond it (bytes of a file
+/// overwritten, 3.4e38) is finite but turns every output into NaN.
+pub const MAX_PARAMETER: f32 = 1.0e4;
+
+/// `module`'s parameters read from the burnpack `file`, which must hold finite values of at
+/// most [`MAX_PARAMETER`].
 fn load_checked<M: Module>(module: M, file: &Path) -> anyhow::Result<M> {
     let loaded = module.try_load_file(file).map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", file.display()))?;
-    if let Some((index, value)) = ParameterSnapshot::of(&loaded).first_non_finite() {
-        anyhow::bail!("{}: parameter {index} is {value}; expected finite numbers (a damaged file?)", file.display());
+    if let Some((index, value)) = ParameterSnapshot::of(&loaded).first_beyond(MAX_PARAMETER) {
+        anyhow::bail!(
+            "{}: parameter {index} is {value}; expected finite numbers of at most {MAX_PARAMETER:e} (a damaged file?)",
+            file.display()
+        );
     }
     Ok(loaded)
 }

@@ -480,5 +480,9 @@ impl PreparedCharacter {
 /// Reads a template written by [`PreparedCharacter::write`] (for checks and later stages).
 pub fn read_template(dir: &Path) -> Result<TriMesh, PrepareError> {
     let path = dir.join("template.obj");
-    read_mesh(&path).map_err(|e| PrepareError::Template { path, message: e.to_string() })
+    let mesh = read_mesh(&path).map_err(|e| PrepareError::Template { path: path.clone(), message: e.to_string() })?;
+    match vinecs_datasets::capture::vertex_out_of_range(&mesh) {
+        None => Ok(mesh),
+        Some(message) => Err(PrepareError::Template { path, message }),
+    }
 }

@@ -21,7 +21,9 @@ use crate::model::{
 };
 use crate::objective::LossRecord;
 use crate::prepare::{PrepareOptions, prepare, settle_canonical_frame};
-use crate::run_dir::{RunDir, RunInfo, StageSummary, TrainSummary, capture_fingerprint, check_same_capture};
+use crate::run_dir::{
+    RunDir, RunInfo, StageSummary, TrainSummary, capture_fingerprint, check_same_capture, relative_path,
+};
 use crate::scans::Scans;
 use crate::still_joints::joint_groups;
 use crate::template_refinement::{self, RefinementReport};
@@ -355,8 +357,13 @@ fn start_run(
             None
         }
     };
+    // Absolute, so that `eval --run` from any folder finds the capture, and relative to the
+    // run, so that the two moved together still do.
+    let absolute = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let capture_path = absolute(&capture.root);
     let info = RunInfo {
-        capture: capture.root.clone(),
+        capture_from_run: relative_path(&absolute(&run.root), &capture_path),
+        capture: capture_path,
         subject: capture.subject.name.clone(),
         device: options.device.to_string(),
         variant: options.variant,

@@ -23,7 +23,14 @@ pub struct RunDir {
 /// What a run was trained on (`run.json`).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct RunInfo {
+    /// The capture, absolute (in runs of earlier builds, as given: relative to the folder
+    /// `train` ran in).
     pub capture: PathBuf,
+    /// The capture relative to the run folder, where both lie under one root: followed first
+    /// ([`RunInfo::capture_path`]), so that a run and its capture moved or copied together
+    /// still find each other.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub capture_from_run: Option<PathBuf>,
     pub subject: String,
     pub device: String,
     pub variant: Variant,
@@ -31,6 +38,33 @@ pub struct RunInfo {
     pub cameras: Vec<usize>,
     /// Identifies the capture independently of where it lies: see [`capture_fingerprint`].
     pub capture_fingerprint: String,
+}
+
+impl RunInfo {
+    /// The capture of the run in `run`: beside it where `capture_from_run` finds one, else
+    /// `capture`.
+    pub fn capture_path(&self, run: &Path) -> PathBuf {
+        match &self.capture_from_run {
+            Some(relative) if run.join(relative).join("subject.json").is_file() => run.join(relative),
+            _ => self.capture.clone(),
+        }
+    }
+}
+
+/// `to` relative to the folder `from` (both absolute, without `..`), when they share a root.
+pub fn relative_path(from: &Path, to: &Path) -> Option<PathBuf> {
+    use std::path::Component;
+    let plain = |p: &Path| {
+        p.components().all(|c| matches!(c, Component::RootDir | Component::Prefix(_) | Component::Normal(_)))
+    };
+    if !from.is_absolute() || !to.is_absolute() || !plain(from) || !plain(to) {
+        return None;
+    }
+    let (from, to): (Vec<_>, Vec<_>) = (from.components().collect(), to.components().collect());
+    let common = from.iter().zip(&to).take_while(|(a, b)| a == b).count();
+    let mut relative: PathBuf = std::iter::repeat_n(Component::ParentDir, from.len() - common).collect();
+    relative.extend(&to[common..]);
+    Some(if relative.as_os_str().is_empty() { PathBuf::from(".") } else { relative })
 }
 
 /// An error unless `info` (a run's `run.json`, at `path`) was trained on `capture`.
@@ -145,5 +179,18 @@ impl RunDir {
     /// True once training has written its final networks.
     pub fn is_complete(&self) -> bool {
         self.summary().exists()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn relative_paths_lead_from_the_run_to_the_capture() {
+        let relative = |a: &str, b: &str| super::relative_path(a.as_ref(), b.as_ref()).map(|p| p.display().to_string());
+        assert_eq!(relative("/w/runs/a", "/w/captures/x").as_deref(), Some("../../captures/x"));
+        assert_eq!(relative("/w/run", "/w/run/capture").as_deref(), Some("capture"));
+        assert_eq!(relative("/w", "/w").as_deref(), Some("."));
+        assert_eq!(relative("/w/../run", "/w/capture"), None);
+        assert_eq!(relative("run", "/w/capture"), None);
     }
 }

@@ -40,8 +40,7 @@ pub fn fit_test_poses(
     let info: RunInfo = vinecs_datasets::error::read_json(&run.info())?;
     let character = crate::run::read_character(run, capture)?;
     let cameras = crate::run::training_cameras(&info, capture)?;
-    let spec: ModelSpec = vinecs_datasets::error::read_json(&run.model())?;
-    spec.skin_net.check().map_err(|e| anyhow::anyhow!("{}: {e}", run.model().display()))?;
+    let spec = ModelSpec::read(&run.model())?;
 
     let device = ComputeDevice::default_compiled().burn_device()?.autodiff();
     device.seed(config.seed);

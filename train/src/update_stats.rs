@@ -46,7 +46,13 @@ impl ParameterSnapshot {
 
     /// The first parameter (in visiting order) that is NaN or infinite, if any.
     pub fn first_non_finite(&self) -> Option<(usize, f32)> {
-        self.values.iter().copied().enumerate().find(|(_, v)| !v.is_finite())
+        self.first_beyond(f32::INFINITY)
+    }
+
+    /// The first parameter (in visiting order) that is not a finite number of at most
+    /// `limit` in magnitude, if any.
+    pub fn first_beyond(&self, limit: f32) -> Option<(usize, f32)> {
+        self.values.iter().copied().enumerate().find(|(_, v)| !(v.abs() <= limit))
     }
 
     /// `|after - self| / |self|` (the absolute change where the parameters are all zero).

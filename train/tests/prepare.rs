@@ -252,7 +252,11 @@ fn a_canonical_frame_with_limbs_together_is_not_reconstructed() {
     std::fs::remove_file(root.join("template/mesh.obj")).unwrap();
     let mut without = Capture::open(&root).unwrap();
     without.motion.insert(declared, together);
-    let reopened = |capture: &Capture| Capture { motion: capture.motion.clone(), ..Capture::open(&root).unwrap() };
+    let reopened = |capture: &Capture| {
+        let mut reopened = Capture::open(&root).unwrap();
+        reopened.motion = capture.motion.clone();
+        reopened
+    };
     let mut settled = reopened(&without);
     assert_eq!(settle_canonical_frame(&mut settled, &options).unwrap(), choice.frame);
     assert_eq!(settled.subject.canonical_frame, choice.frame);

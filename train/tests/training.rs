@@ -253,3 +253,123 @@ fn flags_out_of_range_are_refused_naming_the_flag() {
         assert!(!out.exists());
     }
 }
+
+/// Runs `binary` with `args`, which must fail with exit status 1 and no panic; its stderr.
+fn refused(binary: &str, args: &[&std::ffi::OsStr]) -> String {
+    let output = Command::new(binary).args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert_eq!(output.status.code(), Some(1), "{binary} {args:?}: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    stderr
+}
+
+/// A damaged checkpoint is named by `--resume` before any iteration; option files with
+/// unknown keys or values out of range are refused naming the field, before any work.
+#[test]
+fn damaged_checkpoints_and_option_files_are_refused_naming_the_file_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = small_capture(&dir.path().join("capture"));
+    let out = dir.path().join("run");
+    run_training(&options(
+        &data,
+        &out,
+        quick_config([4, 1, 1, 1], 2),
+        ComputeDevice::default_compiled(),
+        Variant::Full,
+    ))
+    .unwrap();
+    let checkpoint = out.join("checkpoint");
+    let train = env!("CARGO_BIN_EXE_train");
+    let resume = [std::ffi::OsStr::new("--out"), out.as_os_str(), "--resume".as_ref()];
+    // As if killed before the end, then each file of the checkpoint damaged in turn.
+    std::fs::remove_file(RunDir::new(&out).summary()).unwrap();
+    let losses = checkpoint.join("losses.csv");
+    let complete = std::fs::read_to_string(&losses).unwrap();
+    let cut: String = complete.lines().take(3).map(|l| format!("{l}\n")).collect();
+    std::fs::write(&losses, cut).unwrap();
+    let message = refused(train, &resume);
+    assert!(message.contains("losses.csv") && message.contains("damaged"), "{message}");
+    std::fs::write(&losses, &complete).unwrap();
+    let optimizer = checkpoint.join("optimizer.bpk");
+    let original = std::fs::read(&optimizer).unwrap();
+    let mut bytes = original.clone();
+    let middle = bytes.len() / 2;
+    bytes[middle..middle + 16].fill(0xFF);
+    std::fs::write(&optimizer, bytes).unwrap();
+    let message = refused(train, &resume);
+    assert!(message.contains("optimizer.bpk") && message.contains("damaged"), "{message}");
+    std::fs::write(&optimizer, original).unwrap();
+
+    // Training options: a step no optimiser survives, named by its field.
+    let config = dir.path().join("steep.toml");
+    std::fs::write(&config, "[skinning]\nlearning_rate = 1e30\n").unwrap();
+    let new_run = dir.path().join("new-run");
+    let args = [
+        std::ffi::OsStr::new("--data"),
+        data.as_os_str(),
+        "--out".as_ref(),
+        new_run.as_os_str(),
+        "--config".as_ref(),
+        config.as_os_str(),
+    ];
+    let message = refused(train, &args);
+    assert!(message.contains("skinning.learning_rate") && message.contains("(0, 1]"), "{message}");
+    assert!(!new_run.exists());
+
+    // A run trained from a relative --data names its capture by an absolute path, so that
+    // `eval --run` from any folder finds it.
+    std::fs::write(dir.path().join("quick.toml"), quick_config([1, 0, 0, 0], 1).to_toml()).unwrap();
+    let output = Command::new(train)
+        .current_dir(dir.path())
+        .args(["--data", "capture", "--out", "relative-run", "--config", "quick.toml"])
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let info: vinecs_train::run_dir::RunInfo = read_json(&dir.path().join("relative-run").join("run.json")).unwrap();
+    assert!(info.capture.is_absolute() && info.capture.ends_with("capture"), "{}", info.capture.display());
+
+    // Reconstruction options: unknown keys and values out of range, refused before any work.
+    let reconstruct = env!("CARGO_BIN_EXE_reconstruct");
+    let defaults = serde_json::to_value(vinecs_reconstruct::ReconstructOptions::default()).unwrap();
+    let reconstruction = dir.path().join("reconstruction");
+    let with = |name: &str, change: &dyn Fn(&mut serde_json::Value)| -> String {
+        let mut options = defaults.clone();
+        change(&mut options);
+        let path = dir.path().join(name);
+        std::fs::write(&path, options.to_string()).unwrap();
+        let args = [
+            std::ffi::OsStr::new("--data"),
+            data.as_os_str(),
+            "--out".as_ref(),
+            reconstruction.as_os_str(),
+            "--options".as_ref(),
+            path.as_os_str(),
+        ];
+        let message = refused(reconstruct, &args);
+        assert!(!reconstruction.exists(), "{name}: {} was written", reconstruction.display());
+        message
+    };
+    let message = with("typo.json", &|o| o["refine"]["rays_per_iteraton"] = 10.into());
+    assert!(message.contains("rays_per_iteraton"), "{message}");
+    let message = with("rebuild.json", &|o| o["refine"]["rebuild_every"] = 0.into());
+    assert!(message.contains("refine.rebuild_every"), "{message}");
+    let message = with("step.json", &|o| o["refine"]["sdf_step"] = (-1e30).into());
+    assert!(message.contains("refine.sdf_step"), "{message}");
+    let message = with("samples.json", &|o| o["refine"]["samples_per_ray"] = 1_000_000_000.into());
+    assert!(message.contains("refine.samples_per_ray"), "{message}");
+    let args = [
+        std::ffi::OsStr::new("--data"),
+        data.as_os_str(),
+        "--out".as_ref(),
+        reconstruction.as_os_str(),
+        "--hull-tolerance".as_ref(),
+        "100".as_ref(),
+        "--resolution".as_ref(),
+        "16".as_ref(),
+        "--iterations".as_ref(),
+        "1".as_ref(),
+    ];
+    let message = refused(reconstruct, &args);
+    assert!(message.contains("--hull-tolerance 100") && message.contains("4 views"), "{message}");
+    assert!(!reconstruction.exists());
+}

@@ -11,7 +11,9 @@ use clap::Parser;
 use vinecs_datasets::Capture;
 use vinecs_datasets::dynacap::{ImportOptions, import};
 use vinecs_datasets::frame_range::FrameRange;
+use vinecs_datasets::generator::RESOLUTION_RANGE;
 use vinecs_datasets::skeletool::BoneRule;
+use vinecs_output::{Existing, StagedDir};
 
 #[derive(Parser, Debug)]
 #[command(about = "Convert a DynaCap-style folder (Skeletool files plus images or videos) into a VINECS capture")]
@@ -74,9 +76,17 @@ fn run(args: &Args) -> anyhow::Result<()> {
     if !(args.fps > 0.0 && args.fps.is_finite()) {
         anyhow::bail!("--fps must be a positive number, got {}", args.fps);
     }
-    if args.resize == Some(0) {
-        anyhow::bail!("--resize must be a positive width");
+    if let Some(width) = args.resize
+        && !RESOLUTION_RANGE.contains(&width)
+    {
+        anyhow::bail!(
+            "--resize {width}: expected a width of {} to {} pixels",
+            RESOLUTION_RANGE.start(),
+            RESOLUTION_RANGE.end()
+        );
     }
+    // Written into a sibling of --out and moved into place once it reads back as a capture.
+    let staged = StagedDir::begin(&args.out, "--out", Existing::Nothing)?;
     let options = ImportOptions {
         cameras: args.cameras.clone(),
         frames: args.frames,
@@ -91,11 +101,12 @@ fn run(args: &Args) -> anyhow::Result<()> {
         video_first_frame: args.video_first_frame,
         bone_rule: args.bone_rule,
         fps: args.fps,
-        ..ImportOptions::new(&args.root, &args.out)
+        ..ImportOptions::new(&args.root, staged.path())
     };
     let report = import(&options, true)?;
     // Read back what was written: the import must satisfy the reader's contract.
-    let capture = Capture::open(&args.out)?;
+    let capture = Capture::open(staged.path())?;
+    staged.commit()?;
     println!(
         "wrote {} from {} and {}: {} cameras, {} train and {} test frames (frames {}..={}), template and reference weights",
         args.out.display(),

@@ -17,6 +17,7 @@ use vinecs_datasets::generator::{
 };
 use vinecs_datasets::skeletool::{BoneRule, CharacterFile, SkeletoolCharacter, SkeletoolMotion, SkeletoolSkeleton};
 use vinecs_datasets::{Capture, Character, default_capture};
+use vinecs_output::{Existing, StagedDir};
 
 /// `clip`, `random`, or a Skeletool `.motion` file.
 #[derive(Clone, Debug)]
@@ -125,6 +126,10 @@ fn run(args: &Args) -> anyhow::Result<()> {
     if !(args.fps > 0.0 && args.fps.is_finite()) {
         anyhow::bail!("--fps must be a positive number, got {}", args.fps);
     }
+    // Everything is written into a sibling of --out, moved into place once the capture reads
+    // back: a refused or failed request leaves nothing behind.
+    let staged = StagedDir::begin(&args.out, "--out", Existing::Nothing)?;
+    let out = staged.path();
     let mut options = GeneratorOptions {
         views: args.views,
         resolution: args.res,
@@ -162,13 +167,13 @@ fn run(args: &Args) -> anyhow::Result<()> {
                 Some((_, motion)) => {
                     let (train, test) = pick_frames(motion, args.train_frames, args.test_frames)?;
                     let poses = actor.conversion.motion(motion);
-                    render_capture(&character, &options, &FramePlan { poses, train, test }, Vec3::Y, &args.out, true)?;
+                    render_capture(&character, &options, &FramePlan { poses, train, test }, Vec3::Y, out, true)?;
                 }
                 None => {
                     options.motion = MotionSource::Random;
                     options.train_frames = count(args.train_frames, "--train-frames")?;
                     options.test_frames = count(args.test_frames, "--test-frames")?;
-                    generate_with_up(&character, &options, Vec3::Y, &args.out, true)?;
+                    generate_with_up(&character, &options, Vec3::Y, out, true)?;
                 }
             }
             character
@@ -186,18 +191,17 @@ fn run(args: &Args) -> anyhow::Result<()> {
                 None => default_capture::cesium_man()?,
             };
             log_character(&character);
-            generate(&character, &options, &args.out, true)?;
+            generate(&character, &options, out, true)?;
             if args.character.is_none() {
-                std::fs::write(
-                    args.out.join("ATTRIBUTION.txt"),
-                    format!("{}\n", default_capture::CESIUM_MAN_ATTRIBUTION),
-                )?;
+                std::fs::write(out.join("ATTRIBUTION.txt"), format!("{}\n", default_capture::CESIUM_MAN_ATTRIBUTION))?;
             }
             character
         }
     };
     // Read back what was written: the generator must satisfy the reader's contract.
-    let capture = Capture::open(&args.out)?;
+    let capture = Capture::open(out)?;
+    let gt_meshes = std::fs::read_dir(out.join("gt")).map(|d| d.count()).unwrap_or(0);
+    staged.commit()?;
     println!(
         "wrote {} ({}): {} cameras, {} train and {} test frames, template with its true weights ({}), {} gt meshes",
         args.out.display(),
@@ -206,7 +210,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
         capture.subject.train.len(),
         capture.subject.test.len(),
         vinecs_datasets::generator::TEMPLATE_WEIGHTS,
-        std::fs::read_dir(args.out.join("gt")).map(|d| d.count()).unwrap_or(0)
+        gt_meshes
     );
     Ok(())
 }

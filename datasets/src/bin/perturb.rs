@@ -11,6 +11,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use vinecs_datasets::perturb::{PerturbOptions, perturb_capture};
+use vinecs_output::{Existing, StagedDir};
 
 #[derive(Parser, Debug)]
 #[command(about = "Copy a capture with tracker-like pose errors and segmenter-like mask errors on its training frames")]
@@ -50,7 +51,10 @@ fn main() -> ExitCode {
             seed: args.noise_seed,
             test_poses: args.test_poses,
         };
-        let record = perturb_capture(&args.data, &args.out, &options)?;
+        // Into a sibling of --out, moved into place when every file is written.
+        let staged = StagedDir::begin(&args.out, "--out", Existing::Nothing)?;
+        let record = perturb_capture(&args.data, staged.path(), &options)?;
+        staged.commit()?;
         println!(
             "wrote {}: {} training and {} test frames perturbed ({} deg per axis, {} m at the root, training masks by up to {} px); the truth is in {}",
             args.out.display(),

@@ -92,6 +92,50 @@ impl Default for GeneratorOptions {
     }
 }
 
+/// Limits of a generator request, far beyond any useful capture, so that a typo cannot ask
+/// for more memory or disk than a machine has (`--res 100000` is 160 GB of one frame's
+/// buffers): each is refused with its flag before anything is allocated or written.
+pub const MAX_VIEWS: usize = 512;
+pub const RESOLUTION_RANGE: std::ops::RangeInclusive<u32> = 16..=4096;
+pub const MAX_FRAMES: usize = 20_000;
+
+impl GeneratorOptions {
+    /// Checks the request's sizes against the limits above, and the posed surfaces the
+    /// generator keeps in memory (`frames x vertices`) against half the machine's memory.
+    pub fn check_request(&self, frames: usize, vertices: usize) -> Result<(), String> {
+        if !(1..=MAX_VIEWS).contains(&self.views) {
+            return Err(format!("--views {}: expected 1 to {MAX_VIEWS} cameras", self.views));
+        }
+        if !RESOLUTION_RANGE.contains(&self.resolution) {
+            return Err(format!(
+                "--res {}: expected {} to {} pixels",
+                self.resolution,
+                RESOLUTION_RANGE.start(),
+                RESOLUTION_RANGE.end()
+            ));
+        }
+        if !(1..=MAX_FRAMES).contains(&frames) {
+            return Err(format!(
+                "--train-frames and --test-frames: {frames} frames in all, expected 1 to {MAX_FRAMES}"
+            ));
+        }
+        if !(self.fps > 0.0 && self.fps <= 10_000.0) {
+            return Err(format!("--fps {}: expected a rate in (0, 10000] frames per second", self.fps));
+        }
+        let posed_bytes = frames as u128 * vertices as u128 * 12;
+        if let Some(memory) = crate::cli::physical_memory_bytes()
+            && posed_bytes > memory as u128 / 2
+        {
+            return Err(format!(
+                "--train-frames and --test-frames: {frames} frames of {vertices} vertices need {:.1} GB of posed surfaces, more than half of this machine's {:.1} GB",
+                posed_bytes as f64 / 1e9,
+                memory as f64 / 1e9
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The capture's up axis: the generator always writes Z-up worlds.
 pub const UP: Vec3 = Vec3::Z;
 
@@ -156,9 +200,11 @@ pub fn generate_with_up(
     show_progress: bool,
 ) -> Result<(), CaptureError> {
     ensure_empty_output(out)?;
-    if options.views == 0 || options.resolution == 0 || options.train_frames == 0 {
-        return Err(CaptureError::content(out, "need at least one view, one pixel and one training frame"));
+    if options.train_frames == 0 {
+        return Err(CaptureError::content(out, "--train-frames: need at least one training frame"));
     }
+    let frames = options.train_frames.saturating_add(options.test_frames);
+    options.check_request(frames, character.mesh.vertex_count()).map_err(|e| CaptureError::content(out, e))?;
     let skeleton = &character.skeleton;
     let (train, test) = match options.motion {
         MotionSource::Clip => {
@@ -231,9 +277,12 @@ pub fn render_capture(
     show_progress: bool,
 ) -> Result<(), CaptureError> {
     ensure_empty_output(out)?;
-    if options.views == 0 || options.resolution == 0 || plan.train.is_empty() {
-        return Err(CaptureError::content(out, "need at least one view, one pixel and one training frame"));
+    if plan.train.is_empty() {
+        return Err(CaptureError::content(out, "--train-frames: need at least one training frame"));
     }
+    options
+        .check_request(plan.train.len() + plan.test.len(), character.mesh.vertex_count())
+        .map_err(|e| CaptureError::content(out, e))?;
     let up = up.normalize();
     let frames: Vec<u32> = plan.train.iter().chain(&plan.test).copied().collect();
     let mut poses = Vec::with_capacity(frames.len());

@@ -7,10 +7,11 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 use vinecs_eval::evaluate::LoadedRun;
+use vinecs_output::StagedDir;
+use vinecs_runtime::animate::POSED_MESHES;
 
 #[derive(Parser, Debug)]
 #[command(about = "Pose a trained VINECS character on every frame of a motion (one PLY per frame)")]
@@ -35,10 +36,11 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
+    // Checked before any work; the meshes go into a sibling, moved into place at the end.
+    let staged = StagedDir::begin(&args.out, "--out", POSED_MESHES)?;
     let (capture, run) = LoadedRun::open_with_capture(&args.run, args.data.as_deref())?;
     let motion =
         vinecs_runtime::motion::read_any_motion(&args.motion, &vinecs_export::onnx_export::skeleton_entries(&capture))?;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
     let bar = ProgressBar::new(motion.len() as u64)
         .with_style(ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed} < {eta}]").expect("template"))
         .with_message("posing");
@@ -48,11 +50,20 @@ fn run(args: Args) -> anyhow::Result<()> {
             rotations: frame.pose.rotations.clone(),
         };
         let vertices = run.pose(&vinecs_train::data::frame_pose(&capture, frame.frame, &pose));
-        let path = args.out.join(format!("{:06}.ply", frame.frame));
+        if let Some(v) = vertices.iter().position(|p| !p.is_finite()) {
+            anyhow::bail!(
+                "{}: frame {}: vertex {v} posed to {}; nothing was written (are the run's networks damaged?)",
+                args.motion.display(),
+                frame.frame,
+                vertices[v]
+            );
+        }
+        let path = staged.path().join(format!("{:06}.ply", frame.frame));
         vinecs::mesh_io::write_ply(&path, &run.character.template.with_positions(vertices))?;
         bar.inc(1);
     }
     bar.finish();
-    println!("{} posed meshes in {}", motion.len(), args.out.display());
+    let out = staged.commit()?;
+    println!("{} posed meshes in {}", motion.len(), out.display());
     Ok(())
 }

@@ -18,8 +18,8 @@ static ALLOCATOR: GuardedAllocator = GuardedAllocator;
 #[derive(Parser)]
 #[command(about = "Fuzz the readers of user files (stable toolchain, seed-based mutation)")]
 struct Args {
-    /// Run only this target (obj, ply, capture, exr, config, skeletool, gltf, glb, burnpack, run,
-    /// weights).
+    /// Run only this target (obj, ply, capture, export, reconstruct-options, exr, config,
+    /// skeletool, gltf, glb, burnpack, run, weights).
     #[arg(long)]
     target: Option<String>,
     /// Seconds per target.

@@ -26,6 +26,25 @@ impl PositionalEncoding {
         3 + 6 * self.frequencies
     }
 
+    /// Fields that give finite encodings: a finite centre, a positive half extent (0 divides
+    /// every point by zero), at most 20 frequencies (as the configuration allows). `field`
+    /// names the encoding in errors (for example `skin_net.encoding`).
+    pub fn check(&self, field: &str) -> Result<(), String> {
+        if !self.centre.iter().all(|c| c.abs() <= 1e4) {
+            return Err(format!("field `{field}.centre`: {:?}, expected a finite position", self.centre));
+        }
+        if !(self.half_extent > 0.0 && self.half_extent <= 1e4) {
+            return Err(format!(
+                "field `{field}.half_extent`: {}, expected a positive length of at most 1e4",
+                self.half_extent
+            ));
+        }
+        if self.frequencies > 20 {
+            return Err(format!("field `{field}.frequencies`: {}, expected at most 20", self.frequencies));
+        }
+        Ok(())
+    }
+
     /// `[N, 3]` points -> `[N, dims]`, computed on the host (the points are constants).
     pub fn encode(&self, points: &[[f32; 3]], device: &Device) -> Tensor<2> {
         let dims = self.dims();

@@ -9,6 +9,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use vinecs_datasets::{Capture, KeyOptions, default_capture};
+use vinecs_output::{Existing, StagedDir};
 use vinecs_reconstruct::cache::{progress_bar, write_reconstruction};
 use vinecs_reconstruct::{ReconstructOptions, reconstruct};
 use vinecs_train::reconstruction_figure::{reconstruction_figure, three_cameras};
@@ -50,10 +51,12 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let data = default_capture::data_or_default(args.data.as_deref(), true)?;
-    let capture = Capture::open(&data)?;
     let base: ReconstructOptions = match &args.options {
-        Some(path) => vinecs_datasets::error::read_json(path)?,
+        Some(path) => {
+            let options: ReconstructOptions = vinecs_datasets::error::read_json(path)?;
+            options.validate().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            options
+        }
         None => ReconstructOptions::default(),
     };
     let options = ReconstructOptions {
@@ -63,18 +66,29 @@ fn run(args: Args) -> anyhow::Result<()> {
         hull_tolerance: args.hull_tolerance.unwrap_or(base.hull_tolerance),
         ..base
     };
+    options.validate().map_err(|e| anyhow::anyhow!(e))?;
+    if !(args.key_tolerance >= 0.0 && args.key_tolerance <= 442.0) {
+        anyhow::bail!("--key-tolerance {}: expected an RGB distance in [0, 442]", args.key_tolerance);
+    }
+    // Checked before the work, written into a sibling and moved into place at the end; an
+    // earlier reconstruction (its report.json) is replaced.
+    let own = |dir: &std::path::Path| dir.join("report.json").is_file() && dir.join("options.json").is_file();
+    let existing = Existing::Replace { what: "an earlier reconstruction (report.json, options.json)", is_own: &own };
+    let staged = StagedDir::begin(&args.out, "--out", existing)?;
+    let data = default_capture::data_or_default(args.data.as_deref(), true)?;
+    let capture = Capture::open(&data)?;
     let key = KeyOptions { tolerance: args.key_tolerance, ..KeyOptions::default() };
     let progress = progress_bar(true);
     let reconstruction = reconstruct(&capture, &options, &key, &progress)?;
     progress.finish_and_clear();
-    write_reconstruction(&args.out, &reconstruction, &options)?;
+    write_reconstruction(staged.path(), &reconstruction, &options)?;
     // The truth of the frame reconstructed: the template in the canonical frame, else the
     // frame's ground-truth surface where the capture has one.
     let truth = match reconstruction.report.frame == capture.subject.canonical_frame {
         true => capture.template()?,
         false => capture.gt(reconstruction.report.frame)?,
     };
-    let figure = args.out.join("reconstruction.png");
+    let figure = staged.path().join("reconstruction.png");
     reconstruction_figure(
         &reconstruction.hull,
         &reconstruction.mesh,
@@ -91,6 +105,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         let (hull, refined) = vinecs_reconstruct::chamfer_to_truth(&reconstruction, truth)?;
         println!("Chamfer to the true surface (cm): visual hull {hull:.3}, refined {refined:.3}");
     }
-    println!("wrote {} (figure: {})", args.out.join("mesh.obj").display(), figure.display());
+    let out = staged.commit()?;
+    println!("wrote {} (figure: {})", out.join("mesh.obj").display(), out.join("reconstruction.png").display());
     Ok(())
 }
