@@ -24,8 +24,9 @@ address-space limit, and gets one verdict:
   replace;
 - `memory`: peak resident memory over 1 GiB on an input that must be refused cheaply.
 
-GOOD is clear, warned and ok; WEAK is vague and refused; everything else is BAD, and the
-script exits with an error when any probe is BAD. The report (`probes.md`, a table and the
+GOOD is clear, warned and ok; WEAK is vague and refused; everything else is BAD. The script
+exits with an error when any probe is not GOOD, so that a message that stops naming its file
+fails the test command too. The report (`probes.md`, a table and the
 counts) goes to --out. Only the standard library is used, so any Python 3.9+ runs it; the
 commands come from --bin (build them with `cargo build --release --workspace` first).
 """
@@ -790,7 +791,7 @@ def register_other_commands(ctx: "Context", add, then, replace, overwrite_middle
     refuse("reconstruct --options garbage", "33.3", ["options.json"], reconstruct("--options", "options.json"), before=write("options.json", b"[1,"))
     refuse("reconstruct --hull-tolerance 100", "33.3", ["--hull-tolerance"], reconstruct("--hull-tolerance", "100"), True)
     refuse("reconstruct --resolution 100000", "33.2", ["--resolution"], cmd("reconstruct", "--data", "capture", "--out", "new-reconstruction", "--resolution", "100000"))
-    refuse("reconstruct --iterations 0", "33.3", ["--iterations"], cmd("reconstruct", "--data", "capture", "--out", "new-reconstruction", "--iterations", "0"))
+    refuse("reconstruct --iterations 10^7", "33.3", ["--iterations"], cmd("reconstruct", "--data", "capture", "--out", "new-reconstruction", "--iterations", "10000000"))
     refuse("reconstruct --key-tolerance 1000", "33.3", ["--key-tolerance"], reconstruct("--key-tolerance", "1000"))
     refuse("reconstruct --out a file", "33.5", ["not a folder"], reconstruct(out="fast.toml"), True)
     refuse("reconstruct --out a capture", "33.5", ["not empty"], reconstruct(out="capture"))
@@ -1066,13 +1067,13 @@ def main() -> None:
             rows.append((index, probe, verdict, detail, rc, rss, seconds))
             print(f"{index:3} {verdict:9} {probe.name}: {detail[:150]}", flush=True)
             shutil.rmtree(ws, ignore_errors=True)
-    bad = write_report(args.out / "probes.md", rows)
-    if bad:
-        sys.exit(f"{bad} probes BAD (see {args.out / 'probes.md'})")
+    not_good = write_report(args.out / "probes.md", rows)
+    if not_good:
+        sys.exit(f"{not_good} probes not GOOD (see {args.out / 'probes.md'})")
 
 
 def write_report(path: Path, rows) -> int:
-    """Writes the table; returns how many probes are BAD."""
+    """Writes the table; returns how many probes are WEAK or BAD."""
     counts: dict[str, int] = {}
     for _, _, verdict, *_ in rows:
         counts[verdict] = counts.get(verdict, 0) + 1
@@ -1092,7 +1093,7 @@ def write_report(path: Path, rows) -> int:
         lines.append(f"| {index} | {probe.cls} | {probe.name} | {probe.expect} | {verdict} | {rc} | {rss >> 10} | {seconds:.1f} | {detail} |")
     path.write_text("\n".join(lines) + "\n")
     print(f"\n{lines[2]}\nreport: {path}")
-    return bad
+    return weak + bad
 
 
 if __name__ == "__main__":

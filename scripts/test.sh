@@ -32,6 +32,6 @@ for backend in ndarray wgpu; do
   cargo clippy --workspace --all-targets --quiet --no-default-features --features "$backend" -- -D warnings
 done
 cargo test --release --workspace 2>&1
-# Bad input through every command: the quick subset of the probes (the whole set: README).
+# Bad input through every command: the probes (about a minute; README, "Tests").
 cargo build --release --workspace --bins --quiet
-python3 scripts/probe_bad_input.py --quick --out target/probe-report
+python3 scripts/probe_bad_input.py --out target/probe-report

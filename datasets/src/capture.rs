@@ -59,7 +59,7 @@ fn finite(file: &Path, field: &str, values: &[f64]) -> Result<(), CaptureError> 
 
 /// A template or ground-truth surface of a capture, its vertices within [`MAX_COORDINATE`].
 fn read_surface(path: &Path) -> Result<TriMesh, CaptureError> {
-    let mesh = read_mesh(path).map_err(|e| CaptureError::content(path, e.to_string()))?;
+    let mesh = read_mesh(path)?;
     match vertex_out_of_range(&mesh) {
         Some(message) => Err(CaptureError::content(path, message)),
         None => Ok(mesh),

@@ -190,6 +190,9 @@ pub fn import(options: &ImportOptions, show_progress: bool) -> anyhow::Result<Im
     if options.step == 0 {
         bail!("--step must be at least 1");
     }
+    if !root.is_dir() {
+        bail!("{}: --root: no such folder", root.display());
+    }
     let calibration_file = match &options.calibration {
         Some(f) => f.clone(),
         None if root.join("calibration").is_file() => root.join("calibration"),

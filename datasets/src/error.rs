@@ -16,6 +16,12 @@ pub enum CaptureError {
     Field { file: PathBuf, field: String, expected: String, found: String },
     #[error("{}: {message}", .file.display())]
     Content { file: PathBuf, message: String },
+    /// A mesh file's own error, which names the file already.
+    #[error(transparent)]
+    Mesh(#[from] vinecs::mesh_io::MeshIoError),
+    /// A request (a generator's flags) that cannot be met; the message names the flag.
+    #[error("{message}")]
+    Request { message: String },
 }
 
 impl CaptureError {

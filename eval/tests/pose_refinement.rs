@@ -13,8 +13,9 @@ use vinecs_train::checkpoint::parse_losses_csv;
 use vinecs_train::config::{PoseRefinementConfig, StageConfig, TrainConfig};
 use vinecs_train::run::{TrainOptions, run_training};
 use vinecs_train::run_dir::RunDir;
+use vinecs_train::stage::Stage;
 use vinecs_train::test_pose_fitting::fit_test_poses;
-use vinecs_train::trainer::{PosesSkinning, Stage};
+use vinecs_train::trainer::PosesSkinning;
 
 #[test]
 fn the_poses_stage_brings_perturbed_training_poses_closer_to_the_truth() {

@@ -87,8 +87,9 @@ impl ReconstructOptions {
         if !(16..=512).contains(&self.resolution) {
             return Err(format!("--resolution must be in 16..=512 nodes, got {}", self.resolution));
         }
-        if !(1..=100_000).contains(&self.iterations) {
-            return Err(format!("--iterations must be in 1..=100000, got {}", self.iterations));
+        // 0 iterations: the visual hull alone.
+        if self.iterations > 100_000 {
+            return Err(format!("--iterations must be at most 100000, got {}", self.iterations));
         }
         self.refine.validate()
     }

@@ -143,7 +143,8 @@ impl Character {
                 // Both graphs typed for each block length (at most two), the point features
                 // computed here once, block by block.
                 let mut typed: Vec<(usize, Graph, Arc<Graph>)> = Vec::new();
-                let mut features = vec![0.0f32; n * h];
+                // Allocated once the point graph is known to give `h` features a point.
+                let mut features = Vec::new();
                 let mut shares = Vec::new();
                 for ranges in block_ranges(n, threads) {
                     let mut blocks = Vec::new();
@@ -154,6 +155,9 @@ impl Character {
                             typed.push((len, points, Arc::new(Graph::load(&path, &shapes, &[len, j])?)));
                         }
                         let (_, points, graph) = typed.iter().find(|t| t.0 == len).expect("typed above");
+                        if features.is_empty() {
+                            features = vec![0.0f32; n * h];
+                        }
                         let block = points.run(&[(&encoded[start * e..(start + len) * e], &[len, e])])?;
                         if block.len() != len * h {
                             return Err(RuntimeError::file(

@@ -34,10 +34,20 @@ impl Graph {
                     inputs.len()
                 )));
             }
-            for (k, shape) in inputs.iter().enumerate() {
-                model = model.with_input_fact(k, f32::fact(shape.as_slice()).into())?;
-            }
-            let model = model.into_optimized()?;
+            let typed = move || -> TractResult<TypedModel> {
+                for (k, shape) in inputs.iter().enumerate() {
+                    model = model.with_input_fact(k, f32::fact(shape.as_slice()).into())?;
+                }
+                model.into_optimized()
+            };
+            let model = match typed() {
+                Ok(model) => model,
+                Err(e) => {
+                    return Ok(Err(format!(
+                        "the graph cannot take inputs of shapes {inputs:?}, as character.json describes (another graph in its place?): {e}"
+                    )));
+                }
+            };
             let found = model.output_fact(0)?.shape.as_concrete().map(|s| s.to_vec());
             if found.as_deref() != Some(output) {
                 return Ok(Err(format!(

@@ -13,6 +13,9 @@ use crate::skeleton::MAX_COORDINATE;
 /// Most encoding frequencies a graph may take: 2^19 pi is already far below f32's resolution
 /// of a template coordinate, so more are a damaged file (the trainer caps them at 20 too).
 const MAX_FREQUENCIES: usize = 20;
+/// Most point features (SkinNet's first-layer width) an export may declare: the trainer's
+/// widest network.
+const MAX_FEATURES: usize = 4096;
 /// Most template vertices and triangles an export may declare.
 const MAX_TEMPLATE_ELEMENTS: usize = 50_000_000;
 
@@ -231,9 +234,11 @@ impl Manifest {
             ));
         }
         if let SkinningSpec::SkinNet { point_graph, .. } = &self.skinning
-            && point_graph.output_columns().is_none()
+            && !point_graph.output_columns().is_some_and(|h| h <= MAX_FEATURES)
         {
-            return Err("field `skinning.point_graph.outputs[0].shape`: expected [\"points\", H] with H > 0".into());
+            return Err(format!(
+                "field `skinning.point_graph.outputs[0].shape`: expected [\"points\", H] with 0 < H <= {MAX_FEATURES}"
+            ));
         }
         if !self.up.iter().all(|v| v.is_finite()) || self.up.iter().map(|v| v * v).sum::<f32>() < 1e-12 {
             return Err(format!("field `up`: {:?} is not a direction", self.up));

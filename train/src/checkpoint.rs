@@ -18,7 +18,7 @@ use vinecs_datasets::source_key::source_key;
 
 use crate::objective::LossRecord;
 use crate::run_dir::RunDir;
-use crate::trainer::Stage;
+use crate::stage::Stage;
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct CheckpointState {

@@ -5,8 +5,24 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::objective::LossTerm;
 use vinecs_models::nets::PoseConditioning;
+
+/// A loss term of Eq. 10 (and the scan term of `--supervision scans`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LossTerm {
+    Silhouette,
+    Scan,
+    Rendering,
+    Laplacian,
+    Geodesic,
+    Part,
+    /// Smoothness of the template offsets (`crate::template_refinement`).
+    TemplateSmoothness,
+    /// Prior of the pose corrections towards the tracked poses (`crate::pose_refinement`).
+    PosePrior,
+    /// Smoothness of the corrected motion (`crate::pose_refinement`).
+    PoseSmoothness,
+}
 
 /// One optimisation stage of Sec. 3.4.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]

@@ -126,8 +126,8 @@ pub fn plot_losses(records: &[crate::objective::LossRecord], path: &std::path::P
     let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
     root.fill(&WHITE)?;
     let panels = root.split_evenly((shown.len().max(1), 1));
-    let stages: Vec<(crate::trainer::Stage, usize, usize)> = {
-        let mut spans: Vec<(crate::trainer::Stage, usize, usize)> = Vec::new();
+    let stages: Vec<(crate::stage::Stage, usize, usize)> = {
+        let mut spans: Vec<(crate::stage::Stage, usize, usize)> = Vec::new();
         for (i, r) in records.iter().enumerate() {
             match spans.last_mut() {
                 Some(last) if last.0 == r.stage => last.2 = i,

@@ -17,8 +17,8 @@ use vinecs_models::nets::{
 use vinecs_models::ops::lbs;
 
 use crate::config::TrainConfig;
+use crate::optimizer::step_module;
 use crate::pose_refinement::PoseCorrections;
-use crate::trainer::step_module;
 use crate::update_stats::{ParameterSnapshot, UpdateStats};
 
 /// The variants of Tab. 2 (`full` is the paper's method).

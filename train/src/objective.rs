@@ -4,24 +4,8 @@
 use serde::{Deserialize, Serialize};
 use vinecs_models::burn::tensor::{Device, Tensor};
 
-use crate::trainer::Stage;
-
-/// A loss term of Eq. 10 (and the scan term of `--supervision scans`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum LossTerm {
-    Silhouette,
-    Scan,
-    Rendering,
-    Laplacian,
-    Geodesic,
-    Part,
-    /// Smoothness of the template offsets (`crate::template_refinement`).
-    TemplateSmoothness,
-    /// Prior of the pose corrections towards the tracked poses (`crate::pose_refinement`).
-    PosePrior,
-    /// Smoothness of the corrected motion (`crate::pose_refinement`).
-    PoseSmoothness,
-}
+use crate::config::LossTerm;
+use crate::stage::Stage;
 
 /// Loss terms of one iteration (unweighted) and their weighted total.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]

@@ -11,7 +11,8 @@ use vinecs_models::nets::StaticWeights;
 use crate::losses;
 use crate::model::{CharacterModel, ModelSpec, Skinning, Variant};
 use crate::objective::scalar;
-use crate::trainer::{Stage, Trainer};
+use crate::stage::Stage;
+use crate::trainer::Trainer;
 
 /// Mean loss terms over all training frames and cameras.
 #[derive(Clone, Debug, Default, Serialize, PartialEq)]

@@ -20,14 +20,16 @@ use crate::model::{
     CharacterModel, ModelSpec, POSE_CORRECTIONS_FILE, TEMPLATE_OFFSETS_FILE, Variant, skinning_support,
 };
 use crate::objective::LossRecord;
+use crate::optimizer::new_optimizer;
 use crate::prepare::{PrepareOptions, prepare, settle_canonical_frame};
 use crate::run_dir::{
     RunDir, RunInfo, StageSummary, TrainSummary, capture_fingerprint, check_same_capture, relative_path,
 };
 use crate::scans::Scans;
+use crate::stage::{STAGES, Stage};
 use crate::still_joints::joint_groups;
 use crate::template_refinement::{self, RefinementReport};
-use crate::trainer::{STAGES, Stage, Trainer, new_optimizer};
+use crate::trainer::Trainer;
 
 pub struct TrainOptions {
     pub data: PathBuf,

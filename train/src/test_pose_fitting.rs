@@ -19,8 +19,10 @@ use vinecs_models::ComputeDevice;
 
 use crate::config::TrainConfig;
 use crate::model::{CharacterModel, ModelSpec};
+use crate::optimizer::new_optimizer;
 use crate::run_dir::{RunDir, RunInfo};
-use crate::trainer::{PosesSkinning, Stage, Trainer, new_optimizer};
+use crate::stage::Stage;
+use crate::trainer::{PosesSkinning, Trainer};
 
 /// The views of test frames kept in memory at once.
 const CACHE_BYTES: usize = 1 << 30;

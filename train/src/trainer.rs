@@ -13,11 +13,9 @@
 
 use std::sync::Arc;
 
-use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::ModuleOptimizer;
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use glam::Vec3;
-use serde::{Deserialize, Serialize};
 use vinecs::Camera;
 use vinecs_models::burn;
 use vinecs_models::kinematics::KinematicChain;
@@ -25,145 +23,21 @@ use vinecs_models::ops::{SilhouetteTargets, Topology, interpolate, lbs, rasteriz
 use vinecs_models::projection::CameraTensors;
 
 use crate::character::TrainingCharacter;
-use crate::config::{AlbedoFrames, LaplacianReference, StageConfig, Supervision, TrainConfig};
+use crate::config::LossTerm;
+use crate::config::{AlbedoFrames, LaplacianReference, TrainConfig};
 use crate::data::{FramePose, ViewCache, normalized_poses, pose_tensors};
 use crate::losses::{self, RigidSet, UniformLaplacian};
 use crate::model::{CharacterModel, Network, QueryPoints, Skinning, Variant};
-use crate::objective::{LossRecord, LossTerm, Objective};
+use crate::objective::{LossRecord, Objective};
+use crate::optimizer::step_module;
 use crate::pose_refinement::{self, PosePredictable, TrackedMotion, mean_correction_degrees};
 use crate::sampling::{distinct, iteration_rng, pose_noise};
-use crate::update_stats::{ParameterSnapshot, UpdateStats, gradient_norm};
+use crate::stage::Stage;
+use crate::update_stats::UpdateStats;
 
 /// Near and far planes of the rasteriser's depth.
 pub const NEAR: f32 = 0.05;
 pub const FAR: f32 = 100.0;
-
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Stage {
-    #[default]
-    Skinning,
-    Albedo,
-    Shadow,
-    Refinement,
-    /// Pose corrections alone, before stage 1 (`crate::pose_refinement`).
-    Poses,
-}
-
-/// The paper's four stages; [`Stage::Poses`] runs before them when poses are refined.
-pub const STAGES: [Stage; 4] = [Stage::Skinning, Stage::Albedo, Stage::Shadow, Stage::Refinement];
-
-impl Stage {
-    pub fn name(self) -> &'static str {
-        match self {
-            Stage::Skinning => "skinning",
-            Stage::Albedo => "albedo",
-            Stage::Shadow => "shadow",
-            Stage::Refinement => "refinement",
-            Stage::Poses => "poses",
-        }
-    }
-
-    /// The stage called `name` (as in `losses.csv` and `run.json`).
-    pub fn from_name(name: &str) -> Option<Stage> {
-        STAGES.into_iter().chain([Stage::Poses]).find(|s| s.name() == name)
-    }
-
-    /// The stage's index in the seeds of its random draws: the paper's stages in order, then
-    /// `poses` (so that adding it changed no draw of the others).
-    pub fn index(self) -> usize {
-        STAGES.iter().position(|&s| s == self).unwrap_or(STAGES.len())
-    }
-
-    pub fn config(self, config: &TrainConfig) -> &StageConfig {
-        match self {
-            Stage::Skinning if config.supervision == Supervision::Scans => &config.scan_skinning,
-            Stage::Skinning => &config.skinning,
-            Stage::Albedo => &config.albedo,
-            Stage::Shadow => &config.shadow,
-            Stage::Refinement => &config.refinement,
-            Stage::Poses => &config.pose_refinement.fit,
-        }
-    }
-
-    /// The loss terms with a non-zero weight that this stage would optimise; empty when the
-    /// configuration leaves it nothing to learn (then the run skips it with a warning).
-    pub fn active_terms(self, config: &TrainConfig, variant: Variant) -> Vec<LossTerm> {
-        let mut terms = Vec::new();
-        if self == Stage::Poses {
-            let poses = &config.pose_refinement;
-            if config.weight(LossTerm::Silhouette) * poses.fit_silhouette > 0.0 {
-                terms.push(LossTerm::Silhouette);
-            }
-            // The prior alone would leave the corrections at zero.
-            if terms.is_empty() && poses.smoothness == 0.0 {
-                return terms;
-            }
-            terms.extend([LossTerm::PosePrior, LossTerm::PoseSmoothness]);
-            terms.retain(|&term| config.weight(term) > 0.0);
-            return terms;
-        }
-        if self.trains_skinning() {
-            terms.push(match config.supervision {
-                Supervision::Scans => LossTerm::Scan,
-                Supervision::Images => LossTerm::Silhouette,
-            });
-            terms.push(LossTerm::Laplacian);
-            // The displacement variant has no weights for these to regularise.
-            if variant != Variant::Displacement {
-                terms.extend([LossTerm::Geodesic, LossTerm::Part]);
-            }
-        }
-        if self.uses_rendering(variant, config.supervision) {
-            terms.push(LossTerm::Rendering);
-        }
-        terms.retain(|&term| config.weight(term) > 0.0);
-        terms
-    }
-
-    /// Whether `variant` runs this stage at all (with scan supervision no stage renders).
-    pub fn runs_for(self, variant: Variant, supervision: Supervision) -> bool {
-        if supervision == Supervision::Scans && !self.trains_skinning() {
-            return false;
-        }
-        match self {
-            Stage::Albedo => variant != Variant::NoRend,
-            Stage::Shadow => variant != Variant::NoRend && variant != Variant::AlbedoOnly,
-            Stage::Poses => supervision == Supervision::Images,
-            _ => true,
-        }
-    }
-
-    /// The network this stage optimises.
-    pub fn network(self) -> Network {
-        match self {
-            Stage::Skinning | Stage::Refinement => Network::Skinning,
-            Stage::Albedo => Network::Albedo,
-            Stage::Shadow => Network::Shadow,
-            Stage::Poses => Network::Poses,
-        }
-    }
-
-    /// Whether the pose corrections learn in this stage (when there are any).
-    pub fn refines_poses(self) -> bool {
-        matches!(self, Stage::Poses | Stage::Skinning | Stage::Refinement)
-    }
-
-    fn trains_skinning(self) -> bool {
-        self.network() == Network::Skinning
-    }
-
-    fn uses_rendering(self, variant: Variant, supervision: Supervision) -> bool {
-        if supervision == Supervision::Scans {
-            return false;
-        }
-        match self {
-            Stage::Skinning | Stage::Poses => false,
-            Stage::Refinement => variant != Variant::NoRend,
-            _ => true,
-        }
-    }
-}
 
 /// A batch of frames posed with the skinning model.
 struct PosedBatch {
@@ -250,29 +124,6 @@ fn pose_predictable(
         );
     }
     predictable
-}
-
-/// Adam's epsilon: PyTorch's default, as in the paper. burn's default of 1e-5 is larger than
-/// many of the gradients that occur here and turns Adam into plain, tiny gradient steps.
-pub const ADAM_EPSILON: f32 = 1e-8;
-
-pub fn new_optimizer() -> ModuleOptimizer {
-    AdamConfig::new().with_epsilon(ADAM_EPSILON).init()
-}
-
-/// One Adam step of `module` with its gradient norm and relative update.
-pub fn step_module<M: Module>(
-    optimizer: &mut ModuleOptimizer,
-    rate: f64,
-    module: M,
-    grads: &mut burn::tensor::Gradients,
-) -> (M, UpdateStats) {
-    let g = GradientsParams::from_module(grads, &module);
-    let gradient_norm = gradient_norm(&module, &g);
-    let before = ParameterSnapshot::of(&module);
-    let module = optimizer.step(rate, module, g);
-    let update_ratio = before.relative_change(&ParameterSnapshot::of(&module));
-    (module, UpdateStats { gradient_norm, update_ratio })
 }
 
 impl<'a> Trainer<'a> {

@@ -12,7 +12,7 @@ use vinecs_datasets::skeletool::{BoneRule, SkeletoolCharacter, SkeletoolMotion, 
 use vinecs_train::checkpoint::parse_losses_csv;
 use vinecs_train::config::{StageConfig, TrainConfig};
 use vinecs_train::run::{TrainOptions, run_training};
-use vinecs_train::trainer::Stage;
+use vinecs_train::stage::Stage;
 
 #[path = "../../datasets/tests/common/skeletool_actor.rs"]
 mod skeletool_actor;

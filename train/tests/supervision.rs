@@ -17,7 +17,8 @@ use vinecs_train::prepare::{PrepareOptions, prepare};
 use vinecs_train::probe::probe_losses;
 use vinecs_train::run::{TrainOptions, run_training};
 use vinecs_train::sampling::iteration_rng;
-use vinecs_train::trainer::{Stage, Trainer};
+use vinecs_train::stage::Stage;
+use vinecs_train::trainer::Trainer;
 
 fn capture(dir: &Path, deform: Deformation, gt_frames: GroundTruthFrames) -> std::path::PathBuf {
     let options = GeneratorOptions {

@@ -15,8 +15,8 @@ use vinecs_train::checkpoint::parse_losses_csv;
 use vinecs_train::config::{StageConfig, TemplateRefinementConfig, TemplateRefinementMode, TrainConfig};
 use vinecs_train::run::{TrainOptions, run_training};
 use vinecs_train::run_dir::RunDir;
+use vinecs_train::stage::Stage;
 use vinecs_train::template_refinement::UNREFINED_TEMPLATE;
-use vinecs_train::trainer::Stage;
 
 /// Chamfer distance (cm) of `mesh` to `truth`.
 fn chamfer(mesh: &TriMesh, truth: &TriMesh) -> f64 {

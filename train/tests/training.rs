@@ -18,7 +18,7 @@ use vinecs_train::data::frame_poses;
 use vinecs_train::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
 use vinecs_train::run::{TrainOptions, run_training};
 use vinecs_train::run_dir::{RunDir, TrainSummary};
-use vinecs_train::trainer::Stage;
+use vinecs_train::stage::Stage;
 
 fn small_capture(dir: &Path) -> PathBuf {
     let options =
@@ -327,6 +327,8 @@ fn damaged_checkpoints_and_option_files_are_refused_naming_the_file_and_field() 
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
     let info: vinecs_train::run_dir::RunInfo = read_json(&dir.path().join("relative-run").join("run.json")).unwrap();
     assert!(info.capture.is_absolute() && info.capture.ends_with("capture"), "{}", info.capture.display());
+    // And relative to the run, so that the two copied elsewhere together still find each other.
+    assert_eq!(info.capture_from_run.as_deref(), Some(Path::new("../capture")));
 
     // Reconstruction options: unknown keys and values out of range, refused before any work.
     let reconstruct = env!("CARGO_BIN_EXE_reconstruct");

@@ -201,25 +201,26 @@ pub fn generate_with_up(
 ) -> Result<(), CaptureError> {
     ensure_empty_output(out)?;
     if options.train_frames == 0 {
-        return Err(CaptureError::content(out, "--train-frames: need at least one training frame"));
+        return Err(CaptureError::Request { message: "--train-frames: need at least one training frame".into() });
     }
     let frames = options.train_frames.saturating_add(options.test_frames);
-    options.check_request(frames, character.mesh.vertex_count()).map_err(|e| CaptureError::content(out, e))?;
+    options
+        .check_request(frames, character.mesh.vertex_count())
+        .map_err(|message| CaptureError::Request { message })?;
     let skeleton = &character.skeleton;
     let (train, test) = match options.motion {
         MotionSource::Clip => {
             if options.clip >= character.clips.len() {
                 let names: Vec<String> =
                     character.clips.iter().enumerate().map(|(i, c)| format!("{i}: '{}'", c.name)).collect();
-                return Err(CaptureError::content(
-                    out,
-                    format!(
-                        "character '{}' has no clip {} (clips: [{}]); use --motion random for a character without clips",
-                        character.name,
+                return Err(CaptureError::Request {
+                    message: format!(
+                        "--clip {}: character '{}' has no such clip (clips: [{}]); use --motion random for a character without clips",
                         options.clip,
+                        character.name,
                         names.join(", ")
                     ),
-                ));
+                });
             }
             let train = character.sample_clip(options.clip, options.fps, options.train_frames, 0.0);
             let test = character.sample_clip(options.clip, options.fps, options.test_frames, 0.5 / options.fps);
@@ -278,11 +279,11 @@ pub fn render_capture(
 ) -> Result<(), CaptureError> {
     ensure_empty_output(out)?;
     if plan.train.is_empty() {
-        return Err(CaptureError::content(out, "--train-frames: need at least one training frame"));
+        return Err(CaptureError::Request { message: "--train-frames: need at least one training frame".into() });
     }
     options
         .check_request(plan.train.len() + plan.test.len(), character.mesh.vertex_count())
-        .map_err(|e| CaptureError::content(out, e))?;
+        .map_err(|message| CaptureError::Request { message })?;
     let up = up.normalize();
     let frames: Vec<u32> = plan.train.iter().chain(&plan.test).copied().collect();
     let mut poses = Vec::with_capacity(frames.len());

@@ -1,0 +1,136 @@
+//! The training stages of Sec. 3.4 and what each one runs: its configuration, the loss terms
+//! it optimises, the network it steps and whether a variant runs it at all.
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{LossTerm, StageConfig, Supervision, TrainConfig};
+use crate::model::{Network, Variant};
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Stage {
+    #[default]
+    Skinning,
+    Albedo,
+    Shadow,
+    Refinement,
+    /// Pose corrections alone, before stage 1 (`crate::pose_refinement`).
+    Poses,
+}
+
+/// The paper's four stages; [`Stage::Poses`] runs before them when poses are refined.
+pub const STAGES: [Stage; 4] = [Stage::Skinning, Stage::Albedo, Stage::Shadow, Stage::Refinement];
+
+impl Stage {
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Skinning => "skinning",
+            Stage::Albedo => "albedo",
+            Stage::Shadow => "shadow",
+            Stage::Refinement => "refinement",
+            Stage::Poses => "poses",
+        }
+    }
+
+    /// The stage called `name` (as in `losses.csv` and `run.json`).
+    pub fn from_name(name: &str) -> Option<Stage> {
+        STAGES.into_iter().chain([Stage::Poses]).find(|s| s.name() == name)
+    }
+
+    /// The stage's index in the seeds of its random draws: the paper's stages in order, then
+    /// `poses` (so that adding it changed no draw of the others).
+    pub fn index(self) -> usize {
+        STAGES.iter().position(|&s| s == self).unwrap_or(STAGES.len())
+    }
+
+    pub fn config(self, config: &TrainConfig) -> &StageConfig {
+        match self {
+            Stage::Skinning if config.supervision == Supervision::Scans => &config.scan_skinning,
+            Stage::Skinning => &config.skinning,
+            Stage::Albedo => &config.albedo,
+            Stage::Shadow => &config.shadow,
+            Stage::Refinement => &config.refinement,
+            Stage::Poses => &config.pose_refinement.fit,
+        }
+    }
+
+    /// The loss terms with a non-zero weight that this stage would optimise; empty when the
+    /// configuration leaves it nothing to learn (then the run skips it with a warning).
+    pub fn active_terms(self, config: &TrainConfig, variant: Variant) -> Vec<LossTerm> {
+        let mut terms = Vec::new();
+        if self == Stage::Poses {
+            let poses = &config.pose_refinement;
+            if config.weight(LossTerm::Silhouette) * poses.fit_silhouette > 0.0 {
+                terms.push(LossTerm::Silhouette);
+            }
+            // The prior alone would leave the corrections at zero.
+            if terms.is_empty() && poses.smoothness == 0.0 {
+                return terms;
+            }
+            terms.extend([LossTerm::PosePrior, LossTerm::PoseSmoothness]);
+            terms.retain(|&term| config.weight(term) > 0.0);
+            return terms;
+        }
+        if self.trains_skinning() {
+            terms.push(match config.supervision {
+                Supervision::Scans => LossTerm::Scan,
+                Supervision::Images => LossTerm::Silhouette,
+            });
+            terms.push(LossTerm::Laplacian);
+            // The displacement variant has no weights for these to regularise.
+            if variant != Variant::Displacement {
+                terms.extend([LossTerm::Geodesic, LossTerm::Part]);
+            }
+        }
+        if self.uses_rendering(variant, config.supervision) {
+            terms.push(LossTerm::Rendering);
+        }
+        terms.retain(|&term| config.weight(term) > 0.0);
+        terms
+    }
+
+    /// Whether `variant` runs this stage at all (with scan supervision no stage renders).
+    pub fn runs_for(self, variant: Variant, supervision: Supervision) -> bool {
+        if supervision == Supervision::Scans && !self.trains_skinning() {
+            return false;
+        }
+        match self {
+            Stage::Albedo => variant != Variant::NoRend,
+            Stage::Shadow => variant != Variant::NoRend && variant != Variant::AlbedoOnly,
+            Stage::Poses => supervision == Supervision::Images,
+            _ => true,
+        }
+    }
+
+    /// The network this stage optimises.
+    pub fn network(self) -> Network {
+        match self {
+            Stage::Skinning | Stage::Refinement => Network::Skinning,
+            Stage::Albedo => Network::Albedo,
+            Stage::Shadow => Network::Shadow,
+            Stage::Poses => Network::Poses,
+        }
+    }
+
+    /// Whether the pose corrections learn in this stage (when there are any).
+    pub fn refines_poses(self) -> bool {
+        matches!(self, Stage::Poses | Stage::Skinning | Stage::Refinement)
+    }
+
+    /// Whether this stage steps the skinning model.
+    pub fn trains_skinning(self) -> bool {
+        self.network() == Network::Skinning
+    }
+
+    /// Whether this stage's objective holds the rendering loss.
+    pub fn uses_rendering(self, variant: Variant, supervision: Supervision) -> bool {
+        if supervision == Supervision::Scans {
+            return false;
+        }
+        match self {
+            Stage::Skinning | Stage::Poses => false,
+            Stage::Refinement => variant != Variant::NoRend,
+            _ => true,
+        }
+    }
+}
