@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The test command: installs what the tests need (system packages, trimesh, onnx and
 # onnxruntime in a virtual environment for the cross-checks, the glTF validator and three.js
-# from npm), then runs the whole suite in the release profile. `.ci/run` calls exactly this.
+# from npm), then runs the whole suite in the release profile and the bad-input probes of every
+# command. `.ci/run` calls exactly this.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-system-packages.sh

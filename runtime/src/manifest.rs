@@ -234,7 +234,7 @@ impl Manifest {
             ));
         }
         if let SkinningSpec::SkinNet { point_graph, .. } = &self.skinning
-            && !point_graph.output_columns().is_some_and(|h| h <= MAX_FEATURES)
+            && point_graph.output_columns().is_none_or(|h| h > MAX_FEATURES)
         {
             return Err(format!(
                 "field `skinning.point_graph.outputs[0].shape`: expected [\"points\", H] with 0 < H <= {MAX_FEATURES}"

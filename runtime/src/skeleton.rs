@@ -52,7 +52,7 @@ impl Pose {
             ));
         }
         let angle = |r: &[f32; 3]| r.iter().map(|v| (*v as f64).powi(2)).sum::<f64>().sqrt();
-        if let Some(i) = rotations.iter().position(|r| !(angle(r) <= MAX_ROTATION_RADIANS as f64)) {
+        if let Some(i) = rotations.iter().position(|r| angle(r).is_nan() || angle(r) > MAX_ROTATION_RADIANS as f64) {
             return Err(RuntimeError::input(
                 format!("{field}.rotations[{i}]"),
                 format!(

@@ -490,7 +490,7 @@ impl TrainConfig {
             ("template_smoothness", w.template_smoothness),
         ] {
             // Losses are in natural units of order one; a weight past 1e6 overflows them.
-            if !(value >= 0.0 && value <= 1e6) {
+            if !(0.0..=1e6).contains(&value) {
                 return Err(format!("field `losses.{field}` must be a number in [0, 1e6], got {value}"));
             }
         }

@@ -52,7 +52,7 @@ impl ParameterSnapshot {
     /// The first parameter (in visiting order) that is not a finite number of at most
     /// `limit` in magnitude, if any.
     pub fn first_beyond(&self, limit: f32) -> Option<(usize, f32)> {
-        self.values.iter().copied().enumerate().find(|(_, v)| !(v.abs() <= limit))
+        self.values.iter().copied().enumerate().find(|(_, v)| v.is_nan() || v.abs() > limit)
     }
 
     /// `|after - self| / |self|` (the absolute change where the parameters are all zero).

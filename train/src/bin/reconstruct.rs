@@ -67,7 +67,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         ..base
     };
     options.validate().map_err(|e| anyhow::anyhow!(e))?;
-    if !(args.key_tolerance >= 0.0 && args.key_tolerance <= 442.0) {
+    if !(0.0..=442.0).contains(&args.key_tolerance) {
         anyhow::bail!("--key-tolerance {}: expected an RGB distance in [0, 442]", args.key_tolerance);
     }
     // Checked before the work, written into a sibling and moved into place at the end; an
