@@ -46,6 +46,14 @@ fn options(data: &Path, out: &Path, config: TrainConfig, device: ComputeDevice, 
     TrainOptions { variant, device, cache_bytes: 1 << 28, ..TrainOptions::new(data, out, config) }
 }
 
+/// The small capture in `dir/capture` and a full run of `config` on it in `dir/run`.
+fn small_run(dir: &Path, config: TrainConfig) -> (PathBuf, PathBuf) {
+    let data = small_capture(&dir.join("capture"));
+    let out = dir.join("run");
+    run_training(&options(&data, &out, config, ComputeDevice::default_compiled(), Variant::Full)).unwrap();
+    (data, out)
+}
+
 #[test]
 fn every_stage_runs_on_every_device_and_writes_the_run_directory() {
     let dir = tempfile::tempdir().unwrap();
@@ -129,16 +137,7 @@ fn every_variant_trains() {
 #[test]
 fn networks_start_from_the_initial_weights() {
     let dir = tempfile::tempdir().unwrap();
-    let data = small_capture(&dir.path().join("capture"));
-    let out = dir.path().join("run");
-    run_training(&options(
-        &data,
-        &out,
-        quick_config([0, 0, 0, 0], 10),
-        ComputeDevice::default_compiled(),
-        Variant::Full,
-    ))
-    .unwrap();
+    let (data, out) = small_run(dir.path(), quick_config([0, 0, 0, 0], 10));
     let capture = Capture::open(&data).unwrap();
     let character = TrainingCharacter::read(&out.join("character"), capture.skeleton.len()).unwrap();
     let device = ComputeDevice::default_compiled().burn_device().unwrap();
@@ -268,16 +267,7 @@ fn refused(binary: &str, args: &[&std::ffi::OsStr]) -> String {
 #[test]
 fn damaged_checkpoints_and_option_files_are_refused_naming_the_file_and_field() {
     let dir = tempfile::tempdir().unwrap();
-    let data = small_capture(&dir.path().join("capture"));
-    let out = dir.path().join("run");
-    run_training(&options(
-        &data,
-        &out,
-        quick_config([4, 1, 1, 1], 2),
-        ComputeDevice::default_compiled(),
-        Variant::Full,
-    ))
-    .unwrap();
+    let (data, out) = small_run(dir.path(), quick_config([4, 1, 1, 1], 2));
     let checkpoint = out.join("checkpoint");
     let train = env!("CARGO_BIN_EXE_train");
     let resume = [std::ffi::OsStr::new("--out"), out.as_os_str(), "--resume".as_ref()];
