@@ -659,10 +659,10 @@ def register(ctx: Context) -> None:
     add("animate a garbage skin_net.onnx", "5", "error", ["skin_net.onnx"], then(replace("export/skin_net.onnx", b"\x08\x07garbage"), ctx.animate))
     add("animate a template.ply cut short", "5", "error", ["template.ply"], then(truncate("export/template.ply", 0.5), ctx.animate))
 
-    register_other_commands(ctx, add, then, replace, overwrite_middle, truncate)
+    register_other_commands(ctx, add)
 
 
-def register_other_commands(ctx: "Context", add, then, replace, overwrite_middle, truncate) -> None:
+def register_other_commands(ctx: "Context", add) -> None:
     """Every command besides train and eval, and what they share with them: out-of-range
     numbers that would give NaN, requests sized by a flag, strict option files, graphs that
     are not what character.json says, outputs checked before any work and written whole,

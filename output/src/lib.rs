@@ -2,10 +2,10 @@
 //!
 //! A command that fails half-way must not leave a half-written folder behind: a retry after
 //! the user fixed the mistake would then be refused ("output folder is not empty"), and a
-//! reader could take the half for a whole. So every command checks its output path before
-//! any work ([`StagedDir::begin`], [`check_new_file`]), writes into a hidden sibling, and
-//! renames that into place when everything is written ([`StagedDir::commit`],
-//! [`write_file_whole`]). A staged folder that is never committed is removed on drop.
+//! reader could take the half for a whole. So every command checks its output folder before
+//! any work ([`StagedDir::begin`]), writes into a hidden sibling, and renames that into place
+//! when everything is written ([`StagedDir::commit`]; single files: [`write_file_whole`]). A
+//! staged folder that is never committed is removed on drop.
 
 use std::path::{Path, PathBuf};
 
@@ -93,11 +93,6 @@ impl StagedDir {
         &self.staging
     }
 
-    /// The folder the files end in.
-    pub fn target(&self) -> &Path {
-        &self.target
-    }
-
     /// Moves the staged folder into place, replacing an empty folder or an earlier output
     /// that [`StagedDir::begin`] accepted; returns the final path.
     pub fn commit(mut self) -> Result<PathBuf, OutputError> {
@@ -121,25 +116,6 @@ impl Drop for StagedDir {
             let _ = std::fs::remove_dir_all(&self.staging);
         }
     }
-}
-
-/// Checks, before any work, that a file may be written at `path` (given by `flag`): not a
-/// folder, and its parent folder exists.
-pub fn check_new_file(path: &Path, flag: &str) -> Result<(), OutputError> {
-    if path.as_os_str().is_empty() {
-        return Err(OutputError::refused(path, format!("{flag}: an empty path")));
-    }
-    if path.is_dir() {
-        return Err(OutputError::refused(path, format!("{flag}: is a folder; expected a file name")));
-    }
-    let parent = parent_of(path);
-    if !parent.is_dir() {
-        return Err(OutputError::refused(
-            path,
-            format!("{flag}: the parent folder {} does not exist", parent.display()),
-        ));
-    }
-    Ok(())
 }
 
 /// Writes `bytes` to `path` whole: into a sibling first, renamed into place.
@@ -210,7 +186,7 @@ mod tests {
     }
 
     #[test]
-    fn files_and_missing_parents_are_refused_before_any_work() {
+    fn files_and_missing_parents_are_refused_and_files_written_whole() {
         let root = tempfile::tempdir().unwrap();
         let file = root.path().join("file");
         std::fs::write(&file, "x").unwrap();
@@ -218,9 +194,6 @@ mod tests {
         assert!(error.contains("not a folder"), "{error}");
         let error = StagedDir::begin(&root.path().join("no/such"), "--out", Existing::Nothing).unwrap_err();
         assert!(error.to_string().contains("parent folder"), "{error}");
-        let error = check_new_file(root.path(), "--out").unwrap_err().to_string();
-        assert!(error.contains("is a folder"), "{error}");
-        check_new_file(&root.path().join("a.glb"), "--out").unwrap();
         write_file_whole(&root.path().join("a.glb"), b"glb").unwrap();
         assert_eq!(std::fs::read(root.path().join("a.glb")).unwrap(), b"glb");
         assert_eq!(std::fs::read_dir(root.path()).unwrap().count(), 2);

@@ -30,13 +30,9 @@ pub fn animate(export: &Path, motion: &Path, out: &Path, progress: bool) -> Resu
     bar.set_message("posing");
     let mut names = Vec::with_capacity(frames.len());
     for frame in &frames {
+        // Finite by construction (poses, template and weights are checked where they are read);
+        // `write_ply` refuses anything else.
         let vertices = character.pose(&frame.pose)?;
-        if let Some(v) = vertices.iter().position(|p| !p.iter().all(|x| x.is_finite())) {
-            return Err(RuntimeError::file(
-                motion,
-                format!("frame {}: vertex {v} posed to {:?}; nothing was written", frame.frame, vertices[v]),
-            ));
-        }
         let name = format!("{:06}.ply", frame.frame);
         write_ply(&staged.path().join(&name), &vertices, &character.template.faces)?;
         names.push(name);

@@ -25,40 +25,36 @@ impl Graph {
         if !path.is_file() {
             return Err(RuntimeError::file(path, "missing (the export directory is incomplete)"));
         }
-        let load = || -> TractResult<Result<Arc<TypedRunnableModel>, String>> {
-            let mut model = tract_onnx::onnx().model_for_path(path)?;
-            let declared = model.input_outlets()?.len();
+        let tract = |e: TractError| RuntimeError::graph(path, e);
+        let other_graph =
+            |message: String| RuntimeError::file(path, format!("{message} (another graph in its place?)"));
+        let load = || -> Result<Arc<TypedRunnableModel>, RuntimeError> {
+            let mut model = tract_onnx::onnx().model_for_path(path).map_err(tract)?;
+            let declared = model.input_outlets().map_err(tract)?.len();
             if declared != inputs.len() {
-                return Ok(Err(format!(
-                    "the graph takes {declared} inputs; character.json describes {} (another graph in its place?)",
+                return Err(other_graph(format!(
+                    "the graph takes {declared} inputs; character.json describes {}",
                     inputs.len()
                 )));
             }
-            let typed = move || -> TractResult<TypedModel> {
-                for (k, shape) in inputs.iter().enumerate() {
-                    model = model.with_input_fact(k, f32::fact(shape.as_slice()).into())?;
-                }
-                model.into_optimized()
+            let cannot_take = |e: TractError| {
+                other_graph(format!(
+                    "the graph cannot take inputs of shapes {inputs:?}, as character.json describes: {e}"
+                ))
             };
-            let model = match typed() {
-                Ok(model) => model,
-                Err(e) => {
-                    return Ok(Err(format!(
-                        "the graph cannot take inputs of shapes {inputs:?}, as character.json describes (another graph in its place?): {e}"
-                    )));
-                }
-            };
-            let found = model.output_fact(0)?.shape.as_concrete().map(|s| s.to_vec());
+            for (k, shape) in inputs.iter().enumerate() {
+                model = model.with_input_fact(k, f32::fact(shape.as_slice()).into()).map_err(cannot_take)?;
+            }
+            let model = model.into_optimized().map_err(cannot_take)?;
+            let found = model.output_fact(0).map_err(tract)?.shape.as_concrete().map(|s| s.to_vec());
             if found.as_deref() != Some(output) {
-                return Ok(Err(format!(
+                return Err(other_graph(format!(
                     "for inputs of shapes {inputs:?} the graph's first output has shape {found:?}; character.json describes {output:?}"
                 )));
             }
-            Ok(Ok(model.into_runnable()?))
+            model.into_runnable().map_err(tract)
         };
-        let plan = guarded(path, load)?
-            .map_err(|e| RuntimeError::graph(path, e))?
-            .map_err(|message| RuntimeError::File { path: path.to_path_buf(), message })?;
+        let plan = guarded(path, load)??;
         Ok(Graph { path: path.to_path_buf(), plan })
     }
 

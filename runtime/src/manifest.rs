@@ -248,8 +248,10 @@ impl Manifest {
                 return Err(format!("field `{field}`: {count}, expected 1 to {MAX_TEMPLATE_ELEMENTS}"));
             }
         }
-        let mut files =
-            vec![("template.file", &self.template.file), ("template.initial_weights", &self.template.initial_weights)];
+        let mut files = vec![
+            ("template.file".to_string(), &self.template.file),
+            ("template.initial_weights".to_string(), &self.template.initial_weights),
+        ];
         let mut graphs = vec![("albedo_net", &self.albedo_net)];
         if let Some(shadow) = &self.shadow_net {
             graphs.push(("shadow_net", shadow));
@@ -265,7 +267,7 @@ impl Manifest {
                 graphs.push(("skinning.point_graph", point_graph));
                 graphs.push(("skinning.graph", graph));
             }
-            SkinningSpec::FixedWeights { file } => files.push(("skinning.file", file)),
+            SkinningSpec::FixedWeights { file } => files.push(("skinning.file".to_string(), file)),
         }
         for (field, graph) in &graphs {
             let e = &graph.encoding;
@@ -285,9 +287,8 @@ impl Manifest {
                 ));
             }
         }
-        let graph_files: Vec<(String, &String)> =
-            graphs.iter().map(|(field, graph)| (format!("{field}.file"), &graph.file)).collect();
-        for (field, file) in files.iter().map(|(f, n)| (f.to_string(), *n)).chain(graph_files) {
+        files.extend(graphs.iter().map(|(field, graph)| (format!("{field}.file"), &graph.file)));
+        for (field, file) in files {
             // Every file of an export lies in its folder: a name, not a path.
             let plain = !file.is_empty() && file != "." && file != ".." && !file.contains(['/', '\\']);
             if !plain {

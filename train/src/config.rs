@@ -6,6 +6,13 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use vinecs_models::nets::PoseConditioning;
+use vinecs_models::nets::encoding::MAX_FREQUENCIES;
+
+/// Widest and deepest network the configuration (and a run's `model.json`) may ask for: far
+/// beyond any useful setting, so that a typo cannot ask for an allocation the machine cannot
+/// hold (a width of 1e9 is a 76 GB weight matrix).
+pub const MAX_HIDDEN: usize = 4096;
+pub const MAX_DEPTH: usize = 32;
 
 /// A loss term of Eq. 10 (and the scan term of `--supervision scans`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -421,22 +428,21 @@ impl TrainConfig {
                 return Err(format!("field `{field}` must be at least 1"));
             }
         }
-        // Upper bounds far beyond any useful setting, so that a typo cannot ask for an
-        // allocation the machine cannot hold (a width of 1e9 is a 76 GB weight matrix).
+        // Upper bounds far beyond any useful setting (see `MAX_HIDDEN`).
         let bounded = [
             ("vertices", self.vertices, 1_000_000),
             ("frames_per_iteration", self.frames_per_iteration, 64),
             ("views_per_iteration", self.views_per_iteration, 64),
             ("pixels_per_view", self.pixels_per_view, 1 << 20),
-            ("skin_net.hidden", self.skin_net.hidden, 4096),
-            ("skin_net.depth", self.skin_net.depth, 32),
-            ("skin_net.frequencies", self.skin_net.frequencies, 20),
-            ("albedo_net.hidden", self.albedo_net.hidden, 4096),
-            ("albedo_net.depth", self.albedo_net.depth, 32),
-            ("albedo_net.frequencies", self.albedo_net.frequencies, 20),
-            ("shadow_net.hidden", self.shadow_net.hidden, 4096),
-            ("shadow_net.depth", self.shadow_net.depth, 32),
-            ("shadow_net.frequencies", self.shadow_net.frequencies, 20),
+            ("skin_net.hidden", self.skin_net.hidden, MAX_HIDDEN),
+            ("skin_net.depth", self.skin_net.depth, MAX_DEPTH),
+            ("skin_net.frequencies", self.skin_net.frequencies, MAX_FREQUENCIES),
+            ("albedo_net.hidden", self.albedo_net.hidden, MAX_HIDDEN),
+            ("albedo_net.depth", self.albedo_net.depth, MAX_DEPTH),
+            ("albedo_net.frequencies", self.albedo_net.frequencies, MAX_FREQUENCIES),
+            ("shadow_net.hidden", self.shadow_net.hidden, MAX_HIDDEN),
+            ("shadow_net.depth", self.shadow_net.depth, MAX_DEPTH),
+            ("shadow_net.frequencies", self.shadow_net.frequencies, MAX_FREQUENCIES),
             ("skinning.iterations", self.skinning.iterations, 1_000_000),
             ("scan_skinning.iterations", self.scan_skinning.iterations, 1_000_000),
             ("albedo.iterations", self.albedo.iterations, 1_000_000),

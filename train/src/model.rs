@@ -16,7 +16,7 @@ use vinecs_models::nets::{
 };
 use vinecs_models::ops::lbs;
 
-use crate::config::TrainConfig;
+use crate::config::{MAX_DEPTH, MAX_HIDDEN, TrainConfig};
 use crate::optimizer::step_module;
 use crate::pose_refinement::PoseCorrections;
 use crate::update_stats::{ParameterSnapshot, UpdateStats};
@@ -97,25 +97,25 @@ impl ModelSpec {
         }
         self.skin_net.check()?;
         let d = &self.displacement_net;
+        let (skin, albedo, shadow) = (&self.skin_net, &self.albedo_net, &self.shadow_net);
+        // Name, encoding, width, depth and the pose length of those that take a pose.
         let networks = [
-            ("skin_net", &self.skin_net.encoding, self.skin_net.hidden, self.skin_net.depth, self.skin_net.pose_dims),
-            ("displacement_net", &d.encoding, d.hidden, d.depth, d.pose_dims),
-            ("albedo_net", &self.albedo_net.encoding, self.albedo_net.hidden, self.albedo_net.depth, 3 * self.joints),
-            (
-                "shadow_net",
-                &self.shadow_net.encoding,
-                self.shadow_net.hidden,
-                self.shadow_net.depth,
-                self.shadow_net.pose_dims,
-            ),
+            ("skin_net", &skin.encoding, skin.hidden, skin.depth, Some(skin.pose_dims)),
+            ("displacement_net", &d.encoding, d.hidden, d.depth, Some(d.pose_dims)),
+            ("albedo_net", &albedo.encoding, albedo.hidden, albedo.depth, None),
+            ("shadow_net", &shadow.encoding, shadow.hidden, shadow.depth, Some(shadow.pose_dims)),
         ];
         for (name, encoding, hidden, depth, pose_dims) in networks {
             encoding.check(&format!("{name}.encoding"))?;
-            if !(1..=4096).contains(&hidden) || !(1..=32).contains(&depth) {
-                return Err(format!("field `{name}`: hidden {hidden}, depth {depth}; expected 1 to 4096 and 1 to 32"));
+            if !(1..=MAX_HIDDEN).contains(&hidden) || !(1..=MAX_DEPTH).contains(&depth) {
+                return Err(format!(
+                    "field `{name}`: hidden {hidden}, depth {depth}; expected 1 to {MAX_HIDDEN} and 1 to {MAX_DEPTH}"
+                ));
             }
-            if pose_dims != 3 * self.joints {
-                return Err(format!("field `{name}.pose_dims`: {pose_dims}, expected 3 x {} joints", self.joints));
+            if let Some(dims) = pose_dims
+                && dims != 3 * self.joints
+            {
+                return Err(format!("field `{name}.pose_dims`: {dims}, expected 3 x {} joints", self.joints));
             }
         }
         if !(d.scale > 0.0 && d.scale <= 10.0) {

@@ -49,15 +49,9 @@ fn run(args: Args) -> anyhow::Result<()> {
             root_translation: frame.pose.root_translation,
             rotations: frame.pose.rotations.clone(),
         };
+        // `write_ply` refuses non-finite vertices (the run's networks and the motion are
+        // checked where they are read).
         let vertices = run.pose(&vinecs_train::data::frame_pose(&capture, frame.frame, &pose));
-        if let Some(v) = vertices.iter().position(|p| !p.is_finite()) {
-            anyhow::bail!(
-                "{}: frame {}: vertex {v} posed to {}; nothing was written (are the run's networks damaged?)",
-                args.motion.display(),
-                frame.frame,
-                vertices[v]
-            );
-        }
         let path = staged.path().join(format!("{:06}.ply", frame.frame));
         vinecs::mesh_io::write_ply(&path, &run.character.template.with_positions(vertices))?;
         bar.inc(1);

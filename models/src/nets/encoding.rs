@@ -13,6 +13,10 @@ pub struct PositionalEncoding {
     pub frequencies: usize,
 }
 
+/// Most frequencies an encoding may have: 2^19 pi is already far below f32's resolution of a
+/// coordinate in the unit box, so more only cost (and a damaged file's 10^9 would allocate).
+pub const MAX_FREQUENCIES: usize = 20;
+
 impl PositionalEncoding {
     /// The encoding of points inside the box `lo..hi` (padded by 5% so that nearby query
     /// points stay inside `[-1, 1]`).
@@ -27,7 +31,7 @@ impl PositionalEncoding {
     }
 
     /// Fields that give finite encodings: a finite centre, a positive half extent (0 divides
-    /// every point by zero), at most 20 frequencies (as the configuration allows). `field`
+    /// every point by zero), at most [`MAX_FREQUENCIES`]. `field`
     /// names the encoding in errors (for example `skin_net.encoding`).
     pub fn check(&self, field: &str) -> Result<(), String> {
         if !self.centre.iter().all(|c| c.abs() <= 1e4) {
@@ -39,8 +43,11 @@ impl PositionalEncoding {
                 self.half_extent
             ));
         }
-        if self.frequencies > 20 {
-            return Err(format!("field `{field}.frequencies`: {}, expected at most 20", self.frequencies));
+        if self.frequencies > MAX_FREQUENCIES {
+            return Err(format!(
+                "field `{field}.frequencies`: {}, expected at most {MAX_FREQUENCIES}",
+                self.frequencies
+            ));
         }
         Ok(())
     }
