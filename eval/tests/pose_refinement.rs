@@ -1,7 +1,7 @@
 //! Pose refinement must refine: on a generated capture whose training poses were perturbed
 //! as a tracker gets them wrong (`perturb`), the `poses` stage alone (with the initial
 //! weights) must bring the training poses closer to the truth, at the joints and at the root,
-//! and the run must keep them (`refined_motion.json`) for `eval` to measure. Test-time fitting
+//! the `refit` after stage 1 must run, and the run must keep them (`refined_motion.json`) for `eval` to measure. Test-time fitting
 //! (`eval --fit-test-poses`) must do the same for perturbed test poses with the run frozen.
 
 use vinecs_datasets::Capture;
@@ -49,13 +49,16 @@ fn the_poses_stage_brings_perturbed_training_poses_closer_to_the_truth() {
         pose_refinement: PoseRefinementConfig {
             enabled: true,
             fit: StageConfig { iterations: 80, ..PoseRefinementConfig::default().fit },
+            refit: StageConfig { iterations: 10, ..PoseRefinementConfig::default().refit },
             ..PoseRefinementConfig::default()
         },
         ..TrainConfig::default()
     };
     let out = dir.path().join("run");
     let summary = run_training(&TrainOptions::new(&noisy, &out, config)).unwrap();
-    assert_eq!(summary.stages[0].name, "poses");
+    let stages: Vec<&str> = summary.stages.iter().map(|s| s.name.as_str()).collect();
+    assert_eq!(stages, ["poses", "skinning", "refit", "albedo", "shadow", "refinement"]);
+    assert_eq!(summary.stages[2].iterations, 10, "the refit ran with the learned skinning");
     let capture = Capture::open(&noisy).unwrap();
     let report =
         pose_error_report(&capture, &RunDir::new(&out)).unwrap().expect("the perturbed capture knows its truth");

@@ -30,22 +30,30 @@ pub struct CheckpointState {
     /// Wall-clock seconds spent so far in the `poses` stage (absent from earlier builds' states).
     #[serde(default)]
     pub poses_seconds: f64,
+    /// Wall-clock seconds spent so far in the `refit` stage (absent from earlier builds' states).
+    #[serde(default)]
+    pub refit_seconds: f64,
 }
 
 impl CheckpointState {
     /// A run's state before its first iteration of `stage`.
     pub fn start(stage: Stage) -> CheckpointState {
-        CheckpointState { stage, next_iteration: 0, stage_seconds: [0.0; 4], poses_seconds: 0.0 }
+        CheckpointState { stage, next_iteration: 0, stage_seconds: [0.0; 4], poses_seconds: 0.0, refit_seconds: 0.0 }
     }
 
     pub fn seconds(&self, stage: Stage) -> f64 {
-        self.stage_seconds.get(stage.index()).copied().unwrap_or(self.poses_seconds)
+        match stage {
+            Stage::Poses => self.poses_seconds,
+            Stage::Refit => self.refit_seconds,
+            paper => self.stage_seconds[paper.index()],
+        }
     }
 
     pub fn seconds_mut(&mut self, stage: Stage) -> &mut f64 {
-        match self.stage_seconds.get_mut(stage.index()) {
-            Some(seconds) => seconds,
-            None => &mut self.poses_seconds,
+        match stage {
+            Stage::Poses => &mut self.poses_seconds,
+            Stage::Refit => &mut self.refit_seconds,
+            paper => &mut self.stage_seconds[paper.index()],
         }
     }
 }

@@ -173,6 +173,10 @@ pub struct PoseRefinementConfig {
     /// Weight of the silhouette term in the `poses` stage, relative to `losses.silhouette`:
     /// the initial weights are wrong, and poses fitted to them absorb their errors.
     pub fit_silhouette: f32,
+    /// The `refit` stage after stage 1: the corrections alone again, fitted with the skinning
+    /// stage 1 learned (0 iterations: none). Poses fitted to the initial weights move towards
+    /// what those weights explain; refitted to better weights, they move back.
+    pub refit: StageConfig,
     /// Adam's step for the corrections at the start of the skinning stages (stage 1 and 4);
     /// it decays with each stage's schedule.
     pub learning_rate: f64,
@@ -195,6 +199,7 @@ impl Default for PoseRefinementConfig {
         PoseRefinementConfig {
             enabled: false,
             fit: StageConfig { iterations: 800, learning_rate: 1e-2, decay: 0.1 },
+            refit: StageConfig { iterations: 400, learning_rate: 3e-3, decay: 0.1 },
             fit_frames_per_iteration: 8,
             fit_silhouette: 1.0,
             learning_rate: 5e-4,
@@ -360,10 +365,12 @@ impl TrainConfig {
                 mode: TemplateRefinementMode::Off,
                 ..TemplateRefinementConfig::default()
             },
-            // Runs refined before the pose-predictable prior existed keep the uniform one.
+            // Runs refined before the pose-predictable prior existed keep the uniform one, and
+            // those from before the refit stage have none.
             pose_refinement: PoseRefinementConfig {
                 enabled: false,
                 prior_pose_predictable: 0.0,
+                refit: StageConfig { iterations: 0, ..PoseRefinementConfig::default().refit },
                 ..PoseRefinementConfig::default()
             },
             // Runs from before production skeletons were handled learned every joint apart.
@@ -462,6 +469,7 @@ impl TrainConfig {
             ("refinement.learning_rate", self.refinement.learning_rate),
             ("template_refinement.learning_rate", self.template_refinement.learning_rate),
             ("pose_refinement.fit.learning_rate", self.pose_refinement.fit.learning_rate),
+            ("pose_refinement.refit.learning_rate", self.pose_refinement.refit.learning_rate),
             ("pose_refinement.learning_rate", self.pose_refinement.learning_rate),
         ] {
             // Adam's steps are in the parameters' units (network weights, metres, radians):
@@ -507,11 +515,16 @@ impl TrainConfig {
                 poses.fit_frames_per_iteration
             ));
         }
-        if poses.fit.iterations > 1_000_000 {
-            return Err(format!(
-                "field `pose_refinement.fit.iterations` is {}, more than the 1000000 this program accepts",
-                poses.fit.iterations
-            ));
+        for (field, stage) in [("fit", &poses.fit), ("refit", &poses.refit)] {
+            if stage.iterations > 1_000_000 {
+                return Err(format!(
+                    "field `pose_refinement.{field}.iterations` is {}, more than the 1000000 this program accepts",
+                    stage.iterations
+                ));
+            }
+            if !(stage.decay > 0.0 && stage.decay <= 1.0) {
+                return Err(format!("field `pose_refinement.{field}.decay` must be in (0, 1], got {}", stage.decay));
+            }
         }
         for (field, value) in [
             ("pose_refinement.rotation_scale_degrees", poses.rotation_scale_degrees),
@@ -520,9 +533,6 @@ impl TrainConfig {
             if !(value > 0.0 && value.is_finite()) {
                 return Err(format!("field `{field}` must be positive, got {value}"));
             }
-        }
-        if !(poses.fit.decay > 0.0 && poses.fit.decay <= 1.0) {
-            return Err(format!("field `pose_refinement.fit.decay` must be in (0, 1], got {}", poses.fit.decay));
         }
         for (field, value) in [
             ("pose_refinement.prior", poses.prior),
@@ -641,13 +651,26 @@ mod tests {
 
     /// Writes `config` to `path` without the lines of `fields`: a file from a build before them.
     fn write_without(path: &Path, config: &TrainConfig, fields: &[&str]) {
+        write_without_table(path, config, "", fields);
+    }
+
+    /// Writes `config` to `path` without the TOML table `table` (its header line, as in
+    /// `[pose_refinement.refit]`) and the lines of `fields`; returns what it wrote.
+    fn write_without_table(path: &Path, config: &TrainConfig, table: &str, fields: &[&str]) -> String {
+        let mut in_table = false;
         let older: String = config
             .to_toml()
             .lines()
-            .filter(|line| !fields.iter().any(|field| line.starts_with(field)))
+            .filter(|line| {
+                if line.starts_with('[') {
+                    in_table = *line == table;
+                }
+                !in_table && !fields.iter().any(|field| line.starts_with(field))
+            })
             .map(|line| format!("{line}\n"))
             .collect();
-        std::fs::write(path, older).unwrap();
+        std::fs::write(path, &older).unwrap();
+        older
     }
 
     #[test]
@@ -688,24 +711,30 @@ mod tests {
     }
 
     #[test]
+    fn a_refined_run_from_before_the_refit_stage_resumes_without_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("config.toml");
+        let mut current = TrainConfig::default();
+        current.pose_refinement.enabled = true;
+        assert!(current.pose_refinement.refit.iterations > 0);
+        let older = write_without_table(&path, &current, "[pose_refinement.refit]", &[]);
+        assert!(!older.contains("refit"), "{older}");
+        let resumed = TrainConfig::read_resolved(&path).unwrap();
+        assert!(resumed.pose_refinement.enabled);
+        assert_eq!(resumed.pose_refinement.refit.iterations, 0);
+        assert_eq!(TrainConfig::read(&path).unwrap(), current, "a user's file that omits it gets the default");
+        std::fs::write(&path, "[pose_refinement.refit]\ndecay = 0.0\n").unwrap();
+        let err = TrainConfig::read(&path).unwrap_err().to_string();
+        assert!(err.contains("pose_refinement.refit.decay"), "{err}");
+    }
+
+    #[test]
     fn a_resolved_file_from_before_template_refinement_resumes_without_it() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("config.toml");
         let current = TrainConfig::default();
-        let mut in_refinement_table = false;
-        let older: String = current
-            .to_toml()
-            .lines()
-            .filter(|line| {
-                if line.starts_with('[') {
-                    in_refinement_table = *line == "[template_refinement]";
-                }
-                !in_refinement_table && !line.starts_with("template_smoothness")
-            })
-            .map(|line| format!("{line}\n"))
-            .collect();
+        let older = write_without_table(&path, &current, "[template_refinement]", &["template_smoothness"]);
         assert!(!older.contains("template"), "{older}");
-        std::fs::write(&path, older).unwrap();
         let resumed = TrainConfig::read_resolved(&path).unwrap();
         assert_eq!(resumed.template_refinement.mode, TemplateRefinementMode::Off);
         assert_eq!(TrainConfig::read(&path).unwrap(), current, "a user's file that omits it gets the default");

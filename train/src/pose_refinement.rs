@@ -8,9 +8,11 @@
 //! The schedule keeps the weights from absorbing the pose errors: the `poses` stage first fits
 //! the corrections alone with the initial weights, on many frames per step, before SkinNet
 //! learns anything; then the skinning stages refine poses and weights together, the poses at
-//! a smaller rate. Poses fitted to wrong weights still move towards what those weights
-//! explain, and those moves repeat with the pose while a tracker's errors do not, so the prior
-//! weighs the part of the corrections that the tracked pose predicts more ([`PosePredictable`]).
+//! a smaller rate, and the `refit` stage after stage 1 fits the corrections alone again with
+//! the skinning stage 1 learned. Poses fitted to wrong weights still move towards what those
+//! weights explain, and those moves repeat with the pose while a tracker's errors do not, so
+//! the prior weighs the part of the corrections that the tracked pose predicts more
+//! ([`PosePredictable`]).
 //! The canonical frame is never corrected: the template defines it.
 
 use std::collections::BTreeMap;

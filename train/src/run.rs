@@ -26,7 +26,7 @@ use crate::run_dir::{
     RunDir, RunInfo, StageSummary, TrainSummary, capture_fingerprint, check_same_capture, relative_path,
 };
 use crate::scans::Scans;
-use crate::stage::{STAGES, Stage};
+use crate::stage::{SCHEDULE, Stage};
 use crate::still_joints::joint_groups;
 use crate::template_refinement::{self, RefinementReport};
 use crate::trainer::Trainer;
@@ -275,7 +275,11 @@ fn train_run(
     };
     let mut later_trainer = trainer(character);
     later_trainer.scans = scans;
-    for stage in STAGES.into_iter().skip(progress.state.stage.index().max(1)) {
+    for stage in SCHEDULE.into_iter().skip(progress.state.stage.position().max(Stage::Refit.position())) {
+        // The refit corrects the poses of a run that refines them, and there are none else.
+        if stage == Stage::Refit && progress.model.pose_corrections.is_none() {
+            continue;
+        }
         train_stage(&later_trainer, run, options, stage, &mut progress)?;
     }
     skipped_steps += later_trainer.skipped_steps.load(std::sync::atomic::Ordering::Relaxed);
@@ -523,10 +527,12 @@ fn finish_run(
         crate::pose_refinement::write_refined_motion(run, capture, corrections)?;
     }
     let refined_poses = model.pose_corrections.is_some();
-    let stages: Vec<StageSummary> = [Stage::Poses]
+    let stages: Vec<StageSummary> = SCHEDULE
         .iter()
-        .filter(|_| refined_poses)
-        .chain(STAGES.iter().filter(|s| s.runs_for(options.variant, config.supervision)))
+        .filter(|s| match s.fits_poses_alone() {
+            true => refined_poses && s.config(config).iterations > 0,
+            false => s.runs_for(options.variant, config.supervision),
+        })
         .map(|s| StageSummary {
             name: s.name().to_string(),
             iterations: losses.iter().filter(|r| r.stage == *s).count(),

@@ -14,12 +14,17 @@ pub enum Stage {
     Albedo,
     Shadow,
     Refinement,
-    /// Pose corrections alone, before stage 1 (`crate::pose_refinement`).
+    /// Pose corrections alone, before stage 1, fitted with the initial weights
+    /// (`crate::pose_refinement`).
     Poses,
+    /// Pose corrections alone again after stage 1, fitted with the skinning it learned.
+    Refit,
 }
 
-/// The paper's four stages; [`Stage::Poses`] runs before them when poses are refined.
-pub const STAGES: [Stage; 4] = [Stage::Skinning, Stage::Albedo, Stage::Shadow, Stage::Refinement];
+/// Every stage in the order a run goes through them: the paper's four, with [`Stage::Poses`]
+/// before them and [`Stage::Refit`] after stage 1 when poses are refined.
+pub const SCHEDULE: [Stage; 6] =
+    [Stage::Poses, Stage::Skinning, Stage::Refit, Stage::Albedo, Stage::Shadow, Stage::Refinement];
 
 impl Stage {
     pub fn name(self) -> &'static str {
@@ -29,18 +34,36 @@ impl Stage {
             Stage::Shadow => "shadow",
             Stage::Refinement => "refinement",
             Stage::Poses => "poses",
+            Stage::Refit => "refit",
         }
     }
 
     /// The stage called `name` (as in `losses.csv` and `run.json`).
     pub fn from_name(name: &str) -> Option<Stage> {
-        STAGES.into_iter().chain([Stage::Poses]).find(|s| s.name() == name)
+        SCHEDULE.into_iter().find(|s| s.name() == name)
     }
 
     /// The stage's index in the seeds of its random draws: the paper's stages in order, then
-    /// `poses` (so that adding it changed no draw of the others).
+    /// `poses` and `refit` (so that adding them changed no draw of the others).
     pub fn index(self) -> usize {
-        STAGES.iter().position(|&s| s == self).unwrap_or(STAGES.len())
+        match self {
+            Stage::Skinning => 0,
+            Stage::Albedo => 1,
+            Stage::Shadow => 2,
+            Stage::Refinement => 3,
+            Stage::Poses => 4,
+            Stage::Refit => 5,
+        }
+    }
+
+    /// The stage's place in [`SCHEDULE`].
+    pub fn position(self) -> usize {
+        SCHEDULE.iter().position(|&s| s == self).expect("every stage is scheduled")
+    }
+
+    /// Whether this stage fits the pose corrections alone, on the silhouettes.
+    pub fn fits_poses_alone(self) -> bool {
+        self.network() == Network::Poses
     }
 
     pub fn config(self, config: &TrainConfig) -> &StageConfig {
@@ -51,6 +74,7 @@ impl Stage {
             Stage::Shadow => &config.shadow,
             Stage::Refinement => &config.refinement,
             Stage::Poses => &config.pose_refinement.fit,
+            Stage::Refit => &config.pose_refinement.refit,
         }
     }
 
@@ -58,7 +82,7 @@ impl Stage {
     /// configuration leaves it nothing to learn (then the run skips it with a warning).
     pub fn active_terms(self, config: &TrainConfig, variant: Variant) -> Vec<LossTerm> {
         let mut terms = Vec::new();
-        if self == Stage::Poses {
+        if self.fits_poses_alone() {
             let poses = &config.pose_refinement;
             if config.weight(LossTerm::Silhouette) * poses.fit_silhouette > 0.0 {
                 terms.push(LossTerm::Silhouette);
@@ -97,7 +121,7 @@ impl Stage {
         match self {
             Stage::Albedo => variant != Variant::NoRend,
             Stage::Shadow => variant != Variant::NoRend && variant != Variant::AlbedoOnly,
-            Stage::Poses => supervision == Supervision::Images,
+            Stage::Poses | Stage::Refit => supervision == Supervision::Images,
             _ => true,
         }
     }
@@ -108,13 +132,13 @@ impl Stage {
             Stage::Skinning | Stage::Refinement => Network::Skinning,
             Stage::Albedo => Network::Albedo,
             Stage::Shadow => Network::Shadow,
-            Stage::Poses => Network::Poses,
+            Stage::Poses | Stage::Refit => Network::Poses,
         }
     }
 
     /// Whether the pose corrections learn in this stage (when there are any).
     pub fn refines_poses(self) -> bool {
-        matches!(self, Stage::Poses | Stage::Skinning | Stage::Refinement)
+        matches!(self, Stage::Poses | Stage::Refit | Stage::Skinning | Stage::Refinement)
     }
 
     /// Whether this stage steps the skinning model.
@@ -128,9 +152,29 @@ impl Stage {
             return false;
         }
         match self {
-            Stage::Skinning | Stage::Poses => false,
+            Stage::Skinning | Stage::Poses | Stage::Refit => false,
             Stage::Refinement => variant != Variant::NoRend,
             _ => true,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_stage_is_scheduled_once_with_a_seed_index_and_a_name_of_its_own() {
+        let mut indices: Vec<usize> = SCHEDULE.iter().map(|s| s.index()).collect();
+        indices.sort();
+        assert_eq!(indices, [0, 1, 2, 3, 4, 5]);
+        for (position, stage) in SCHEDULE.into_iter().enumerate() {
+            assert_eq!(stage.position(), position);
+            assert_eq!(Stage::from_name(stage.name()), Some(stage));
+        }
+        // The refit follows stage 1 and comes before the appearance stages.
+        assert!(Stage::Skinning.position() < Stage::Refit.position());
+        assert!(Stage::Refit.position() < Stage::Albedo.position());
+        assert!(SCHEDULE.iter().filter(|s| s.fits_poses_alone()).eq([Stage::Poses, Stage::Refit].iter()));
     }
 }

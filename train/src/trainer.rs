@@ -180,7 +180,7 @@ impl<'a> Trainer<'a> {
     /// `albedo_frames = "canonical"`.
     pub fn iteration_frames(&self, stage: Stage, rng: &mut impl rand::Rng) -> Vec<&FramePose> {
         let count = match stage {
-            Stage::Poses => self.config.pose_refinement.fit_frames_per_iteration,
+            Stage::Poses | Stage::Refit => self.config.pose_refinement.fit_frames_per_iteration,
             _ => self.config.frames_per_iteration,
         };
         let drawn: Vec<&FramePose> =
@@ -307,7 +307,7 @@ impl<'a> Trainer<'a> {
         };
         let (posed, skin_weights) = match stage {
             // In training the corrections are fitted to the initial weights, which SkinNet
-            // starts from.
+            // starts from; the refit poses with what stage 1 learned.
             Stage::Poses if self.poses_skinning == PosesSkinning::Initial => {
                 let [n, j] = self.points.initial.dims();
                 let weights = self.points.initial.clone().reshape([1, n, j]).repeat_dim(0, frames.len());
@@ -318,11 +318,11 @@ impl<'a> Trainer<'a> {
         let batch = PosedBatch { posed, skin_weights, poses };
         let variant = model.spec.variant;
         let silhouette_weight = match stage {
-            Stage::Poses => weights.silhouette * config.pose_refinement.fit_silhouette,
+            Stage::Poses | Stage::Refit => weights.silhouette * config.pose_refinement.fit_silhouette,
             _ => weights.silhouette,
         };
         let silhouette =
-            (stage.trains_skinning() || stage == Stage::Poses) && self.scans.is_none() && silhouette_weight > 0.0;
+            (stage.trains_skinning() || stage.fits_poses_alone()) && self.scans.is_none() && silhouette_weight > 0.0;
         let rendering = stage.uses_rendering(variant, config.supervision) && weights.rendering > 0.0;
         // Scan supervision and the regularisers look at no image: project and rasterise only
         // for the terms that do.
@@ -348,7 +348,7 @@ impl<'a> Trainer<'a> {
                 objective.add(LossTerm::PoseSmoothness, l, poses.smoothness);
             }
         }
-        if stage == Stage::Poses {
+        if stage.fits_poses_alone() {
             if let (true, Some(viewed)) = (silhouette, &viewed) {
                 let l = self.silhouette(viewed);
                 objective.add(LossTerm::Silhouette, l, silhouette_weight);
