@@ -179,9 +179,9 @@ impl<'a> Trainer<'a> {
     /// from `rng`, or the canonical frame alone in the albedo stage with
     /// `albedo_frames = "canonical"`.
     pub fn iteration_frames(&self, stage: Stage, rng: &mut impl rand::Rng) -> Vec<&FramePose> {
-        let count = match stage {
-            Stage::Poses | Stage::Refit => self.config.pose_refinement.fit_frames_per_iteration,
-            _ => self.config.frames_per_iteration,
+        let count = match stage.fits_poses_alone() {
+            true => self.config.pose_refinement.fit_frames_per_iteration,
+            false => self.config.frames_per_iteration,
         };
         let drawn: Vec<&FramePose> =
             distinct(rng, self.frames.len(), count).into_iter().map(|i| &self.frames[i]).collect();
@@ -317,9 +317,9 @@ impl<'a> Trainer<'a> {
         };
         let batch = PosedBatch { posed, skin_weights, poses };
         let variant = model.spec.variant;
-        let silhouette_weight = match stage {
-            Stage::Poses | Stage::Refit => weights.silhouette * config.pose_refinement.fit_silhouette,
-            _ => weights.silhouette,
+        let silhouette_weight = match stage.fits_poses_alone() {
+            true => weights.silhouette * config.pose_refinement.fit_silhouette,
+            false => weights.silhouette,
         };
         let silhouette =
             (stage.trains_skinning() || stage.fits_poses_alone()) && self.scans.is_none() && silhouette_weight > 0.0;
