@@ -1,4 +1,5 @@
-//! Linear blend skinning over plain slices: the CPU reference of the burn `lbs` operator.
+//! Linear blend skinning over plain slices, in parallel: the CPU reference of the burn `lbs`
+//! operator (each point as `vinecs_kinematics::blend_point` blends it).
 
 use glam::{Affine3A, Vec3};
 use rayon::prelude::*;
@@ -10,15 +11,6 @@ pub fn linear_blend_skinning(vertices: &[Vec3], weights: &[f32], transforms: &[A
     vertices
         .par_iter()
         .zip(weights.par_chunks(joints))
-        .map(|(&v, w)| {
-            let mut blended = Affine3A::ZERO;
-            for (g, &wj) in transforms.iter().zip(w) {
-                if wj != 0.0 {
-                    blended.matrix3 += g.matrix3 * wj;
-                    blended.translation += g.translation * wj;
-                }
-            }
-            blended.transform_point3(v)
-        })
+        .map(|(&v, w)| vinecs_kinematics::blend_point(v, w, transforms))
         .collect()
 }

@@ -3,6 +3,7 @@
 //! world transform is its parent's world transform times the local one (parents first).
 
 use glam::{Affine3A, Quat, Vec3};
+pub use vinecs_kinematics::{axis_angle_to_quat, quat_to_axis_angle};
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Joint {
@@ -26,19 +27,6 @@ pub struct Skeleton {
 pub struct Pose {
     pub root_translation: Vec3,
     pub rotations: Vec<Vec3>,
-}
-
-/// Rotation by an axis-angle vector (angle = its length).
-pub fn axis_angle_to_quat(v: Vec3) -> Quat {
-    let angle = v.length();
-    if angle < 1e-12 { Quat::IDENTITY } else { Quat::from_axis_angle(v / angle, angle) }
-}
-
-/// Axis-angle vector of a rotation, with angle in [0, pi].
-pub fn quat_to_axis_angle(q: Quat) -> Vec3 {
-    let q = if q.w < 0.0 { -q } else { q };
-    let (axis, angle) = q.to_axis_angle();
-    if angle.abs() < 1e-12 { Vec3::ZERO } else { axis * angle }
 }
 
 impl Pose {
@@ -90,20 +78,10 @@ impl Skeleton {
     /// the capture reader guarantees it for user data.
     pub fn forward_kinematics(&self, pose: &Pose) -> Vec<Affine3A> {
         assert_eq!(pose.rotations.len(), self.joints.len(), "pose and skeleton joint counts differ");
-        let mut world: Vec<Affine3A> = Vec::with_capacity(self.joints.len());
-        for (i, joint) in self.joints.iter().enumerate() {
-            let translation = match joint.parent {
-                None => joint.offset + pose.root_translation,
-                Some(_) => joint.offset,
-            };
-            let rotation = joint.rest_rotation * axis_angle_to_quat(pose.rotations[i]);
-            let local = Affine3A::from_rotation_translation(rotation, translation);
-            world.push(match joint.parent {
-                None => local,
-                Some(p) => world[p] * local,
-            });
-        }
-        world
+        let parents: Vec<Option<usize>> = self.joints.iter().map(|j| j.parent).collect();
+        let offsets: Vec<Vec3> = self.joints.iter().map(|j| j.offset).collect();
+        let rest: Vec<Quat> = self.joints.iter().map(|j| j.rest_rotation).collect();
+        vinecs_kinematics::forward_kinematics(&parents, &offsets, &rest, pose.root_translation, &pose.rotations)
     }
 
     /// World joint positions in `pose`.
@@ -114,29 +92,14 @@ impl Skeleton {
     /// Skinning transforms `G_j(theta) G_j(theta_c)^-1` that carry the surface from the
     /// canonical pose `canonical` to `pose` (input of linear blend skinning).
     pub fn skinning_transforms(&self, canonical: &Pose, pose: &Pose) -> Vec<Affine3A> {
-        let from = self.forward_kinematics(canonical);
-        let to = self.forward_kinematics(pose);
-        to.iter().zip(&from).map(|(g, g_c)| *g * g_c.inverse()).collect()
+        vinecs_kinematics::skinning_transforms(&self.forward_kinematics(canonical), &self.forward_kinematics(pose))
     }
 
     /// The pose fed to SkinNet: no global translation and no yaw about `up`. The root's
     /// rotation relative to its rest orientation loses its twist about `up` (swing-twist
     /// decomposition); the result is `[alpha' (3), rho (3 (J - 1))]`, zero at rest.
     pub fn normalized_pose(&self, pose: &Pose, up: Vec3) -> Vec<f32> {
-        let up = up.normalize();
-        let rest = self.joints[0].rest_rotation;
-        let world_delta = rest * axis_angle_to_quat(pose.rotations[0]) * rest.inverse();
-        let axis_part = world_delta.xyz().dot(up) * up;
-        let twist = Quat::from_xyzw(axis_part.x, axis_part.y, axis_part.z, world_delta.w);
-        let yaw = if twist.length_squared() < 1e-12 { Quat::IDENTITY } else { twist.normalize() };
-        let without_yaw = yaw.inverse() * world_delta;
-        let root = quat_to_axis_angle(rest.inverse() * without_yaw * rest);
-        let mut out = Vec::with_capacity(3 * pose.rotations.len());
-        out.extend_from_slice(&root.to_array());
-        for r in &pose.rotations[1..] {
-            out.extend_from_slice(&r.to_array());
-        }
-        out
+        vinecs_kinematics::normalized_pose(self.joints[0].rest_rotation, &pose.rotations, up)
     }
 }
 

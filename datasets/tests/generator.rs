@@ -93,7 +93,19 @@ fn test_poses_of_random_motion_differ_from_training_poses() {
             .fold(0.0f32, f32::max)
     };
     let (train, test) = (spread(&capture.subject.train), spread(&capture.subject.test));
-    assert!(capture.pose(capture.subject.test[0]) != capture.pose(capture.subject.train[0]));
+    // Every test pose differs from every training pose, somewhere in the skeleton.
+    let pose_distance = |a: u32, b: u32| {
+        let (a, b) = (capture.pose(a).unwrap(), capture.pose(b).unwrap());
+        a.rotations.iter().zip(&b.rotations).map(|(p, q)| (*p - *q).length()).fold(0.0f32, f32::max)
+    };
+    let closest = capture
+        .subject
+        .test
+        .iter()
+        .flat_map(|&t| capture.subject.train.iter().map(move |&f| (t, f)))
+        .map(|(t, f)| pose_distance(t, f))
+        .fold(f32::INFINITY, f32::min);
+    assert!(closest > 1e-3, "a test pose repeats a training pose (closest pair {closest} rad apart)");
     assert!(train > 0.05 && test > 0.05, "{train} {test}");
 }
 

@@ -238,6 +238,13 @@ fn a_refused_evaluation_leaves_the_last_report_as_it_was() {
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert!(!output.status.success() && stderr.contains("--resolutions") && stderr.contains(bad[1]), "{stderr}");
     }
+    // Refused after the run and its capture are open and the test frames read: reference
+    // weights that are not a .npy file.
+    let not_weights = dir.path().join("weights.npy");
+    std::fs::write(&not_weights, b"not a numpy file").unwrap();
+    let output = eval(&["--no-resolutions", "--weights", not_weights.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success() && stderr.contains(&not_weights.display().to_string()), "{stderr}");
     assert_eq!(std::fs::read(&report).unwrap(), written);
     assert_eq!(std::fs::metadata(&report).unwrap().modified().unwrap(), modified);
 }

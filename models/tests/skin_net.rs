@@ -1,7 +1,8 @@
 //! SkinNet's parameterisation, `softmax(log(W_0 + eps) + f)`: it starts at the initial
-//! weights, yet Adam at the shipped skinning learning rate moves weight onto a joint whose
-//! initial weight is zero (`f` must reach about `log(0.5 / eps)`, 13.8) within a few hundred
-//! steps, and the correction can depend on the pose.
+//! weights, yet Adam at the shipped skinning learning rate ([`SHIPPED_SKINNING_RATE`]) moves
+//! weight onto a joint whose initial weight is zero (`f` must reach about `log(0.5 / eps)`,
+//! 13.8) within a few hundred steps, and the correction can depend on the pose, with the
+//! shipped local pose conditioning.
 
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Tensor, TensorData};
@@ -9,6 +10,11 @@ use vinecs_models::ComputeDevice;
 use vinecs_models::burn;
 use vinecs_models::nets::skin_net::prior_logits;
 use vinecs_models::nets::{PoseConditioning, PositionalEncoding, SkinNetConfig};
+
+/// `[skinning] learning_rate` of train's default configuration (`vinecs_train::config`, which
+/// this crate cannot depend on; train's `the_shipped_skinning_rate_is_the_one_skin_net_is_tested_at`
+/// keeps the two equal).
+pub const SHIPPED_SKINNING_RATE: f64 = 4e-3;
 
 #[test]
 fn skin_net_moves_weight_onto_a_joint_with_zero_initial_weight() {
@@ -21,7 +27,8 @@ fn skin_net_moves_weight_onto_a_joint_with_zero_initial_weight() {
     // Initial weights: all on joint 0. Target: half on joint 1 for pose A, all on joint 0 for
     // pose B (a pose-dependent change of support).
     let initial: Vec<f32> = (0..n).flat_map(|_| [1.0, 0.0, 0.0, 0.0]).collect();
-    let prior = prior_logits(Tensor::from_data(TensorData::new(initial, [n, j]), &device));
+    let initial = Tensor::<2>::from_data(TensorData::new(initial, [n, j]), &device);
+    let prior = prior_logits(initial.clone());
     let pose_dims = 3 * j;
     let poses = Tensor::<2>::from_data(
         TensorData::new([vec![0.8f32; pose_dims], vec![-0.8f32; pose_dims]].concat(), [2, pose_dims]),
@@ -36,21 +43,21 @@ fn skin_net_moves_weight_onto_a_joint_with_zero_initial_weight() {
         pose_dims,
         hidden: 128,
         depth: 4,
-        pose_conditioning: PoseConditioning::Global,
+        pose_conditioning: PoseConditioning::Local,
         joint_groups: Vec::new(),
         support: Vec::new(),
     }
     .init(&device);
     let first = net.forward(encoded.clone(), poses.clone(), prior.clone());
-    let start = (first - target.clone()).abs().max().into_scalar::<f32>();
-    assert!(start > 0.49, "SkinNet does not start at the initial weights: error {start}");
+    let start = (first - initial.reshape([1, n, j])).abs().max().into_scalar::<f32>();
+    assert!(start < 1e-3, "SkinNet does not start at the initial weights: off by {start}");
     let mut optimizer = AdamConfig::new().with_epsilon(1e-8).init();
     for _ in 0..400 {
         let weights = net.forward(encoded.clone(), poses.clone(), prior.clone());
         let difference = weights - target.clone();
         let loss = (difference.clone() * difference).mean();
         let grads = GradientsParams::from_grads(loss.backward(), &net);
-        net = optimizer.step(5e-4, net, grads);
+        net = optimizer.step(SHIPPED_SKINNING_RATE, net, grads);
     }
     let weights = net.forward(encoded, poses, prior).into_data().try_into_vec::<f32>().unwrap();
     let (on_joint_1_a, on_joint_1_b): (f32, f32) = (

@@ -1,24 +1,13 @@
-//! Forward kinematics, the normalised pose and linear blend skinning, in the convention of
-//! docs/DATASET.md. The geometry core (`vinecs`) has the same functions, but it links Embree
-//! and more; an application that only poses a character needs these few lines and glam
-//! (tests check that both agree).
+//! A manifest's skeleton and checked poses, posed with `vinecs-kinematics` (forward
+//! kinematics, the normalised pose and linear blend skinning in the convention of
+//! docs/DATASET.md), the crate the geometry core computes with too.
 
 use glam::{Affine3A, Quat, Vec3};
 
 use crate::error::RuntimeError;
 use crate::manifest::{JointEntry, PoseEntry};
 
-/// Rotation by an axis-angle vector (angle = its length).
-pub fn axis_angle_to_quat(v: Vec3) -> Quat {
-    let angle = v.length();
-    if angle < 1e-12 { Quat::IDENTITY } else { Quat::from_axis_angle(v / angle, angle) }
-}
-
-fn quat_to_axis_angle(q: Quat) -> Vec3 {
-    let q = if q.w < 0.0 { -q } else { q };
-    let (axis, angle) = q.to_axis_angle();
-    if angle.abs() < 1e-12 { Vec3::ZERO } else { axis * angle }
-}
+pub use vinecs_kinematics::axis_angle_to_quat;
 
 /// Longest axis-angle rotation a pose may hold, radians. Trackers write angles within a few
 /// turns; beyond some 10^4 radians an f32 angle keeps no precision and the rotation turns to
@@ -106,46 +95,24 @@ impl Skeleton {
 
     /// World transform of every joint (the pose has as many rotations as the skeleton joints).
     pub fn forward_kinematics(&self, pose: &Pose) -> Vec<Affine3A> {
-        let mut world: Vec<Affine3A> = Vec::with_capacity(self.len());
-        for i in 0..self.len() {
-            let translation = match self.parents[i] {
-                None => self.offsets[i] + pose.root_translation,
-                Some(_) => self.offsets[i],
-            };
-            let rotation = self.rest_rotations[i] * axis_angle_to_quat(pose.rotations[i]);
-            let local = Affine3A::from_rotation_translation(rotation, translation);
-            world.push(match self.parents[i] {
-                None => local,
-                Some(p) => world[p] * local,
-            });
-        }
-        world
+        vinecs_kinematics::forward_kinematics(
+            &self.parents,
+            &self.offsets,
+            &self.rest_rotations,
+            pose.root_translation,
+            &pose.rotations,
+        )
     }
 
     /// `G_j(pose) G_j(canonical)^-1`: carries the template from its canonical pose to `pose`.
     pub fn skinning_transforms(&self, canonical: &Pose, pose: &Pose) -> Vec<Affine3A> {
-        let from = self.forward_kinematics(canonical);
-        let to = self.forward_kinematics(pose);
-        to.iter().zip(&from).map(|(g, g_c)| *g * g_c.inverse()).collect()
+        vinecs_kinematics::skinning_transforms(&self.forward_kinematics(canonical), &self.forward_kinematics(pose))
     }
 
-    /// The pose SkinNet takes: no root translation and no root twist about `up` (swing-twist
-    /// decomposition of the root's world rotation), `[alpha' (3), rho (3 (J - 1))]`.
+    /// The pose SkinNet takes: no root translation and no root twist about `up`,
+    /// `[alpha' (3), rho (3 (J - 1))]`.
     pub fn normalized_pose(&self, pose: &Pose, up: Vec3) -> Vec<f32> {
-        let up = up.normalize();
-        let rest = self.rest_rotations[0];
-        let world_delta = rest * axis_angle_to_quat(pose.rotations[0]) * rest.inverse();
-        let axis_part = world_delta.xyz().dot(up) * up;
-        let twist = Quat::from_xyzw(axis_part.x, axis_part.y, axis_part.z, world_delta.w);
-        let yaw = if twist.length_squared() < 1e-12 { Quat::IDENTITY } else { twist.normalize() };
-        let without_yaw = yaw.inverse() * world_delta;
-        let root = quat_to_axis_angle(rest.inverse() * without_yaw * rest);
-        let mut out = Vec::with_capacity(3 * self.len());
-        out.extend_from_slice(&root.to_array());
-        for r in &pose.rotations[1..] {
-            out.extend_from_slice(&r.to_array());
-        }
-        out
+        vinecs_kinematics::normalized_pose(self.rest_rotations[0], &pose.rotations, up)
     }
 }
 
@@ -155,13 +122,6 @@ pub fn linear_blend_skinning(vertices: &[Vec3], weights: &[f32], transforms: &[A
     vertices
         .iter()
         .zip(weights.chunks_exact(joints))
-        .map(|(&v, w)| {
-            let mut blended = Affine3A::ZERO;
-            for (g, &wj) in transforms.iter().zip(w) {
-                blended.matrix3 += g.matrix3 * wj;
-                blended.translation += g.translation * wj;
-            }
-            blended.transform_point3(v)
-        })
+        .map(|(&v, w)| vinecs_kinematics::blend_point(v, w, transforms))
         .collect()
 }

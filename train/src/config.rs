@@ -316,11 +316,11 @@ impl Default for TrainConfig {
             silhouette_radius: 0.05,
             silhouette_data_to_model: 1.0,
             silhouette_robust_pixels: 0.0,
-            skinning: StageConfig { iterations: 600, learning_rate: 1e-3, decay: 0.05 },
+            skinning: StageConfig { iterations: 600, learning_rate: 4e-3, decay: 0.05 },
             scan_skinning: StageConfig { iterations: 3000, learning_rate: 1e-2, decay: 0.05 },
             albedo: StageConfig { iterations: 600, learning_rate: 3e-3, decay: 0.1 },
             shadow: StageConfig::new(100, 1e-3),
-            refinement: StageConfig { iterations: 300, learning_rate: 1e-3, decay: 0.1 },
+            refinement: StageConfig { iterations: 300, learning_rate: 4e-3, decay: 0.1 },
             losses: LossWeights::default(),
             laplacian_reference: LaplacianReference::None,
             albedo_frames: AlbedoFrames::Canonical,
@@ -329,7 +329,8 @@ impl Default for TrainConfig {
             pose_noise: 0.3,
             albedo_net: NetworkConfig { hidden: 128, depth: 4, frequencies: 8 },
             shadow_net: NetworkConfig { hidden: 64, depth: 3, frequencies: 4 },
-            static_learning_rate_scale: 20.0,
+            // The logits' steps were tuned at 2e-2 (20 x the skinning stages' earlier 1e-3).
+            static_learning_rate_scale: 5.0,
             displacement_scale: 0.05,
             template_refinement: TemplateRefinementConfig::default(),
             pose_refinement: PoseRefinementConfig::default(),
@@ -526,12 +527,12 @@ impl TrainConfig {
                 return Err(format!("field `pose_refinement.{field}.decay` must be in (0, 1], got {}", stage.decay));
             }
         }
-        for (field, value) in [
-            ("pose_refinement.rotation_scale_degrees", poses.rotation_scale_degrees),
-            ("pose_refinement.translation_scale_meters", poses.translation_scale_meters),
+        for (field, value, limit, unit) in [
+            ("pose_refinement.rotation_scale_degrees", poses.rotation_scale_degrees, 180.0, "degrees"),
+            ("pose_refinement.translation_scale_meters", poses.translation_scale_meters, 10.0, "metres"),
         ] {
-            if !(value > 0.0 && value.is_finite()) {
-                return Err(format!("field `{field}` must be positive, got {value}"));
+            if !(value > 0.0 && value <= limit) {
+                return Err(format!("field `{field}` must be in (0, {limit}] {unit}, got {value}"));
             }
         }
         for (field, value) in [
@@ -540,8 +541,9 @@ impl TrainConfig {
             ("pose_refinement.smoothness", poses.smoothness),
             ("pose_refinement.fit_silhouette", poses.fit_silhouette),
         ] {
-            if !(value >= 0.0 && value.is_finite()) {
-                return Err(format!("field `{field}` must be a non-negative number, got {value}"));
+            // Weights, like the loss weights: beyond 1e6 they overflow the objective.
+            if !(0.0..=1e6).contains(&value) {
+                return Err(format!("field `{field}` must be a number in [0, 1e6], got {value}"));
             }
         }
         if !(self.still_joint_degrees >= 0.0 && self.still_joint_degrees <= 180.0) {
@@ -553,9 +555,9 @@ impl TrainConfig {
         if !(self.silhouette_radius > 0.0 && self.silhouette_radius <= 1.0) {
             return Err(format!("field `silhouette_radius` must be in (0, 1], got {}", self.silhouette_radius));
         }
-        if !(self.silhouette_data_to_model >= 0.0 && self.silhouette_data_to_model.is_finite()) {
+        if !(0.0..=1e6).contains(&self.silhouette_data_to_model) {
             return Err(format!(
-                "field `silhouette_data_to_model` must be a non-negative number, got {}",
+                "field `silhouette_data_to_model` must be a number in [0, 1e6], got {}",
                 self.silhouette_data_to_model
             ));
         }
@@ -585,6 +587,59 @@ impl TrainConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_shipped_skinning_rate_is_the_one_skin_net_is_tested_at() {
+        // models/tests/skin_net.rs shows SkinNet learning at this rate (`SHIPPED_SKINNING_RATE`):
+        // change it there too.
+        assert_eq!(TrainConfig::default().skinning.learning_rate, 4e-3);
+    }
+
+    /// Every numeric field, set far out of range: where `validate` refuses it, the message
+    /// names that very field as the file spells it (the names in `validate` are written by
+    /// hand, so this is what keeps them serde's).
+    #[test]
+    fn every_field_validate_names_is_a_real_key() {
+        fn numeric_leaves(value: &serde_json::Value, path: String, out: &mut Vec<String>) {
+            match value {
+                serde_json::Value::Object(map) => {
+                    for (key, value) in map {
+                        let child = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
+                        numeric_leaves(value, child, out);
+                    }
+                }
+                serde_json::Value::Number(_) => out.push(path),
+                _ => {}
+            }
+        }
+        let default = serde_json::to_value(TrainConfig::default()).unwrap();
+        let mut leaves = Vec::new();
+        numeric_leaves(&default, String::new(), &mut leaves);
+        let mut refused = 0;
+        for path in &leaves {
+            let mut takes_floats = false;
+            let mut refused_here = false;
+            for bad in [-1e30, 1e30] {
+                let mut given = serde_json::json!({});
+                let mut slot = &mut given;
+                for key in path.split('.') {
+                    slot = slot.as_object_mut().unwrap().entry(key).or_insert(serde_json::json!({}));
+                }
+                *slot = serde_json::json!(bad);
+                // Integers do not take these values: serde refuses them, naming the path itself.
+                let Ok(config) = TrainConfig::overlay(TrainConfig::default(), given) else { continue };
+                takes_floats = true;
+                if let Err(message) = config.validate() {
+                    (refused, refused_here) = (refused + 1, true);
+                    let named = message.split('`').nth(1).unwrap_or_default();
+                    assert_eq!(named, path, "{bad} in `{path}`: {message}");
+                }
+            }
+            // No float field is unbounded both ways.
+            assert!(!takes_floats || refused_here, "`{path}` takes both -1e30 and 1e30");
+        }
+        assert!(refused > 40, "only {refused} of {} out-of-range values were refused", 2 * leaves.len());
+    }
 
     #[test]
     fn sizes_beyond_any_machine_are_refused() {

@@ -203,8 +203,10 @@ fn load_checked<M: Module>(module: M, file: &Path) -> anyhow::Result<M> {
     Ok(loaded)
 }
 
-/// The skinning model of a variant.
-#[derive(Debug, Clone)]
+/// The skinning model of a variant: a module like any other, so that one call initialises,
+/// freezes or steps whichever it is. (Saving and loading go through the inner network, so
+/// that `skinning.bpk` holds the same records as before it was an enum.)
+#[derive(Module, Debug)]
 pub enum Skinning {
     Net(SkinNet),
     Static(StaticWeights),
@@ -289,11 +291,7 @@ impl CharacterModel {
             Variant::Displacement => Skinning::Displacement(spec.displacement_net.init(device)),
             _ => Skinning::Net(spec.skin_net.init(device)),
         };
-        match &skinning {
-            Skinning::Net(m) => initialise(m),
-            Skinning::Static(m) => initialise(m),
-            Skinning::Displacement(m) => initialise(m),
-        }
+        initialise(&skinning);
         let albedo = spec.albedo_net.init(device);
         initialise(&albedo);
         let shadow = (spec.variant != Variant::AlbedoOnly).then(|| spec.shadow_net.init(device));
@@ -324,12 +322,7 @@ impl CharacterModel {
         let freeze_skinning = trained != Network::Skinning;
         CharacterModel {
             spec: self.spec.clone(),
-            skinning: match &self.skinning {
-                Skinning::Net(m) if freeze_skinning => Skinning::Net(frozen(m)),
-                Skinning::Static(m) if freeze_skinning => Skinning::Static(frozen(m)),
-                Skinning::Displacement(m) if freeze_skinning => Skinning::Displacement(frozen(m)),
-                other => other.clone(),
-            },
+            skinning: if freeze_skinning { frozen(&self.skinning) } else { self.skinning.clone() },
             albedo: if trained == Network::Albedo { self.albedo.clone() } else { frozen(&self.albedo) },
             shadow: self.shadow.as_ref().map(|s| if trained == Network::Shadow { s.clone() } else { frozen(s) }),
             template_offsets: self
@@ -476,20 +469,7 @@ impl CharacterModel {
             let g = burn::optim::GradientsParams::from_module(grads, &offsets);
             self.template_offsets = Some(optimizer.step(offsets_rate, offsets, g));
         }
-        let (skinning, stats) = match self.skinning.clone() {
-            Skinning::Net(m) => {
-                let (m, stats) = step_module(optimizer, learning_rate, m, grads);
-                (Skinning::Net(m), stats)
-            }
-            Skinning::Static(m) => {
-                let (m, stats) = step_module(optimizer, learning_rate, m, grads);
-                (Skinning::Static(m), stats)
-            }
-            Skinning::Displacement(m) => {
-                let (m, stats) = step_module(optimizer, learning_rate, m, grads);
-                (Skinning::Displacement(m), stats)
-            }
-        };
+        let (skinning, stats) = step_module(optimizer, learning_rate, self.skinning.clone(), grads);
         self.skinning = skinning;
         stats
     }

@@ -70,10 +70,15 @@ fn empty_masks_train_without_panicking() {
     // Only the canonical frame keeps its silhouettes: the other training frames' steps see
     // no foreground pixel in the appearance stages and are skipped (and warned about).
     empty_masks(&data, Some(0));
-    let summary =
-        run_training(&TrainOptions::new(&data, &dir.path().join("run"), short(LossWeights::default()))).unwrap();
-    assert_eq!(summary.stages.iter().map(|s| s.iterations).sum::<usize>(), 9);
-    assert!(summary.skipped_steps <= 4, "{}", summary.skipped_steps);
+    // One frame per step, so that a step of the shadow stage can draw only an empty frame.
+    let config =
+        TrainConfig { frames_per_iteration: 1, shadow: StageConfig::new(6, 1e-3), ..short(LossWeights::default()) };
+    let summary = run_training(&TrainOptions::new(&data, &dir.path().join("run"), config)).unwrap();
+    assert_eq!(summary.stages.iter().map(|s| s.iterations).sum::<usize>(), 13);
+    // Shadow steps that drew an empty frame are skipped (some must be, with this seed), and
+    // fewer than half of the thirteen: the albedo stage sees the canonical frame only, and a
+    // silhouette term is defined on an empty mask too.
+    assert!((1..=6).contains(&summary.skipped_steps), "{} steps skipped", summary.skipped_steps);
 }
 
 /// With no foreground in any training view nothing can be learned: refused before the run

@@ -74,6 +74,14 @@ fn the_true_weights_score_better_on_the_data_term() {
             at_truth.geodesic,
             at_initial.geodesic
         );
+        // The smoothness of the posed mesh hardly tells the two apart, and must not favour
+        // the initial weights.
+        assert!(
+            at_truth.laplacian_plain <= 1.01 * at_initial.laplacian_plain,
+            "{deform:?}: Laplacian at the truth {} vs initial {}",
+            at_truth.laplacian_plain,
+            at_initial.laplacian_plain
+        );
         // In pixels squared: the truth sits within about a pixel of every mask edge.
         assert!(at_truth.silhouette < 3.0, "{deform:?}: silhouette at the truth {} px^2", at_truth.silhouette);
     }

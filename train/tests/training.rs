@@ -107,6 +107,23 @@ fn every_stage_runs_on_every_device_and_writes_the_run_directory() {
             (written.backend, written.variant, written.total_iterations, written.resumed, written.stages.len()),
             (summary.backend.clone(), summary.variant, summary.total_iterations, summary.resumed, summary.stages.len())
         );
+        // The summary agrees with the loss log: each stage's iterations are its rows, and its
+        // final losses its last row (the log rounds to its printed digits).
+        assert_eq!(written.total_iterations, losses.len());
+        for stage in &written.stages {
+            let rows: Vec<_> = losses.iter().filter(|r| r.stage.name() == stage.name).collect();
+            assert_eq!(rows.len(), stage.iterations, "{}", stage.name);
+            let (last, last_logged) = (stage.final_losses.as_ref().unwrap(), rows.last().unwrap());
+            let near = |a: f32, b: f32| (a - b).abs() <= 1e-4 * a.abs().max(b.abs()).max(1e-12);
+            assert!(
+                last.iteration == last_logged.iteration
+                    && near(last.total, last_logged.total)
+                    && near(last.silhouette, last_logged.silhouette)
+                    && near(last.rendering, last_logged.rendering),
+                "{}: summary {last:?}, log {last_logged:?}",
+                stage.name
+            );
+        }
     }
 }
 
@@ -134,19 +151,24 @@ fn every_variant_trains() {
     }
 }
 
+/// A run of no iterations saves networks that pose the template exactly as the initial
+/// weights do: loaded back from the run directory, for every variant with a skinning model.
 #[test]
 fn networks_start_from_the_initial_weights() {
     let dir = tempfile::tempdir().unwrap();
-    let (data, out) = small_run(dir.path(), quick_config([0, 0, 0, 0], 10));
+    let data = small_capture(&dir.path().join("capture"));
     let capture = Capture::open(&data).unwrap();
-    let character = TrainingCharacter::read(&out.join("character"), capture.skeleton.len()).unwrap();
     let device = ComputeDevice::default_compiled().burn_device().unwrap();
     let j = capture.skeleton.len();
     for variant in [Variant::Full, Variant::Static, Variant::Displacement] {
-        let spec = ModelSpec::new(&TrainConfig::default(), variant, &character.template, j);
+        let out = dir.path().join(variant.name());
+        let config = quick_config([0, 0, 0, 0], 10);
+        run_training(&options(&data, &out, config, ComputeDevice::default_compiled(), variant)).unwrap();
+        let character = TrainingCharacter::read(&out.join("character"), j).unwrap();
+        let spec = ModelSpec::read(&RunDir::new(&out).model()).unwrap();
         let points =
             QueryPoints::new(&character.template.positions, &character.weights, j, &spec.skin_net.encoding, &device);
-        let model = CharacterModel::new(spec, &points, &device);
+        let model = CharacterModel::new(spec, &points, &device).load(&out).unwrap();
         for pose in frame_poses(&capture, &capture.subject.train) {
             let (transforms, poses) = vinecs_train::data::pose_tensors(&[&pose], j, &device);
             let (posed, _) = model.pose(&points, transforms, poses);

@@ -56,23 +56,13 @@ impl PositionalEncoding {
     pub fn encode(&self, points: &[[f32; 3]], device: &Device) -> Tensor<2> {
         let dims = self.dims();
         let mut values = Vec::with_capacity(points.len() * dims);
-        for p in points {
-            let x: [f32; 3] = std::array::from_fn(|k| (p[k] - self.centre[k]) / self.half_extent);
-            values.extend_from_slice(&x);
-            for f in 0..self.frequencies {
-                let scale = (1u32 << f) as f32 * std::f32::consts::PI;
-                for v in x {
-                    values.push((scale * v).sin());
-                }
-                for v in x {
-                    values.push((scale * v).cos());
-                }
-            }
+        for &p in points {
+            vinecs_kinematics::encode_point(p, self.centre, self.half_extent, self.frequencies, &mut values);
         }
         Tensor::from_data(TensorData::new(values, [points.len(), dims]), device)
     }
 
-    /// The same encoding as tensor ops on `[M, 3]` points, for points that carry gradients
+    /// The same encoding (`vinecs_kinematics::encode_point`'s formula) as tensor ops on `[M, 3]` points, for points that carry gradients
     /// or live on the device (per-pixel canonical points of the appearance networks).
     pub fn encode_tensor(&self, points: Tensor<2>) -> Tensor<2> {
         let device = points.device();
