@@ -78,10 +78,8 @@ impl Skeleton {
     /// the capture reader guarantees it for user data.
     pub fn forward_kinematics(&self, pose: &Pose) -> Vec<Affine3A> {
         assert_eq!(pose.rotations.len(), self.joints.len(), "pose and skeleton joint counts differ");
-        let parents: Vec<Option<usize>> = self.joints.iter().map(|j| j.parent).collect();
-        let offsets: Vec<Vec3> = self.joints.iter().map(|j| j.offset).collect();
-        let rest: Vec<Quat> = self.joints.iter().map(|j| j.rest_rotation).collect();
-        vinecs_kinematics::forward_kinematics(&parents, &offsets, &rest, pose.root_translation, &pose.rotations)
+        let joints = self.joints.iter().map(|j| (j.parent, j.offset, j.rest_rotation));
+        vinecs_kinematics::forward_kinematics(joints, pose.root_translation, &pose.rotations)
     }
 
     /// World joint positions in `pose`.

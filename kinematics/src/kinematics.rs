@@ -18,27 +18,25 @@ pub fn quat_to_axis_angle(q: Quat) -> Vec3 {
     if angle.abs() < 1e-12 { Vec3::ZERO } else { axis * angle }
 }
 
-/// World transform of every joint, for joints given by `parents` (parents first), rest
-/// `offsets` and `rest_rotations`, posed by one local axis-angle rotation per joint and the
-/// root translation. The slices have one entry per joint.
+/// World transform of every joint, for `joints` given as (parent, rest offset, rest
+/// rotation), parents first, posed by one local axis-angle rotation per joint and the root
+/// translation.
 pub fn forward_kinematics(
-    parents: &[Option<usize>],
-    offsets: &[Vec3],
-    rest_rotations: &[Quat],
+    joints: impl IntoIterator<Item = (Option<usize>, Vec3, Quat)>,
     root_translation: Vec3,
     rotations: &[Vec3],
 ) -> Vec<Affine3A> {
-    let mut world: Vec<Affine3A> = Vec::with_capacity(parents.len());
-    for (i, parent) in parents.iter().enumerate() {
+    let mut world: Vec<Affine3A> = Vec::with_capacity(rotations.len());
+    for (i, (parent, offset, rest_rotation)) in joints.into_iter().enumerate() {
         let translation = match parent {
-            None => offsets[i] + root_translation,
-            Some(_) => offsets[i],
+            None => offset + root_translation,
+            Some(_) => offset,
         };
-        let rotation = rest_rotations[i] * axis_angle_to_quat(rotations[i]);
+        let rotation = rest_rotation * axis_angle_to_quat(rotations[i]);
         let local = Affine3A::from_rotation_translation(rotation, translation);
         world.push(match parent {
             None => local,
-            Some(p) => world[*p] * local,
+            Some(p) => world[p] * local,
         });
     }
     world
@@ -75,16 +73,19 @@ mod tests {
     use super::*;
 
     /// root at z = 1, then two joints 0.5 above each other.
-    fn chain() -> (Vec<Option<usize>>, Vec<Vec3>, Vec<Quat>) {
-        (vec![None, Some(0), Some(1)], vec![Vec3::Z, Vec3::Z * 0.5, Vec3::Z * 0.5], vec![Quat::IDENTITY; 3])
+    fn chain() -> [(Option<usize>, Vec3, Quat); 3] {
+        [
+            (None, Vec3::Z, Quat::IDENTITY),
+            (Some(0), Vec3::Z * 0.5, Quat::IDENTITY),
+            (Some(1), Vec3::Z * 0.5, Quat::IDENTITY),
+        ]
     }
 
     #[test]
     fn forward_kinematics_rotates_children() {
-        let (parents, offsets, rest) = chain();
         let mut rotations = vec![Vec3::ZERO; 3];
         rotations[1] = Vec3::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0);
-        let world = forward_kinematics(&parents, &offsets, &rest, Vec3::X, &rotations);
+        let world = forward_kinematics(chain(), Vec3::X, &rotations);
         let p: Vec<Vec3> = world.iter().map(|t| Vec3::from(t.translation)).collect();
         assert!((p[1] - Vec3::new(1.0, 0.0, 1.5)).length() < 1e-6);
         // Rotating 90 degrees about x sends the child's +z offset to -y.
@@ -108,9 +109,8 @@ mod tests {
 
     #[test]
     fn skinning_transforms_are_identity_for_the_canonical_pose() {
-        let (parents, offsets, rest) = chain();
         let rotations = [Vec3::ZERO, Vec3::new(0.2, 0.1, -0.3), Vec3::ZERO];
-        let world = forward_kinematics(&parents, &offsets, &rest, Vec3::ZERO, &rotations);
+        let world = forward_kinematics(chain(), Vec3::ZERO, &rotations);
         for g in skinning_transforms(&world, &world) {
             assert!(g.abs_diff_eq(Affine3A::IDENTITY, 1e-6));
         }

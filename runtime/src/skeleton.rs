@@ -95,13 +95,8 @@ impl Skeleton {
 
     /// World transform of every joint (the pose has as many rotations as the skeleton joints).
     pub fn forward_kinematics(&self, pose: &Pose) -> Vec<Affine3A> {
-        vinecs_kinematics::forward_kinematics(
-            &self.parents,
-            &self.offsets,
-            &self.rest_rotations,
-            pose.root_translation,
-            &pose.rotations,
-        )
+        let joints = (0..self.len()).map(|i| (self.parents[i], self.offsets[i], self.rest_rotations[i]));
+        vinecs_kinematics::forward_kinematics(joints, pose.root_translation, &pose.rotations)
     }
 
     /// `G_j(pose) G_j(canonical)^-1`: carries the template from its canonical pose to `pose`.

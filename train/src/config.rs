@@ -752,12 +752,18 @@ mod tests {
         assert_eq!(fresh.still_joint_degrees, 10.0);
     }
 
-    #[test]
-    fn a_refined_run_from_before_the_pose_predictable_prior_resumes_with_the_uniform_one() {
+    /// A folder for a run's `config.toml`, and today's defaults with pose refinement on.
+    fn refined_run() -> (tempfile::TempDir, std::path::PathBuf, TrainConfig) {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("config.toml");
         let mut current = TrainConfig::default();
         current.pose_refinement.enabled = true;
+        (dir, path, current)
+    }
+
+    #[test]
+    fn a_refined_run_from_before_the_pose_predictable_prior_resumes_with_the_uniform_one() {
+        let (_dir, path, current) = refined_run();
         assert!(current.pose_refinement.prior_pose_predictable > 0.0);
         write_without(&path, &current, &["prior_pose_predictable"]);
         let resumed = TrainConfig::read_resolved(&path).unwrap();
@@ -767,10 +773,7 @@ mod tests {
 
     #[test]
     fn a_refined_run_from_before_the_refit_stage_resumes_without_it() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("config.toml");
-        let mut current = TrainConfig::default();
-        current.pose_refinement.enabled = true;
+        let (_dir, path, current) = refined_run();
         assert!(current.pose_refinement.refit.iterations > 0);
         let older = write_without_table(&path, &current, "[pose_refinement.refit]", &[]);
         assert!(!older.contains("refit"), "{older}");

@@ -276,10 +276,6 @@ fn train_run(
     let mut later_trainer = trainer(character);
     later_trainer.scans = scans;
     for stage in SCHEDULE.into_iter().skip(progress.state.stage.position().max(Stage::Refit.position())) {
-        // The refit corrects the poses of a run that refines them, and there are none else.
-        if stage == Stage::Refit && progress.model.pose_corrections.is_none() {
-            continue;
-        }
         train_stage(&later_trainer, run, options, stage, &mut progress)?;
     }
     skipped_steps += later_trainer.skipped_steps.load(std::sync::atomic::Ordering::Relaxed);
@@ -461,7 +457,9 @@ fn train_stage(
         progress.optimizer = new_optimizer();
         progress.state = CheckpointState { stage, next_iteration: 0, ..progress.state };
     }
-    if !stage.runs_for(options.variant, config.supervision) || first >= iterations {
+    // A pose-only stage corrects the poses of a run that refines them; there are none else.
+    let nothing_to_fit = stage.fits_poses_alone() && progress.model.pose_corrections.is_none();
+    if !stage.runs_for(options.variant, config.supervision) || nothing_to_fit || first >= iterations {
         return Ok(());
     }
     if stage.active_terms(config, options.variant).is_empty() {
