@@ -34,6 +34,11 @@ pub struct PerturbOptions {
     /// Standard deviation, metres, of the Gaussian added to each coordinate of the root
     /// translation.
     pub root_noise_meters: f64,
+    /// Frames over which the pose errors' correlation falls to 1/e ([`TrackerNoise`]): a
+    /// tracker's errors drift with the motion rather than jump every frame. 0: independent
+    /// frames.
+    #[serde(default)]
+    pub pose_noise_frames: f64,
     /// Each training mask is eroded (negative) or dilated (positive) by a radius drawn
     /// uniformly from `[-mask_noise_pixels, mask_noise_pixels]`.
     pub mask_noise_pixels: f64,
@@ -68,6 +73,7 @@ pub struct Perturbation {
 const MAX_POSE_NOISE_DEGREES: f64 = 45.0;
 const MAX_ROOT_NOISE_METERS: f64 = 0.5;
 const MAX_MASK_NOISE_PIXELS: f64 = 32.0;
+const MAX_POSE_NOISE_FRAMES: f64 = 1000.0;
 
 impl PerturbOptions {
     pub fn validate(&self) -> Result<(), String> {
@@ -75,6 +81,7 @@ impl PerturbOptions {
             ("--pose-noise", self.pose_noise_degrees, MAX_POSE_NOISE_DEGREES),
             ("--root-noise", self.root_noise_meters, MAX_ROOT_NOISE_METERS),
             ("--mask-noise", self.mask_noise_pixels, MAX_MASK_NOISE_PIXELS),
+            ("--pose-noise-frames", self.pose_noise_frames, MAX_POSE_NOISE_FRAMES),
         ] {
             if !(value >= 0.0 && value <= max) {
                 return Err(format!("{flag} must be in [0, {max}], got {value}"));
@@ -84,21 +91,60 @@ impl PerturbOptions {
     }
 }
 
-/// `pose` with a Gaussian rotation of `sigma` radians per axis composed on the right of every
-/// local rotation and Gaussian noise of `root_sigma` metres on the root translation.
-pub fn perturb_pose(pose: &Pose, sigma: f64, root_sigma: f64, rng: &mut impl Rng) -> Pose {
-    let mut gaussian = |s: f64| -> f32 {
-        if s > 0.0 { rng.sample(rand_distr::Normal::new(0.0, s).expect("a positive deviation")) as f32 } else { 0.0 }
-    };
+/// A tracker's errors frame after frame: per joint and axis, and per coordinate of the root
+/// translation, a stationary Gaussian AR(1) process `n_t = a n_s + sqrt(1 - a^2) sigma e_t`
+/// with `a = exp(-(t - s) / correlation_frames)` from the previous frame `s`, so that every
+/// frame's error has the deviation asked for and the errors of frames `k` apart correlate by
+/// `exp(-k / correlation_frames)`. With `correlation_frames = 0` the frames are independent.
+pub struct TrackerNoise {
+    sigma: f64,
+    root_sigma: f64,
+    correlation_frames: f64,
+    previous: Option<(u32, Vec<Vec3>, Vec3)>,
+}
+
+impl TrackerNoise {
+    /// `sigma` radians per rotation axis, `root_sigma` metres per root coordinate.
+    pub fn new(sigma: f64, root_sigma: f64, correlation_frames: f64) -> TrackerNoise {
+        TrackerNoise { sigma, root_sigma, correlation_frames, previous: None }
+    }
+
+    /// The errors of `frame` (after every frame before it, in increasing order):
+    /// `(per-joint rotation, root shift)`.
+    pub fn next(&mut self, frame: u32, joints: usize, rng: &mut impl Rng) -> (Vec<Vec3>, Vec3) {
+        let mut gaussian = |s: f64| -> f32 {
+            if s > 0.0 {
+                rng.sample(rand_distr::Normal::new(0.0, s).expect("a positive deviation")) as f32
+            } else {
+                0.0
+            }
+        };
+        let mut draw = |s: f64| Vec3::new(gaussian(s), gaussian(s), gaussian(s));
+        let fresh_rotations: Vec<Vec3> = (0..joints).map(|_| draw(self.sigma)).collect();
+        let fresh_shift = draw(self.root_sigma);
+        let (rotations, shift) = match &self.previous {
+            Some((previous, rotations, shift)) if self.correlation_frames > 0.0 && frame > *previous => {
+                let a = (-((frame - previous) as f64) / self.correlation_frames).exp() as f32;
+                let b = (1.0 - a * a).sqrt();
+                let rotations = rotations.iter().zip(&fresh_rotations).map(|(&p, &e)| a * p + b * e).collect();
+                (rotations, a * *shift + b * fresh_shift)
+            }
+            _ => (fresh_rotations, fresh_shift),
+        };
+        self.previous = Some((frame, rotations.clone(), shift));
+        (rotations, shift)
+    }
+}
+
+/// `pose` with the rotation `noise[j]` (axis-angle) composed on the right of every local
+/// rotation and `shift` added to the root translation.
+pub fn perturb_pose(pose: &Pose, noise: &[Vec3], shift: Vec3) -> Pose {
     let rotations = pose
         .rotations
         .iter()
-        .map(|&r| {
-            let noise = Vec3::new(gaussian(sigma), gaussian(sigma), gaussian(sigma));
-            quat_to_axis_angle(axis_angle_to_quat(r) * axis_angle_to_quat(noise))
-        })
+        .zip(noise)
+        .map(|(&r, &n)| quat_to_axis_angle(axis_angle_to_quat(r) * axis_angle_to_quat(n)))
         .collect();
-    let shift = Vec3::new(gaussian(root_sigma), gaussian(root_sigma), gaussian(root_sigma));
     Pose { root_translation: pose.root_translation + shift, rotations }
 }
 
@@ -145,18 +191,22 @@ pub fn perturb_capture(input: &Path, output: &Path, options: &PerturbOptions) ->
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
     let mut motion = capture.motion.clone();
     let sigma = options.pose_noise_degrees.to_radians();
-    for &frame in &frames {
-        let perturbed = perturb_pose(&capture.motion[&frame], sigma, options.root_noise_meters, &mut rng);
-        motion.insert(frame, perturbed);
-    }
+    let joints = capture.skeleton.joints.len();
+    let mut perturb_frames = |frames: &[u32], rng: &mut ChaCha8Rng| {
+        let mut noise = TrackerNoise::new(sigma, options.root_noise_meters, options.pose_noise_frames);
+        let mut ordered = frames.to_vec();
+        ordered.sort_unstable();
+        for frame in ordered {
+            let (rotations, shift) = noise.next(frame, joints, rng);
+            motion.insert(frame, perturb_pose(&capture.motion[&frame], &rotations, shift));
+        }
+    };
+    perturb_frames(&frames, &mut rng);
     // From a generator of their own, so that the training frames' poses and the masks' radii
     // drawn after them stay as without `test_poses`.
     let mut test_rng = ChaCha8Rng::seed_from_u64(options.seed.wrapping_add(1));
     let test_frames: Vec<u32> = if options.test_poses { capture.subject.test.clone() } else { Vec::new() };
-    for &frame in &test_frames {
-        let perturbed = perturb_pose(&capture.motion[&frame], sigma, options.root_noise_meters, &mut test_rng);
-        motion.insert(frame, perturbed);
-    }
+    perturb_frames(&test_frames, &mut test_rng);
     std::fs::create_dir_all(output.join("truth")).map_err(|e| CaptureError::io(&output.join("truth"), e))?;
     write_motion(&output.join(TRUE_MOTION_FILE), &capture.motion)?;
     write_motion(&output.join("motion.json"), &motion)?;
@@ -245,7 +295,8 @@ mod tests {
     fn pose_noise_has_the_requested_deviation_per_axis() {
         let pose = Pose { root_translation: Vec3::ZERO, rotations: vec![Vec3::new(0.3, -0.2, 0.5); 2000] };
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let perturbed = perturb_pose(&pose, 3f64.to_radians(), 0.01, &mut rng);
+        let (noise, shift) = TrackerNoise::new(3f64.to_radians(), 0.01, 0.0).next(0, 2000, &mut rng);
+        let perturbed = perturb_pose(&pose, &noise, shift);
         // The rotation of the noise alone: R(r)^-1 R(r') = R(noise).
         let errors: Vec<f32> =
             pose.rotations.iter().zip(&perturbed.rotations).map(|(&a, &b)| rotation_error(a, b)).collect();
@@ -254,8 +305,36 @@ mod tests {
         let expected = 3f32.to_radians() * 3f32.sqrt();
         assert!((rms - expected).abs() < 0.05 * expected, "rms {rms} vs {expected}");
         assert!(perturbed.root_translation.length() > 0.0 && perturbed.root_translation.length() < 0.1);
-        let same = perturb_pose(&pose, 0.0, 0.0, &mut rng);
+        let (none, no_shift) = TrackerNoise::new(0.0, 0.0, 0.0).next(0, 2000, &mut rng);
+        let same = perturb_pose(&pose, &none, no_shift);
         assert!(same.rotations.iter().zip(&pose.rotations).all(|(a, b)| (*a - *b).length() < 1e-5));
+    }
+
+    #[test]
+    fn correlated_noise_keeps_its_deviation_and_correlates_over_its_frames() {
+        let (sigma, joints) = (2f64.to_radians(), 4000);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut noise = TrackerNoise::new(sigma, 0.01, 10.0);
+        let frames: Vec<(Vec<Vec3>, Vec3)> = [0, 1, 2, 12].iter().map(|&f| noise.next(f, joints, &mut rng)).collect();
+        let axes = |f: usize| frames[f].0.iter().flat_map(|v| v.to_array()).collect::<Vec<f32>>();
+        let deviation = |x: &[f32]| (x.iter().map(|v| v * v).sum::<f32>() / x.len() as f32).sqrt();
+        let correlation = |x: &[f32], y: &[f32]| {
+            x.iter().zip(y).map(|(a, b)| a * b).sum::<f32>() / (deviation(x) * deviation(y) * x.len() as f32)
+        };
+        for f in 0..4 {
+            let d = deviation(&axes(f));
+            assert!((d - sigma as f32).abs() < 0.05 * sigma as f32, "frame {f}: deviation {d}");
+        }
+        // Frames k apart correlate by exp(-k / 10), across a gap in the frames too.
+        for (a, b, k) in [(0, 1, 1.0f32), (2, 3, 10.0), (0, 3, 12.0)] {
+            let measured = correlation(&axes(a), &axes(b));
+            assert!((measured - (-k / 10.0).exp()).abs() < 0.03, "{k} frames apart: {measured}");
+        }
+        // Without correlation the frames are independent.
+        let mut independent = TrackerNoise::new(sigma, 0.0, 0.0);
+        let (a, b) = (independent.next(0, joints, &mut rng).0, independent.next(1, joints, &mut rng).0);
+        let flat = |v: &[Vec3]| v.iter().flat_map(|v| v.to_array()).collect::<Vec<f32>>();
+        assert!(correlation(&flat(&a), &flat(&b)).abs() < 0.05);
     }
 
     #[test]
@@ -280,6 +359,7 @@ mod tests {
             pose_noise_degrees: 90.0,
             root_noise_meters: 0.0,
             mask_noise_pixels: 0.0,
+            pose_noise_frames: 0.0,
             seed: 1,
             test_poses: false,
         };
@@ -288,5 +368,7 @@ mod tests {
         assert!(options.validate().unwrap_err().contains("--root-noise"));
         let options = PerturbOptions { root_noise_meters: 0.01, mask_noise_pixels: f64::NAN, ..options };
         assert!(options.validate().unwrap_err().contains("--mask-noise"));
+        let options = PerturbOptions { mask_noise_pixels: 1.0, pose_noise_frames: -2.0, ..options };
+        assert!(options.validate().unwrap_err().contains("--pose-noise-frames"));
     }
 }

@@ -227,6 +227,7 @@ fn perturbed_captures_keep_the_truth_of_canonical_and_test_frames() {
         pose_noise_degrees: 3.0,
         root_noise_meters: 0.01,
         mask_noise_pixels: 2.0,
+        pose_noise_frames: 0.0,
         seed: 5,
         test_poses: false,
     };

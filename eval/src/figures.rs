@@ -9,8 +9,8 @@ use vinecs_datasets::Capture;
 use vinecs_train::data::frame_pose;
 use vinecs_train::figures::{colour_bar, colour_map, paint_weights, render_colors};
 
-use crate::evaluate::LoadedRun;
 use vinecs_train::labels::{caption, grid};
+use vinecs_train::loaded_run::LoadedRun;
 
 /// Alpha-blends a shaded render of `mesh` over `image` where the mesh covers it.
 fn overlay(image: &RgbImage, mesh: &TriMesh, colour: Vec3, camera: &Camera) -> RgbImage {

@@ -9,10 +9,11 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use vinecs_datasets::Capture;
-use vinecs_eval::evaluate::{FittedTestPoses, INITIAL, LoadedRun, ReferenceWeights, evaluate};
+use vinecs_eval::evaluate::{FittedTestPoses, INITIAL, ReferenceWeights, evaluate};
 use vinecs_eval::pose_error::pose_errors;
 use vinecs_eval::report::write_report;
 use vinecs_eval::{figures, resolution};
+use vinecs_train::loaded_run::LoadedRun;
 use vinecs_train::run_dir::RunDir;
 
 #[derive(Parser, Debug)]

@@ -4,7 +4,7 @@
 
 use vinecs_train::data::FramePose;
 
-use crate::evaluate::LoadedRun;
+use vinecs_train::loaded_run::LoadedRun;
 
 /// [`weight_spread`] of the run's weights at its template vertices over `frames`.
 pub fn pose_dependence(run: &LoadedRun, frames: &[FramePose]) -> f64 {

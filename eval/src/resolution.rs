@@ -3,15 +3,14 @@
 //! template at the closest surface point (barycentric), and the run's skinning queried at
 //! the new vertices without retraining.
 
-use glam::Vec3;
 use serde::{Deserialize, Serialize};
-use vinecs::TriMesh;
-use vinecs::decimate::{decimate, weld};
 use vinecs_datasets::Capture;
 use vinecs_train::data::frame_pose;
 use vinecs_train::model::{QueryPoints, Skinning};
 
-use crate::evaluate::{LoadedRun, ground_truth};
+use vinecs_train::loaded_run::{LoadedRun, template_at};
+
+use crate::evaluate::ground_truth;
 use crate::metrics::{SAMPLES_PER_SQUARE_METRE, SurfaceMetrics, compare, sample_surface};
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -21,28 +20,6 @@ pub struct ResolutionResult {
     pub vertices: usize,
     pub initial: SurfaceMetrics,
     pub run: SurfaceMetrics,
-}
-
-/// The capture's template at about `target` vertices.
-pub fn template_at(capture: &Capture, target: usize) -> anyhow::Result<TriMesh> {
-    let raw = capture
-        .template()?
-        .ok_or_else(|| anyhow::anyhow!("{}: the capture has no template", capture.template_path().display()))?;
-    let mut mesh = weld(&raw).mesh;
-    while mesh.vertex_count() < target {
-        mesh = mesh.subdivided();
-    }
-    Ok(decimate(&mesh, target).mesh)
-}
-
-/// Initial weights `[M, J]` at `points`, interpolated on the run's template.
-pub fn transfer_weights(run: &LoadedRun, points: &[Vec3]) -> anyhow::Result<Vec<f32>> {
-    Ok(vinecs::weight_transfer::transfer_weights(
-        &run.character.template,
-        &run.character.weights,
-        run.character.joints,
-        points,
-    )?)
 }
 
 /// Metrics of the run's skinning at `factor` times its template's vertex count, over all test
@@ -58,7 +35,7 @@ pub fn evaluate_resolution(
     }
     let target = ((run.character.template.vertex_count() as f32 * factor).round() as usize).max(100);
     let mesh = template_at(capture, target)?;
-    let weights = transfer_weights(run, &mesh.positions)?;
+    let weights = run.initial_weights_at(&mesh.positions)?;
     let points = QueryPoints::new(
         &mesh.positions,
         &weights,

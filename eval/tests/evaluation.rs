@@ -7,9 +7,10 @@ use std::path::{Path, PathBuf};
 use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::{cesium_man, ensure_default_capture};
 use vinecs_datasets::generator::{GeneratorOptions, MotionSource, generate};
-use vinecs_eval::evaluate::{LoadedRun, evaluate};
+use vinecs_eval::evaluate::evaluate;
 use vinecs_eval::report::write_report;
 use vinecs_train::config::{StageConfig, TrainConfig};
+use vinecs_train::loaded_run::LoadedRun;
 use vinecs_train::run::{TrainOptions, run_training};
 
 fn train(data: &Path, out: &Path, config: TrainConfig) {

@@ -35,6 +35,7 @@ fn the_poses_stage_brings_perturbed_training_poses_closer_to_the_truth() {
         pose_noise_degrees: 4.0,
         root_noise_meters: 0.02,
         mask_noise_pixels: 0.0,
+        pose_noise_frames: 0.0,
         seed: 3,
         test_poses: true,
     };
@@ -87,7 +88,7 @@ fn the_poses_stage_brings_perturbed_training_poses_closer_to_the_truth() {
     let poses: Vec<_> = losses.iter().filter(|r| r.stage == Stage::Poses).collect();
     assert!(poses.last().unwrap().pose_correction > 0.5, "{:?}", poses.last());
     let mean = |rows: &[&vinecs_train::objective::LossRecord]| {
-        rows.iter().map(|r| r.silhouette).sum::<f32>() / rows.len() as f32
+        rows.iter().map(|r| r.term(vinecs_train::config::LossTerm::Silhouette)).sum::<f32>() / rows.len() as f32
     };
     assert!(mean(&poses[poses.len() - 10..]) < 0.7 * mean(&poses[..10]), "silhouette did not improve");
     assert!(RunDir::new(&out).pose_corrections_png().exists());

@@ -16,12 +16,11 @@ use std::time::Instant;
 
 use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::ensure_default_capture;
-use vinecs_eval::evaluate::LoadedRun;
-use vinecs_eval::resolution::{template_at, transfer_weights};
 use vinecs_export::skin_bake::{BakedPoser, correctives, joint_matrices};
 use vinecs_runtime::Character;
 use vinecs_train::config::{StageConfig, TrainConfig};
 use vinecs_train::data::frame_poses;
+use vinecs_train::loaded_run::{LoadedRun, template_at};
 use vinecs_train::model::QueryPoints;
 use vinecs_train::run::{TrainOptions, run_training};
 
@@ -118,7 +117,7 @@ fn main() {
 
     let mut large = LoadedRun::open(&run_dir, &capture).unwrap();
     let mesh = template_at(&capture, 10_000).unwrap();
-    let weights = transfer_weights(&base, &mesh.positions).unwrap();
+    let weights = base.initial_weights_at(&mesh.positions).unwrap();
     large.points = QueryPoints::new(
         &mesh.positions,
         &weights,

@@ -10,8 +10,8 @@ use glam::{Affine3A, Quat, Vec3};
 use serde::Serialize;
 use vinecs::skeleton::{Pose, axis_angle_to_quat};
 use vinecs_datasets::Capture;
-use vinecs_eval::evaluate::LoadedRun;
 use vinecs_train::data::frame_pose;
+use vinecs_train::loaded_run::LoadedRun;
 
 use vinecs_datasets::generator::render::srgb_to_linear;
 

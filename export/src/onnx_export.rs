@@ -9,7 +9,6 @@ use anyhow::Context;
 use burn_onnx::export::{AxisSpec, InputSpec, OnnxExporter};
 use vinecs_datasets::Capture;
 use vinecs_datasets::weights_file::write_weights;
-use vinecs_eval::evaluate::LoadedRun;
 use vinecs_models::burn::tensor::{Device, Tensor};
 use vinecs_models::nets::skin_net::PRIOR_EPSILON;
 use vinecs_models::nets::{AlbedoNet, PositionalEncoding, ShadowNet, SkinNet};
@@ -18,6 +17,7 @@ use vinecs_runtime::manifest::{
     Dimension, EncodingSpec, FORMAT, FORMAT_VERSION, GraphSpec, JointEntry, Manifest, NormalizedPoseSpec, PoseEntry,
     SkinningSpec, TemplateSpec, TensorSpec,
 };
+use vinecs_train::loaded_run::LoadedRun;
 use vinecs_train::model::Skinning;
 
 use crate::graph_names::{GraphNames, name_graph};

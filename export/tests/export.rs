@@ -11,13 +11,13 @@ use std::path::{Path, PathBuf};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use vinecs_eval::evaluate::LoadedRun;
 use vinecs_models::burn::tensor::{Tensor, TensorData};
 use vinecs_models::nets::skin_net::prior_logits;
 use vinecs_runtime::graph::Graph;
 use vinecs_runtime::manifest::FORMAT_VERSION;
 use vinecs_runtime::{Character, RuntimeError};
 use vinecs_train::data::frame_poses;
+use vinecs_train::loaded_run::LoadedRun;
 use vinecs_train::model::Skinning;
 
 /// `count` random points on the template's surface with their initial weights (barycentric).

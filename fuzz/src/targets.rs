@@ -22,6 +22,7 @@ use vinecs_export::onnx_export::{export_albedo_net, export_skin_net};
 use vinecs_models::ComputeDevice;
 use vinecs_reconstruct::ReconstructOptions;
 use vinecs_train::character::TrainingCharacter;
+use vinecs_train::character_dir::CharacterDir;
 use vinecs_train::config::{NetworkConfig, TrainConfig};
 use vinecs_train::model::{CharacterModel, ModelSpec, QueryPoints, Skinning, Variant};
 use vinecs_train::prepare::{PrepareOptions, prepare};
@@ -115,8 +116,7 @@ fn seed_run_files(capture: &Capture) -> Vec<(PathBuf, Vec<u8>)> {
         (PathBuf::from("run.json"), serde_json::to_vec_pretty(&info).expect("serialisable")),
         (PathBuf::from("model.json"), serde_json::to_vec_pretty(&spec).expect("serialisable")),
     ];
-    for name in ["template.obj", "weights.npy", "labels.npy", "skin.npy", "rigid.npy", "geodesic.npy", "character.json"]
-    {
+    for name in CharacterDir::FILES {
         let path = Path::new("character").join(name);
         files.push((path.clone(), std::fs::read(dir.path().join(&path)).expect("seed character file")));
     }

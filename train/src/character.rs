@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use vinecs::TriMesh;
 use vinecs_datasets::Capture;
 
+use crate::character_dir::CharacterDir;
 use crate::prepare::{CharacterSummary, PrepareError, read_template};
 
 /// Template, initial weights and regulariser sets, at the template's resolution.
@@ -46,7 +47,7 @@ fn read_npy<T: npyz::Deserialize>(path: &Path, shape: &[u64]) -> Result<Vec<T>, 
 
 /// `dir/character.json`.
 pub fn read_summary(dir: &Path) -> Result<CharacterSummary, CharacterError> {
-    let path = dir.join("character.json");
+    let path = CharacterDir::new(dir).summary();
     let text = std::fs::read_to_string(&path).map_err(|e| file_error(&path, format!("cannot read: {e}")))?;
     serde_json::from_str(vinecs_datasets::error::without_byte_order_mark(&text))
         .map_err(|e| file_error(&path, format!("invalid: {e}")))
@@ -57,7 +58,7 @@ pub fn read_summary(dir: &Path) -> Result<CharacterSummary, CharacterError> {
 /// ([`crate::prepare::settle_canonical_frame`]), and everything that poses the character
 /// must start from that frame.
 pub fn adopt_character_frame(capture: &mut Capture, dir: &Path) -> Result<(), CharacterError> {
-    let path = dir.join("character.json");
+    let path = CharacterDir::new(dir).summary();
     let Some(frame) = read_summary(dir)?.canonical_frame else { return Ok(()) };
     if frame == capture.subject.canonical_frame {
         return Ok(());
@@ -100,7 +101,8 @@ pub fn check_character_frame(capture: &Capture, summary: &CharacterSummary, path
 impl TrainingCharacter {
     /// Reads `dir`; `joints` is the capture skeleton's joint count, which every file must match.
     pub fn read(dir: &Path, joints: usize) -> Result<TrainingCharacter, CharacterError> {
-        let summary_path = dir.join("character.json");
+        let files = CharacterDir::new(dir);
+        let summary_path = files.summary();
         let summary = read_summary(dir)?;
         if summary.joints.len() != joints {
             return Err(file_error(
@@ -111,11 +113,11 @@ impl TrainingCharacter {
         let template = read_template(dir)?;
         let n = template.vertex_count() as u64;
         let j = joints as u64;
-        let weights_path = dir.join("weights.npy");
+        let weights_path = files.weights();
         let weights = vinecs_datasets::weights_file::read_weights(&weights_path, n as usize, joints)
             .map_err(PrepareError::from)?;
-        let rigid: Vec<u8> = read_npy(&dir.join("rigid.npy"), &[n])?;
-        let geodesic_path = dir.join("geodesic.npy");
+        let rigid: Vec<u8> = read_npy(&files.rigid(), &[n])?;
+        let geodesic_path = files.geodesic();
         let geodesic: Vec<f32> = read_npy(&geodesic_path, &[j, n])?;
         if let Some(k) = geodesic.iter().position(|d| !d.is_finite() || *d < 0.0) {
             return Err(file_error(

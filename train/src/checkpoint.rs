@@ -111,7 +111,7 @@ fn verify(dir: &Path, state: &CheckpointState, losses: &[LossRecord]) -> anyhow:
 }
 
 pub fn losses_csv(records: &[LossRecord]) -> String {
-    let mut text = String::from(LossRecord::CSV_HEADER);
+    let mut text = LossRecord::csv_header();
     text.push('\n');
     for r in records {
         text.push_str(&r.csv_row());
@@ -128,7 +128,7 @@ pub fn parse_losses_csv(path: &Path) -> anyhow::Result<Vec<LossRecord>> {
         .filter(|(_, l)| !l.is_empty())
         .map(|(i, l)| {
             LossRecord::parse_csv_row(l)
-                .ok_or_else(|| anyhow::anyhow!("{}:{}: expected `{}`", path.display(), i + 1, LossRecord::CSV_HEADER))
+                .ok_or_else(|| anyhow::anyhow!("{}:{}: expected `{}`", path.display(), i + 1, LossRecord::csv_header()))
         })
         .collect()
 }

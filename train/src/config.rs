@@ -31,6 +31,51 @@ pub enum LossTerm {
     PoseSmoothness,
 }
 
+impl LossTerm {
+    /// Every term, in the order of `losses.csv`'s columns: adding a term means adding it
+    /// here, to [`LossTerm::name`], to [`TrainConfig::weight`] and its loss function.
+    pub const ALL: [LossTerm; 9] = [
+        LossTerm::Silhouette,
+        LossTerm::Scan,
+        LossTerm::Rendering,
+        LossTerm::Laplacian,
+        LossTerm::Geodesic,
+        LossTerm::Part,
+        LossTerm::TemplateSmoothness,
+        LossTerm::PosePrior,
+        LossTerm::PoseSmoothness,
+    ];
+
+    /// The term's column in `losses.csv` and its key in `train_summary.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            LossTerm::Silhouette => "silhouette",
+            LossTerm::Scan => "scan",
+            LossTerm::Rendering => "rendering",
+            LossTerm::Laplacian => "laplacian",
+            LossTerm::Geodesic => "geodesic",
+            LossTerm::Part => "part",
+            LossTerm::TemplateSmoothness => "template_smoothness",
+            LossTerm::PosePrior => "pose_prior",
+            LossTerm::PoseSmoothness => "pose_smoothness",
+        }
+    }
+
+    /// The field of `config.toml` that weighs the term.
+    pub fn weight_field(self) -> String {
+        match self {
+            LossTerm::PosePrior => "pose_refinement.prior".to_string(),
+            LossTerm::PoseSmoothness => "pose_refinement.smoothness".to_string(),
+            term => format!("losses.{}", term.name()),
+        }
+    }
+
+    /// The term's place in [`LossTerm::ALL`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+}
+
 /// One optimisation stage of Sec. 3.4.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -494,19 +539,11 @@ impl TrainConfig {
                 return Err(format!("field `{field}.decay` must be in (0, 1], got {}", stage.decay));
             }
         }
-        let w = &self.losses;
-        for (field, value) in [
-            ("silhouette", w.silhouette),
-            ("scan", w.scan),
-            ("rendering", w.rendering),
-            ("laplacian", w.laplacian),
-            ("geodesic", w.geodesic),
-            ("part", w.part),
-            ("template_smoothness", w.template_smoothness),
-        ] {
+        for term in LossTerm::ALL {
             // Losses are in natural units of order one; a weight past 1e6 overflows them.
+            let value = self.weight(term);
             if !(0.0..=1e6).contains(&value) {
-                return Err(format!("field `losses.{field}` must be a number in [0, 1e6], got {value}"));
+                return Err(format!("field `{}` must be a number in [0, 1e6], got {value}", term.weight_field()));
             }
         }
         let poses = &self.pose_refinement;
@@ -536,9 +573,7 @@ impl TrainConfig {
             }
         }
         for (field, value) in [
-            ("pose_refinement.prior", poses.prior),
             ("pose_refinement.prior_pose_predictable", poses.prior_pose_predictable),
-            ("pose_refinement.smoothness", poses.smoothness),
             ("pose_refinement.fit_silhouette", poses.fit_silhouette),
         ] {
             // Weights, like the loss weights: beyond 1e6 they overflow the objective.

@@ -105,22 +105,17 @@ pub fn turntable(mesh: &TriMesh, colors: &[Vec3], up: Vec3, views: usize, size: 
 pub fn plot_losses(records: &[crate::objective::LossRecord], path: &std::path::Path) -> anyhow::Result<()> {
     use plotters::prelude::*;
     crate::labels::ensure_font();
-    type Term = fn(&crate::objective::LossRecord) -> f32;
-    let terms: [(&str, Term); 13] = [
-        ("silhouette", |r| r.silhouette),
-        ("scan", |r| r.scan),
-        ("rendering", |r| r.rendering),
-        ("laplacian", |r| r.laplacian),
-        ("geodesic", |r| r.geodesic),
-        ("part", |r| r.part),
-        ("template smoothness", |r| r.template_smoothness),
-        ("pose prior", |r| r.pose_prior),
-        ("pose smoothness", |r| r.pose_smoothness),
-        ("total", |r| r.total),
-        ("gradient norm of the stepped network", |r| r.gradient_norm),
-        ("update / parameter norm", |r| r.update_ratio),
-        ("mean pose correction (degrees)", |r| r.pose_correction),
-    ];
+    type Series = Box<dyn Fn(&crate::objective::LossRecord) -> f32>;
+    let mut terms: Vec<(String, Series)> = crate::config::LossTerm::ALL
+        .into_iter()
+        .map(|term| {
+            (term.name().replace('_', " "), Box::new(move |r: &crate::objective::LossRecord| r.term(term)) as Series)
+        })
+        .collect();
+    terms.push(("total".into(), Box::new(|r| r.total)));
+    terms.push(("gradient norm of the stepped network".into(), Box::new(|r| r.gradient_norm)));
+    terms.push(("update / parameter norm".into(), Box::new(|r| r.update_ratio)));
+    terms.push(("mean pose correction (degrees)".into(), Box::new(|r| r.pose_correction)));
     let shown: Vec<_> = terms.iter().filter(|(_, f)| records.iter().any(|r| f(r) > 0.0)).collect();
     let (width, height) = (900u32, 220 * shown.len().max(1) as u32);
     let root = BitMapBackend::new(path, (width, height)).into_drawing_area();

@@ -2,11 +2,13 @@
 //! (Sec. 3.2-3.4) and the run directory that evaluation reads.
 
 pub mod character;
+pub mod character_dir;
 pub mod checkpoint;
 pub mod config;
 pub mod data;
 pub mod figures;
 pub mod labels;
+pub mod loaded_run;
 pub mod losses;
 pub mod model;
 pub mod objective;

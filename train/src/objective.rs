@@ -7,21 +7,70 @@ use vinecs_models::burn::tensor::{Device, Tensor};
 use crate::config::LossTerm;
 use crate::stage::Stage;
 
+/// The unweighted value of every loss term in one iteration, by [`LossTerm`] (0 where the
+/// stage did not compute it). In JSON one key per term ([`LossTerm::name`]).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TermValues([f32; LossTerm::ALL.len()]);
+
+impl std::ops::Index<LossTerm> for TermValues {
+    type Output = f32;
+    fn index(&self, term: LossTerm) -> &f32 {
+        &self.0[term.index()]
+    }
+}
+
+impl std::ops::IndexMut<LossTerm> for TermValues {
+    fn index_mut(&mut self, term: LossTerm) -> &mut f32 {
+        &mut self.0[term.index()]
+    }
+}
+
+impl Serialize for TermValues {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = serializer.serialize_map(Some(LossTerm::ALL.len()))?;
+        for term in LossTerm::ALL {
+            map.serialize_entry(term.name(), &self[term])?;
+        }
+        map.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for TermValues {
+    /// Keys of other fields (the record's flattened neighbours) and terms an older run did
+    /// not log are passed over (those stay 0).
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl<'de> serde::de::Visitor<'de> for Visitor {
+            type Value = TermValues;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a map of loss term names to numbers")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<TermValues, A::Error> {
+                let mut values = TermValues::default();
+                while let Some(key) = map.next_key::<String>()? {
+                    match LossTerm::ALL.into_iter().find(|t| t.name() == key) {
+                        Some(term) => values[term] = map.next_value()?,
+                        None => {
+                            map.next_value::<serde::de::IgnoredAny>()?;
+                        }
+                    }
+                }
+                Ok(values)
+            }
+        }
+        deserializer.deserialize_map(Visitor)
+    }
+}
+
 /// Loss terms of one iteration (unweighted) and their weighted total.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct LossRecord {
     pub stage: Stage,
     pub iteration: usize,
-    pub silhouette: f32,
-    /// Scan supervision (`--supervision scans`), cm^2.
-    pub scan: f32,
-    pub rendering: f32,
-    pub laplacian: f32,
-    pub geodesic: f32,
-    pub part: f32,
-    pub template_smoothness: f32,
-    pub pose_prior: f32,
-    pub pose_smoothness: f32,
+    /// Each term unweighted (scan supervision in cm^2).
+    #[serde(flatten)]
+    pub terms: TermValues,
     pub total: f32,
     /// Norm of the stepped network's gradient of `total`.
     pub gradient_norm: f32,
@@ -31,92 +80,74 @@ pub struct LossRecord {
     pub pose_correction: f32,
 }
 
-impl LossRecord {
-    pub const CSV_HEADER: &'static str = "stage,iteration,silhouette,scan,rendering,laplacian,geodesic,part,template_smoothness,pose_prior,pose_smoothness,total,gradient_norm,update_ratio,pose_correction";
+/// The columns after the terms' in `losses.csv`.
+const TRAILING_COLUMNS: [&str; 4] = ["total", "gradient_norm", "update_ratio", "pose_correction"];
 
-    pub fn term(&self, term: LossTerm) -> f32 {
-        match term {
-            LossTerm::Silhouette => self.silhouette,
-            LossTerm::Scan => self.scan,
-            LossTerm::Rendering => self.rendering,
-            LossTerm::Laplacian => self.laplacian,
-            LossTerm::Geodesic => self.geodesic,
-            LossTerm::Part => self.part,
-            LossTerm::TemplateSmoothness => self.template_smoothness,
-            LossTerm::PosePrior => self.pose_prior,
-            LossTerm::PoseSmoothness => self.pose_smoothness,
-        }
+/// The columns of `losses.csv` written by earlier builds, which `--resume` reads back: the
+/// terms each logged, in today's order.
+const EARLIER_TERMS: [&[LossTerm]; 2] = [
+    // Before the pose columns.
+    &[
+        LossTerm::Silhouette,
+        LossTerm::Scan,
+        LossTerm::Rendering,
+        LossTerm::Laplacian,
+        LossTerm::Geodesic,
+        LossTerm::Part,
+        LossTerm::TemplateSmoothness,
+    ],
+    // Before `template_smoothness`.
+    &[
+        LossTerm::Silhouette,
+        LossTerm::Scan,
+        LossTerm::Rendering,
+        LossTerm::Laplacian,
+        LossTerm::Geodesic,
+        LossTerm::Part,
+    ],
+];
+
+impl LossRecord {
+    /// The header of `losses.csv`: stage, iteration, every term, then the trailing columns.
+    pub fn csv_header() -> String {
+        let mut columns = vec!["stage", "iteration"];
+        columns.extend(LossTerm::ALL.map(LossTerm::name));
+        columns.extend(TRAILING_COLUMNS);
+        columns.join(",")
     }
 
-    fn term_mut(&mut self, term: LossTerm) -> &mut f32 {
-        match term {
-            LossTerm::Silhouette => &mut self.silhouette,
-            LossTerm::Scan => &mut self.scan,
-            LossTerm::Rendering => &mut self.rendering,
-            LossTerm::Laplacian => &mut self.laplacian,
-            LossTerm::Geodesic => &mut self.geodesic,
-            LossTerm::Part => &mut self.part,
-            LossTerm::TemplateSmoothness => &mut self.template_smoothness,
-            LossTerm::PosePrior => &mut self.pose_prior,
-            LossTerm::PoseSmoothness => &mut self.pose_smoothness,
-        }
+    pub fn term(&self, term: LossTerm) -> f32 {
+        self.terms[term]
     }
 
     pub fn csv_row(&self) -> String {
-        format!(
-            "{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
-            self.stage.name(),
-            self.iteration,
-            self.silhouette,
-            self.scan,
-            self.rendering,
-            self.laplacian,
-            self.geodesic,
-            self.part,
-            self.template_smoothness,
-            self.pose_prior,
-            self.pose_smoothness,
-            self.total,
-            self.gradient_norm,
-            self.update_ratio,
-            self.pose_correction
-        )
+        let mut row = format!("{},{}", self.stage.name(), self.iteration);
+        let trailing = [self.total, self.gradient_norm, self.update_ratio, self.pose_correction];
+        for value in LossTerm::ALL.map(|t| self.terms[t]).into_iter().chain(trailing) {
+            row.push_str(&format!(",{value:.6e}"));
+        }
+        row
     }
 
-    /// A row of [`Self::CSV_HEADER`], or of the headers before the pose columns or before
-    /// `template_smoothness` (rows of runs started by earlier builds, which `--resume` reads
-    /// back).
+    /// A row of [`Self::csv_header`], or of an earlier build's header (the terms of
+    /// [`EARLIER_TERMS`], then total, gradient norm and update ratio).
     pub fn parse_csv_row(line: &str) -> Option<LossRecord> {
-        let mut f: Vec<&str> = line.split(',').collect();
-        if f.len() == 11 {
-            f.insert(8, "0");
+        let f: Vec<&str> = line.split(',').collect();
+        let today = LossTerm::ALL.len() + 2 + TRAILING_COLUMNS.len();
+        let terms: &[LossTerm] = match f.len() {
+            n if n == today => &LossTerm::ALL,
+            n => EARLIER_TERMS.into_iter().find(|terms| n == terms.len() + 2 + TRAILING_COLUMNS.len() - 1)?,
+        };
+        let numbers: Vec<f32> = f[2..].iter().map(|v| v.parse::<f32>().ok()).collect::<Option<_>>()?;
+        let mut record =
+            LossRecord { stage: Stage::from_name(f[0])?, iteration: f[1].parse().ok()?, ..Default::default() };
+        for (&term, &value) in terms.iter().zip(&numbers) {
+            record.terms[term] = value;
         }
-        if f.len() == 12 {
-            f.insert(9, "0");
-            f.insert(10, "0");
-            f.push("0");
-        }
-        if f.len() != 15 {
-            return None;
-        }
-        let n = |i: usize| f[i].parse::<f32>().ok();
-        Some(LossRecord {
-            stage: Stage::from_name(f[0])?,
-            iteration: f[1].parse().ok()?,
-            silhouette: n(2)?,
-            scan: n(3)?,
-            rendering: n(4)?,
-            laplacian: n(5)?,
-            geodesic: n(6)?,
-            part: n(7)?,
-            template_smoothness: n(8)?,
-            pose_prior: n(9)?,
-            pose_smoothness: n(10)?,
-            total: n(11)?,
-            gradient_norm: n(12)?,
-            update_ratio: n(13)?,
-            pose_correction: n(14)?,
-        })
+        let rest = &numbers[terms.len()..];
+        (record.total, record.gradient_norm, record.update_ratio) = (rest[0], rest[1], rest[2]);
+        record.pose_correction = rest.get(3).copied().unwrap_or(0.0);
+        Some(record)
     }
 }
 
@@ -133,7 +164,7 @@ impl Objective {
 
     /// Adds `weight * loss` (`loss` a one-element tensor) and logs the unweighted `loss`.
     pub fn add(&mut self, term: LossTerm, loss: Tensor<1>, weight: f32) {
-        *self.record.term_mut(term) = scalar(&loss);
+        self.record.terms[term] = scalar(&loss);
         self.total = self.total.clone() + loss * weight;
     }
 
@@ -166,20 +197,43 @@ mod tests {
         objective.add(LossTerm::Rendering, Tensor::from_floats([3.0], &device), 10.0);
         let (total, record) = objective.finish();
         assert_eq!(scalar(&total), 31.0);
-        assert_eq!((record.total, record.silhouette, record.rendering, record.laplacian), (31.0, 2.0, 3.0, 0.0));
+        let terms = [LossTerm::Silhouette, LossTerm::Rendering, LossTerm::Laplacian].map(|t| record.term(t));
+        assert_eq!((record.total, terms), (31.0, [2.0, 3.0, 0.0]));
         assert_eq!(record.stage, Stage::Refinement);
     }
 
     #[test]
     fn csv_rows_read_back_and_unknown_stages_are_refused() {
-        let record =
-            LossRecord { stage: Stage::Shadow, iteration: 7, rendering: 0.25, total: 0.25, ..Default::default() };
+        let mut record = LossRecord { stage: Stage::Shadow, iteration: 7, total: 0.25, ..Default::default() };
+        record.terms[LossTerm::Rendering] = 0.25;
+        record.pose_correction = 1.5;
         assert_eq!(LossRecord::parse_csv_row(&record.csv_row()), Some(record.clone()));
         let renamed = record.csv_row().replacen("shadow", "shading", 1);
         assert_eq!(LossRecord::parse_csv_row(&renamed), None);
-        assert_eq!(LossRecord::CSV_HEADER.split(',').count(), record.csv_row().split(',').count());
+        assert_eq!(LossRecord::csv_header().split(',').count(), record.csv_row().split(',').count());
+        // The header as the builds before this table wrote it.
+        assert_eq!(
+            LossRecord::csv_header(),
+            "stage,iteration,silhouette,scan,rendering,laplacian,geodesic,part,template_smoothness,pose_prior,pose_smoothness,total,gradient_norm,update_ratio,pose_correction"
+        );
         let earlier = "refinement,3,1.0e0,0.0e0,2.0e0,3.0e0,4.0e0,5.0e0,6.0e0,7.0e0,8.0e0";
         let parsed = LossRecord::parse_csv_row(earlier).expect("a row of an earlier build");
-        assert_eq!((parsed.part, parsed.template_smoothness, parsed.total, parsed.update_ratio), (5.0, 0.0, 6.0, 8.0));
+        let part = (parsed.term(LossTerm::Part), parsed.term(LossTerm::TemplateSmoothness));
+        assert_eq!((part, parsed.total, parsed.update_ratio), ((5.0, 0.0), 6.0, 8.0));
+        let before_poses = "refinement,3,1.0e0,0.0e0,2.0e0,3.0e0,4.0e0,5.0e0,9.0e0,6.0e0,7.0e0,8.0e0";
+        let parsed = LossRecord::parse_csv_row(before_poses).expect("a row before the pose columns");
+        let smoothness = (parsed.term(LossTerm::TemplateSmoothness), parsed.term(LossTerm::PosePrior));
+        assert_eq!((smoothness, parsed.total, parsed.pose_correction), ((9.0, 0.0), 6.0, 0.0));
+    }
+
+    #[test]
+    fn records_keep_their_json_keys() {
+        let mut record = LossRecord { stage: Stage::Skinning, iteration: 2, total: 4.0, ..Default::default() };
+        record.terms[LossTerm::Geodesic] = 0.5;
+        let json = serde_json::to_value(&record).unwrap();
+        assert_eq!(json["geodesic"], 0.5);
+        assert_eq!(json["pose_smoothness"], 0.0);
+        assert_eq!(json["total"], 4.0);
+        assert_eq!(serde_json::from_value::<LossRecord>(json).unwrap(), record);
     }
 }

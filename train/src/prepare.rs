@@ -18,6 +18,8 @@ use vinecs_datasets::{Capture, KeyOptions};
 use vinecs_reconstruct::frame_choice::choose_frame;
 use vinecs_reconstruct::{ReconstructOptions, cached_template};
 
+use crate::character_dir::CharacterDir;
+
 /// Label stored for vertices no parsing map could label.
 pub const UNLABELLED: u8 = u8::MAX;
 /// A vertex is rigid when its largest initial weight exceeds this (u in Eq. 9).
@@ -448,14 +450,15 @@ impl PreparedCharacter {
         std::fs::create_dir_all(dir).map_err(npy_error(dir))?;
         let n = self.template.vertex_count() as u64;
         let j = capture.skeleton.len() as u64;
-        let path = dir.join("template.obj");
+        let files = CharacterDir::new(dir);
+        let path = files.template();
         write_mesh(&path, &self.template)
             .map_err(|e| PrepareError::Write { path: path.clone(), message: e.to_string() })?;
-        write_npy(&dir.join("weights.npy"), &[n, j], &self.weights)?;
-        write_npy(&dir.join("labels.npy"), &[n], &self.labels)?;
-        write_npy(&dir.join("skin.npy"), &[n], &self.skin.iter().map(|&b| b as u8).collect::<Vec<_>>())?;
-        write_npy(&dir.join("rigid.npy"), &[n], &self.rigid.iter().map(|&b| b as u8).collect::<Vec<_>>())?;
-        write_npy(&dir.join("geodesic.npy"), &[j, n], &self.geodesic.concat())?;
+        write_npy(&files.weights(), &[n, j], &self.weights)?;
+        write_npy(&files.labels(), &[n], &self.labels)?;
+        write_npy(&files.skin(), &[n], &self.skin.iter().map(|&b| b as u8).collect::<Vec<_>>())?;
+        write_npy(&files.rigid(), &[n], &self.rigid.iter().map(|&b| b as u8).collect::<Vec<_>>())?;
+        write_npy(&files.geodesic(), &[j, n], &self.geodesic.concat())?;
         let summary = CharacterSummary {
             capture: capture.root.display().to_string(),
             vertices: n as usize,
@@ -470,7 +473,7 @@ impl PreparedCharacter {
             vertices_seen_by_no_view: self.visible_views.iter().filter(|&&c| c == 0).count(),
             canonical_frame: Some(capture.subject.canonical_frame),
         };
-        let path = dir.join("character.json");
+        let path = files.summary();
         std::fs::write(&path, serde_json::to_string_pretty(&summary).expect("serialisable"))
             .map_err(npy_error(&path))?;
         Ok(summary)
@@ -479,7 +482,7 @@ impl PreparedCharacter {
 
 /// Reads a template written by [`PreparedCharacter::write`] (for checks and later stages).
 pub fn read_template(dir: &Path) -> Result<TriMesh, PrepareError> {
-    let path = dir.join("template.obj");
+    let path = CharacterDir::new(dir).template();
     let mesh = read_mesh(&path).map_err(|e| PrepareError::Template { path: path.clone(), message: e.to_string() })?;
     match vinecs_datasets::capture::vertex_out_of_range(&mesh) {
         None => Ok(mesh),

@@ -8,6 +8,7 @@ use serde::Serialize;
 use vinecs_models::burn;
 use vinecs_models::nets::StaticWeights;
 
+use crate::config::LossTerm;
 use crate::losses;
 use crate::model::{CharacterModel, ModelSpec, Skinning, Variant};
 use crate::objective::scalar;
@@ -54,11 +55,11 @@ pub fn probe_losses(trainer: &Trainer, spec: &ModelSpec, weights: &[f32]) -> any
         let plain = scalar(&losses::laplacian_loss(posed.clone(), None, &trainer.laplacian));
         let relative =
             scalar(&losses::laplacian_loss(posed, Some(trainer.reference_deltas(batch)), &trainer.laplacian));
-        sum.silhouette += record.silhouette as f64;
+        sum.silhouette += record.term(LossTerm::Silhouette) as f64;
         sum.laplacian_plain += plain as f64;
         sum.laplacian_vs_initial += relative as f64;
-        sum.geodesic += record.geodesic as f64;
-        sum.part += record.part as f64;
+        sum.geodesic += record.term(LossTerm::Geodesic) as f64;
+        sum.part += record.term(LossTerm::Part) as f64;
         batches += 1;
     }
     let n = batches.max(1) as f64;

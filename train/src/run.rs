@@ -13,6 +13,7 @@ use vinecs_models::burn::optim::ModuleOptimizer;
 use vinecs_reconstruct::ReconstructOptions;
 
 use crate::character::{TrainingCharacter, adopt_character_frame, check_character_frame};
+use crate::character_dir::CharacterDir;
 use crate::checkpoint::{self, CheckpointState};
 use crate::config::{Supervision, TrainConfig};
 use crate::data::ViewCache;
@@ -94,7 +95,7 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
     let mut capture = Capture::open(&options.data)?;
     let run = RunDir::new(&options.out);
     if options.resume {
-        if run.character().join("character.json").exists() {
+        if CharacterDir::new(&run.character()).summary().exists() {
             adopt_character_frame(&mut capture, &run.character())?;
         }
         let views = ViewCache::new(&capture, options.key, options.cache_bytes);
@@ -263,7 +264,7 @@ fn train_run(
                 "the template offsets moved the template's vertices by {:.2} mm on average, {:.2} mm at most; baked into {}",
                 report.mean_offset * 1e3,
                 report.max_offset * 1e3,
-                run.character().join("template.obj").display()
+                CharacterDir::new(&run.character()).template().display()
             );
             // Stage 1 is complete; its optimiser state (the offsets' included) is not needed.
             progress.optimizer = new_optimizer();
@@ -398,7 +399,7 @@ fn prepare_options(options: &TrainOptions) -> PrepareOptions {
 pub(crate) fn read_character(run: &RunDir, capture: &Capture) -> anyhow::Result<TrainingCharacter> {
     let j = capture.skeleton.len();
     let character = TrainingCharacter::read(&run.character(), j)?;
-    check_character_frame(capture, &character.summary, &run.character().join("character.json"))?;
+    check_character_frame(capture, &character.summary, &CharacterDir::new(&run.character()).summary())?;
     let names: Vec<String> = capture.skeleton.joints.iter().map(|j| j.name.clone()).collect();
     anyhow::ensure!(
         character.summary.joints == names,
@@ -462,7 +463,8 @@ fn train_stage(
     if !stage.runs_for(options.variant, config.supervision) || nothing_to_fit || first >= iterations {
         return Ok(());
     }
-    if stage.active_terms(config, options.variant).is_empty() {
+    let terms = stage.active_terms(config, options.variant);
+    if terms.is_empty() {
         tracing::warn!(
             "stage {}: every loss term it optimises has weight 0 in the configuration ([losses]); stage skipped",
             stage.name()
@@ -480,10 +482,8 @@ fn train_stage(
     let mut clock = Instant::now();
     for iteration in first..iterations {
         let record = trainer.step(&mut progress.model, &mut progress.optimizer, stage, iteration)?;
-        bar.set_message(format!(
-            "sil {:.2e} rend {:.3} lap {:.2e} geo {:.2e} part {:.2e}",
-            record.silhouette, record.rendering, record.laplacian, record.geodesic, record.part
-        ));
+        let shown: Vec<String> = terms.iter().map(|&t| format!("{} {:.2e}", t.name(), record.term(t))).collect();
+        bar.set_message(shown.join(" "));
         bar.inc(1);
         progress.losses.push(record);
         let done = iteration + 1;

@@ -18,11 +18,8 @@ use vinecs::mesh_io::{read_mesh, write_mesh};
 use vinecs_datasets::Capture;
 use vinecs_models::nets::TemplateOffsets;
 
+use crate::character_dir::CharacterDir;
 use crate::config::{TemplateRefinementMode, TrainConfig};
-
-/// The run's template as prepared, before the offsets were baked in (in `RUN/character/`).
-pub const UNREFINED_TEMPLATE: &str = "template_unrefined.obj";
-const TEMPLATE: &str = "template.obj";
 
 /// Whether a run with `config` on `capture` learns template offsets.
 pub fn refines(config: &TrainConfig, capture: &Capture) -> bool {
@@ -54,12 +51,12 @@ impl RefinementReport {
 
     /// The refinement of the character in `dir`, if its template was refined.
     pub fn of_character(dir: &Path) -> anyhow::Result<Option<RefinementReport>> {
-        let unrefined = dir.join(UNREFINED_TEMPLATE);
+        let unrefined = CharacterDir::new(dir).unrefined_template();
         if !unrefined.exists() {
             return Ok(None);
         }
         let before = read(&unrefined)?;
-        let after = read(&dir.join(TEMPLATE))?;
+        let after = read(&CharacterDir::new(dir).template())?;
         Ok(Some(RefinementReport::between(&before.positions, &after.positions)))
     }
 }
@@ -73,8 +70,8 @@ fn read(path: &Path) -> anyhow::Result<TriMesh> {
 /// so baking twice (a run resumed after a bake whose checkpoint was not yet written) gives the
 /// same file.
 pub fn bake(dir: &Path, offsets: &TemplateOffsets) -> anyhow::Result<RefinementReport> {
-    let unrefined = dir.join(UNREFINED_TEMPLATE);
-    let template = dir.join(TEMPLATE);
+    let unrefined = CharacterDir::new(dir).unrefined_template();
+    let template = CharacterDir::new(dir).template();
     if !unrefined.exists() {
         let partial = dir.join("template_unrefined.partial.obj");
         std::fs::copy(&template, &partial).with_context(|| format!("{}: cannot copy", template.display()))?;
@@ -123,7 +120,7 @@ mod tests {
             colors: None,
             normals: None,
         };
-        write_mesh(&dir.path().join(TEMPLATE), &mesh).unwrap();
+        write_mesh(&CharacterDir::new(dir.path()).template(), &mesh).unwrap();
         assert_eq!(RefinementReport::of_character(dir.path()).unwrap(), None);
         let device = vinecs_models::ComputeDevice::default_compiled().burn_device().unwrap();
         let values = vec![0.0, 0.0, 0.01, 0.0, 0.0, 0.02, 0.0, 0.0, 0.03];
@@ -131,13 +128,13 @@ mod tests {
             offsets: Param::from_tensor(Tensor::from_data(TensorData::new(values, [3, 3]), &device)),
         };
         let first = bake(dir.path(), &offsets).unwrap();
-        let once = read(&dir.path().join(TEMPLATE)).unwrap();
+        let once = read(&CharacterDir::new(dir.path()).template()).unwrap();
         let second = bake(dir.path(), &offsets).unwrap();
-        assert_eq!(read(&dir.path().join(TEMPLATE)).unwrap().positions, once.positions, "baked twice");
+        assert_eq!(read(&CharacterDir::new(dir.path()).template()).unwrap().positions, once.positions, "baked twice");
         assert_eq!(first, second);
         assert!((once.positions[2].z - 0.03).abs() < 1e-6 && once.positions[1] == Vec3::new(1.0, 0.0, 0.02));
         assert!((first.mean_offset - 0.02).abs() < 1e-6 && (first.max_offset - 0.03).abs() < 1e-6);
-        assert_eq!(read(&dir.path().join(UNREFINED_TEMPLATE)).unwrap().positions, mesh.positions);
+        assert_eq!(read(&CharacterDir::new(dir.path()).unrefined_template()).unwrap().positions, mesh.positions);
         assert_eq!(RefinementReport::of_character(dir.path()).unwrap(), Some(first));
 
         let wrong = TemplateOffsets::zeros(2, &device);

@@ -17,7 +17,7 @@ use vinecs::Pose;
 use vinecs_datasets::{Capture, KeyOptions};
 use vinecs_models::ComputeDevice;
 
-use crate::config::TrainConfig;
+use crate::config::{LossTerm, TrainConfig};
 use crate::model::{CharacterModel, ModelSpec};
 use crate::optimizer::new_optimizer;
 use crate::run_dir::{RunDir, RunInfo};
@@ -71,7 +71,11 @@ pub fn fit_test_poses(
     let mut last = None;
     for iteration in 0..iterations {
         let record = trainer.step(&mut model, &mut optimizer, Stage::Poses, iteration)?;
-        bar.set_message(format!("sil {:.2e} correction {:.2} deg", record.silhouette, record.pose_correction));
+        bar.set_message(format!(
+            "sil {:.2e} correction {:.2} deg",
+            record.term(LossTerm::Silhouette),
+            record.pose_correction
+        ));
         bar.inc(1);
         last = Some(record);
     }
@@ -81,7 +85,7 @@ pub fn fit_test_poses(
             "fitted the {} test frames' poses in {iterations} iterations ({:.1} s): silhouette {:.3e}, mean correction {:.2} deg",
             frames.len(),
             started.elapsed().as_secs_f32(),
-            record.silhouette,
+            record.term(LossTerm::Silhouette),
             record.pose_correction
         );
     }

@@ -27,7 +27,7 @@ use crate::config::LossTerm;
 use crate::config::{AlbedoFrames, LaplacianReference, TrainConfig};
 use crate::data::{FramePose, ViewCache, normalized_poses, pose_tensors};
 use crate::losses::{self, RigidSet, UniformLaplacian};
-use crate::model::{CharacterModel, Network, QueryPoints, Skinning, Variant};
+use crate::model::{CharacterModel, Network, QueryPoints, Skinning};
 use crate::objective::{LossRecord, Objective};
 use crate::optimizer::step_module;
 use crate::pose_refinement::{self, PosePredictable, TrackedMotion, mean_correction_degrees};
@@ -321,9 +321,12 @@ impl<'a> Trainer<'a> {
             true => weights.silhouette * config.pose_refinement.fit_silhouette,
             false => weights.silhouette,
         };
-        let silhouette =
-            (stage.trains_skinning() || stage.fits_poses_alone()) && self.scans.is_none() && silhouette_weight > 0.0;
-        let rendering = stage.uses_rendering(variant, config.supervision) && weights.rendering > 0.0;
+        // Which of the terms of Eq. 10 this stage optimises is the stage's rule; the pose
+        // and template terms below also need the model to carry what they regularise.
+        let active = stage.active_terms(config, variant);
+        let uses = |term: LossTerm| active.contains(&term);
+        let silhouette = uses(LossTerm::Silhouette);
+        let rendering = uses(LossTerm::Rendering);
         // Scan supervision and the regularisers look at no image: project and rasterise only
         // for the terms that do.
         let viewed = if silhouette || rendering { Some(self.view(&batch, frames, views)?) } else { None };
@@ -356,16 +359,17 @@ impl<'a> Trainer<'a> {
             return Ok(objective.finish());
         }
         if stage.trains_skinning() {
-            if let Some(scans) = &self.scans {
+            if let (true, Some(scans)) = (uses(LossTerm::Scan), &self.scans) {
                 let frame_ids: Vec<u32> = frames.iter().map(|f| f.frame).collect();
                 let l =
                     crate::scans::scan_loss(batch.posed.clone(), &frame_ids, scans, &self.character.template, device)?;
                 objective.add(LossTerm::Scan, l, weights.scan);
-            } else if let (true, Some(viewed)) = (silhouette, &viewed) {
+            }
+            if let (true, Some(viewed)) = (silhouette, &viewed) {
                 let l = self.silhouette(viewed);
                 objective.add(LossTerm::Silhouette, l, weights.silhouette);
             }
-            if weights.laplacian > 0.0 {
+            if uses(LossTerm::Laplacian) {
                 let reference = match config.laplacian_reference {
                     LaplacianReference::Initial => Some(self.reference_deltas(frames)),
                     LaplacianReference::None => None,
@@ -390,12 +394,11 @@ impl<'a> Trainer<'a> {
                 let l = losses::offset_smoothness_loss(offsets.offsets.val(), &self.laplacian);
                 objective.add(LossTerm::TemplateSmoothness, l, weights.template_smoothness);
             }
-            // Displacements keep the initial weights, which these two terms would not move.
-            if weights.geodesic > 0.0 && variant != Variant::Displacement {
+            if uses(LossTerm::Geodesic) {
                 let l = losses::geodesic_loss(batch.skin_weights.clone(), self.geodesic_penalty.clone());
                 objective.add(LossTerm::Geodesic, l, weights.geodesic);
             }
-            if let (true, Some(rigid)) = (weights.part > 0.0 && variant != Variant::Displacement, &self.rigid) {
+            if let (true, Some(rigid)) = (uses(LossTerm::Part), &self.rigid) {
                 let l = losses::part_loss(batch.skin_weights.clone(), rigid);
                 objective.add(LossTerm::Part, l, weights.part);
             }

@@ -53,7 +53,11 @@ fn training_runs_on_an_imported_dynacap_capture() {
     assert_eq!(iterations, [40, 5, 5, 5]);
     let losses = parse_losses_csv(&run.join("losses.csv")).unwrap();
     assert!(losses.iter().all(|l| l.total.is_finite()));
-    let skinning: Vec<f32> = losses.iter().filter(|l| l.stage == Stage::Skinning).map(|l| l.silhouette).collect();
+    let skinning: Vec<f32> = losses
+        .iter()
+        .filter(|l| l.stage == Stage::Skinning)
+        .map(|l| l.term(vinecs_train::config::LossTerm::Silhouette))
+        .collect();
     let (first, last) = (skinning[..5].iter().sum::<f32>(), skinning[skinning.len() - 5..].iter().sum::<f32>());
     println!("silhouette loss, first 5 / last 5 skinning steps: {first:.3} -> {last:.3}");
     assert!(last < first, "the silhouette loss did not fall on the imported capture ({first} -> {last})");

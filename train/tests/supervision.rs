@@ -10,7 +10,7 @@ use vinecs_datasets::{Capture, KeyOptions};
 use vinecs_models::ComputeDevice;
 use vinecs_train::character::TrainingCharacter;
 use vinecs_train::checkpoint::parse_losses_csv;
-use vinecs_train::config::{AlbedoFrames, StageConfig, Supervision, TrainConfig};
+use vinecs_train::config::{AlbedoFrames, LossTerm, StageConfig, Supervision, TrainConfig};
 use vinecs_train::data::ViewCache;
 use vinecs_train::model::{ModelSpec, Variant};
 use vinecs_train::prepare::{PrepareOptions, prepare};
@@ -110,11 +110,14 @@ fn scans_supervise_the_skinning_stages_alone() {
     assert_eq!(summary.stages.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(), ["skinning", "refinement"]);
     let losses = parse_losses_csv(&out.join("losses.csv")).unwrap();
     assert!(
-        losses.iter().all(|r| r.scan > 0.0 && r.silhouette == 0.0 && r.rendering == 0.0),
+        losses.iter().all(|r| r.term(LossTerm::Scan) > 0.0
+            && r.term(LossTerm::Silhouette) == 0.0
+            && r.term(LossTerm::Rendering) == 0.0),
         "scan supervision used another data term"
     );
-    let mean =
-        |rows: &[vinecs_train::objective::LossRecord]| rows.iter().map(|r| r.scan).sum::<f32>() / rows.len() as f32;
+    let mean = |rows: &[vinecs_train::objective::LossRecord]| {
+        rows.iter().map(|r| r.term(LossTerm::Scan)).sum::<f32>() / rows.len() as f32
+    };
     let (first, last) = (mean(&losses[..5]), mean(&losses[25..30]));
     assert!(last < first, "the scan loss did not fall: {first} -> {last}");
 

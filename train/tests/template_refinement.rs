@@ -11,12 +11,12 @@ use vinecs::surface_metrics::{SAMPLES_PER_SQUARE_METRE, compare, sample_surface}
 use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::cesium_man;
 use vinecs_datasets::generator::{GeneratorOptions, generate};
+use vinecs_train::character_dir::CharacterDir;
 use vinecs_train::checkpoint::parse_losses_csv;
 use vinecs_train::config::{StageConfig, TemplateRefinementConfig, TemplateRefinementMode, TrainConfig};
 use vinecs_train::run::{TrainOptions, run_training};
 use vinecs_train::run_dir::RunDir;
 use vinecs_train::stage::Stage;
-use vinecs_train::template_refinement::UNREFINED_TEMPLATE;
 
 /// Chamfer distance (cm) of `mesh` to `truth`.
 fn chamfer(mesh: &TriMesh, truth: &TriMesh) -> f64 {
@@ -65,8 +65,8 @@ fn stage_one_pulls_an_inflated_template_back_to_the_true_surface() {
         run_training(&TrainOptions { cache_bytes: 1 << 28, ..TrainOptions::new(&data, &out, config) }).unwrap();
 
     let character = RunDir::new(&out).character();
-    let unrefined = read_mesh(&character.join(UNREFINED_TEMPLATE)).unwrap();
-    let refined = read_mesh(&character.join("template.obj")).unwrap();
+    let unrefined = read_mesh(&CharacterDir::new(&character).unrefined_template()).unwrap();
+    let refined = read_mesh(&CharacterDir::new(&character).template()).unwrap();
     let (before, after) = (chamfer(&unrefined, &truth), chamfer(&refined, &truth));
     eprintln!("inflated template {before:.3} cm -> refined {after:.3} cm from the truth");
     // Measured 1.76 -> 1.14 cm; the silhouettes of these 160 px views resolve about a pixel
@@ -79,7 +79,10 @@ fn stage_one_pulls_an_inflated_template_back_to_the_true_surface() {
     assert!(report.mean_offset > 0.003, "{report:?}");
     let losses = parse_losses_csv(&RunDir::new(&out).losses_csv()).unwrap();
     assert!(
-        losses.iter().filter(|r| r.stage == Stage::Skinning).all(|r| r.template_smoothness > 0.0 || r.iteration == 0)
+        losses
+            .iter()
+            .filter(|r| r.stage == Stage::Skinning)
+            .all(|r| r.term(vinecs_train::config::LossTerm::TemplateSmoothness) > 0.0 || r.iteration == 0)
     );
     // The checkpoint no longer holds the offsets once they are baked.
     assert!(!RunDir::new(&out).checkpoint().join("template_offsets.bpk").exists());

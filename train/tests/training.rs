@@ -13,7 +13,7 @@ use vinecs_datasets::generator::{GeneratorOptions, generate};
 use vinecs_models::ComputeDevice;
 use vinecs_train::character::TrainingCharacter;
 use vinecs_train::checkpoint::parse_losses_csv;
-use vinecs_train::config::{StageConfig, TemplateRefinementConfig, TemplateRefinementMode, TrainConfig};
+use vinecs_train::config::{LossTerm, StageConfig, TemplateRefinementConfig, TemplateRefinementMode, TrainConfig};
 use vinecs_train::data::frame_poses;
 use vinecs_train::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
 use vinecs_train::run::{TrainOptions, run_training};
@@ -84,10 +84,23 @@ fn every_stage_runs_on_every_device_and_writes_the_run_directory() {
         }
         let losses = parse_losses_csv(&run.losses_csv()).unwrap();
         assert_eq!(losses.len(), 10);
-        assert!(losses.iter().filter(|r| r.stage == Stage::Skinning).all(|r| r.silhouette > 0.0 && r.rendering == 0.0));
-        assert!(losses.iter().filter(|r| r.stage == Stage::Albedo).all(|r| r.rendering > 0.0 && r.silhouette == 0.0));
         assert!(
-            losses.iter().filter(|r| r.stage == Stage::Refinement).all(|r| r.rendering > 0.0 && r.silhouette > 0.0)
+            losses
+                .iter()
+                .filter(|r| r.stage == Stage::Skinning)
+                .all(|r| r.term(LossTerm::Silhouette) > 0.0 && r.term(LossTerm::Rendering) == 0.0)
+        );
+        assert!(
+            losses
+                .iter()
+                .filter(|r| r.stage == Stage::Albedo)
+                .all(|r| r.term(LossTerm::Rendering) > 0.0 && r.term(LossTerm::Silhouette) == 0.0)
+        );
+        assert!(
+            losses
+                .iter()
+                .filter(|r| r.stage == Stage::Refinement)
+                .all(|r| r.term(LossTerm::Rendering) > 0.0 && r.term(LossTerm::Silhouette) > 0.0)
         );
         // JSON round trips of f64 may differ in the last bit, so the seconds are compared
         // within a tolerance and everything else exactly.
@@ -118,8 +131,8 @@ fn every_stage_runs_on_every_device_and_writes_the_run_directory() {
             assert!(
                 last.iteration == last_logged.iteration
                     && near(last.total, last_logged.total)
-                    && near(last.silhouette, last_logged.silhouette)
-                    && near(last.rendering, last_logged.rendering),
+                    && near(last.term(LossTerm::Silhouette), last_logged.term(LossTerm::Silhouette))
+                    && near(last.term(LossTerm::Rendering), last_logged.term(LossTerm::Rendering)),
                 "{}: summary {last:?}, log {last_logged:?}",
                 stage.name
             );

@@ -30,6 +30,10 @@ struct Args {
     /// translation.
     #[arg(long, default_value_t = 0.0)]
     root_noise: f64,
+    /// Frames over which the pose errors' correlation falls to 1/e, as a tracker's errors
+    /// drift with the motion (0: each frame's errors independent of the others').
+    #[arg(long, default_value_t = 0.0)]
+    pose_noise_frames: f64,
     /// Erode or dilate each training mask by a radius drawn uniformly from [-PX, PX] pixels.
     #[arg(long, default_value_t = 0.0)]
     mask_noise: f64,
@@ -48,6 +52,7 @@ fn main() -> ExitCode {
             pose_noise_degrees: args.pose_noise,
             root_noise_meters: args.root_noise,
             mask_noise_pixels: args.mask_noise,
+            pose_noise_frames: args.pose_noise_frames,
             seed: args.noise_seed,
             test_poses: args.test_poses,
         };
@@ -56,12 +61,13 @@ fn main() -> ExitCode {
         let record = perturb_capture(&args.data, staged.path(), &options)?;
         staged.commit()?;
         println!(
-            "wrote {}: {} training and {} test frames perturbed ({} deg per axis, {} m at the root, training masks by up to {} px); the truth is in {}",
+            "wrote {}: {} training and {} test frames perturbed ({} deg per axis, {} m at the root, correlated over {} frames; training masks by up to {} px); the truth is in {}",
             args.out.display(),
             record.frames.len(),
             record.test_frames.len(),
             options.pose_noise_degrees,
             options.root_noise_meters,
+            options.pose_noise_frames,
             options.mask_noise_pixels,
             args.out.join(&record.true_motion).display()
         );

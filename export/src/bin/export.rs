@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
-use vinecs_eval::evaluate::LoadedRun;
+use vinecs_train::loaded_run::LoadedRun;
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum Format {

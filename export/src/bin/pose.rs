@@ -9,9 +9,9 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
-use vinecs_eval::evaluate::LoadedRun;
 use vinecs_output::StagedDir;
 use vinecs_runtime::animate::POSED_MESHES;
+use vinecs_train::loaded_run::LoadedRun;
 
 #[derive(Parser, Debug)]
 #[command(about = "Pose a trained VINECS character on every frame of a motion (one PLY per frame)")]

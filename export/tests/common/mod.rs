@@ -4,8 +4,8 @@ use std::path::Path;
 
 use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::ensure_default_capture;
-use vinecs_eval::evaluate::LoadedRun;
 use vinecs_train::config::{StageConfig, TrainConfig};
+use vinecs_train::loaded_run::LoadedRun;
 use vinecs_train::run::{TrainOptions, run_training};
 
 /// Trains `iterations` (skinning, albedo, shadow) with large steps, so that no network is at
