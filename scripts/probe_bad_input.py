@@ -746,13 +746,14 @@ def register_other_commands(ctx: "Context", add) -> None:
 
     # --- perturb --------------------------------------------------------------------------------
     perturb = lambda *a: cmd("perturb", "--data", "capture", "--out", "new-perturbed", *a)  # noqa: E731
-    for flag, value in [("--pose-noise", "-1"), ("--pose-noise", "nan"), ("--pose-noise", "1e9"), ("--root-noise", "1e9"), ("--mask-noise", "1e9")]:
+    for flag, value in [("--pose-noise", "-1"), ("--pose-noise", "nan"), ("--pose-noise", "1e9"), ("--root-noise", "1e9"), ("--mask-noise", "1e9"), ("--pose-noise-frames", "-1"), ("--pose-noise-frames", "nan")]:
         refuse(f"perturb {flag} {value}", "33.2", [flag], perturb(f"{flag}={value}"))
     refuse("perturb --data missing", "33.5", ["no-such"], cmd("perturb", "--data", "no-such", "--out", "new-perturbed"))
     refuse("perturb --out a capture", "33.5", ["not empty"], cmd("perturb", "--data", "capture", "--out", "run"))
     refuse("perturb a capture with a damaged motion", "33.5", ["motion.json"], perturb("--pose-noise", "1"), before=write("capture/motion.json", b"{"))
     refuse("perturb --mask-noise of a keyed capture", "33.3", ["mask-noise"], perturb("--mask-noise", "1"), before=lambda ws: shutil.rmtree(ws / "capture" / "masks"))
     accept("perturb --test-poses", "33.5", perturb("--pose-noise", "1", "--test-poses"), produced="new-perturbed/motion.json")
+    accept("perturb --pose-noise-frames", "33.5", perturb("--pose-noise", "1", "--pose-noise-frames", "10"), produced="new-perturbed/motion.json")
 
     # --- import-dynacap -------------------------------------------------------------------------
     dynacap = lambda *a: cmd("import-dynacap", "--out", "new-capture", *a)  # noqa: E731

@@ -9,8 +9,8 @@ use vinecs_datasets::default_capture::cesium_man;
 use vinecs_datasets::generator::{GeneratorOptions, MotionSource, generate};
 use vinecs_datasets::perturb::{PerturbOptions, perturb_capture, read_perturbation};
 use vinecs_eval::pose_error::{pose_error_report, pose_errors};
-use vinecs_train::checkpoint::parse_losses_csv;
 use vinecs_train::config::{PoseRefinementConfig, StageConfig, TrainConfig};
+use vinecs_train::loss_log::parse_losses_csv;
 use vinecs_train::run::{TrainOptions, run_training};
 use vinecs_train::run_dir::RunDir;
 use vinecs_train::stage::Stage;
@@ -87,7 +87,7 @@ fn the_poses_stage_brings_perturbed_training_poses_closer_to_the_truth() {
     let losses = parse_losses_csv(&RunDir::new(&out).losses_csv()).unwrap();
     let poses: Vec<_> = losses.iter().filter(|r| r.stage == Stage::Poses).collect();
     assert!(poses.last().unwrap().pose_correction > 0.5, "{:?}", poses.last());
-    let mean = |rows: &[&vinecs_train::objective::LossRecord]| {
+    let mean = |rows: &[&vinecs_train::loss_log::LossRecord]| {
         rows.iter().map(|r| r.term(vinecs_train::config::LossTerm::Silhouette)).sum::<f32>() / rows.len() as f32
     };
     assert!(mean(&poses[poses.len() - 10..]) < 0.7 * mean(&poses[..10]), "silhouette did not improve");

@@ -10,9 +10,9 @@ use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::cesium_man;
 use vinecs_datasets::generator::{GeneratorOptions, TEMPLATE_WEIGHTS, generate};
 use vinecs_eval::evaluate::{ReferenceWeights, evaluate};
-use vinecs_train::checkpoint::parse_losses_csv;
 use vinecs_train::config::TrainConfig;
 use vinecs_train::loaded_run::LoadedRun;
+use vinecs_train::loss_log::parse_losses_csv;
 use vinecs_train::model::Variant;
 use vinecs_train::run::{TrainOptions, run_training};
 

@@ -14,7 +14,7 @@ use vinecs_models::nets::{PoseConditioning, PositionalEncoding, SkinNetConfig};
 /// `[skinning] learning_rate` of train's default configuration (`vinecs_train::config`, which
 /// this crate cannot depend on; train's `the_shipped_skinning_rate_is_the_one_skin_net_is_tested_at`
 /// keeps the two equal).
-pub const SHIPPED_SKINNING_RATE: f64 = 4e-3;
+pub const SHIPPED_SKINNING_RATE: f64 = 1e-3;
 
 #[test]
 fn skin_net_moves_weight_onto_a_joint_with_zero_initial_weight() {

@@ -16,7 +16,7 @@ use crate::model::CharacterModel;
 use vinecs_datasets::error::{read_json, write_atomically, write_json};
 use vinecs_datasets::source_key::source_key;
 
-use crate::objective::LossRecord;
+use crate::loss_log::{LossRecord, losses_csv, parse_losses_csv};
 use crate::run_dir::RunDir;
 use crate::stage::Stage;
 
@@ -108,29 +108,6 @@ fn verify(dir: &Path, state: &CheckpointState, losses: &[LossRecord]) -> anyhow:
         );
     }
     Ok(())
-}
-
-pub fn losses_csv(records: &[LossRecord]) -> String {
-    let mut text = LossRecord::csv_header();
-    text.push('\n');
-    for r in records {
-        text.push_str(&r.csv_row());
-        text.push('\n');
-    }
-    text
-}
-
-pub fn parse_losses_csv(path: &Path) -> anyhow::Result<Vec<LossRecord>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    text.lines()
-        .enumerate()
-        .skip(1)
-        .filter(|(_, l)| !l.is_empty())
-        .map(|(i, l)| {
-            LossRecord::parse_csv_row(l)
-                .ok_or_else(|| anyhow::anyhow!("{}:{}: expected `{}`", path.display(), i + 1, LossRecord::csv_header()))
-        })
-        .collect()
 }
 
 pub fn save(

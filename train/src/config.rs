@@ -361,11 +361,11 @@ impl Default for TrainConfig {
             silhouette_radius: 0.05,
             silhouette_data_to_model: 1.0,
             silhouette_robust_pixels: 0.0,
-            skinning: StageConfig { iterations: 600, learning_rate: 4e-3, decay: 0.05 },
+            skinning: StageConfig { iterations: 600, learning_rate: 1e-3, decay: 0.05 },
             scan_skinning: StageConfig { iterations: 3000, learning_rate: 1e-2, decay: 0.05 },
             albedo: StageConfig { iterations: 600, learning_rate: 3e-3, decay: 0.1 },
             shadow: StageConfig::new(100, 1e-3),
-            refinement: StageConfig { iterations: 300, learning_rate: 4e-3, decay: 0.1 },
+            refinement: StageConfig { iterations: 300, learning_rate: 1e-3, decay: 0.1 },
             losses: LossWeights::default(),
             laplacian_reference: LaplacianReference::None,
             albedo_frames: AlbedoFrames::Canonical,
@@ -374,8 +374,8 @@ impl Default for TrainConfig {
             pose_noise: 0.3,
             albedo_net: NetworkConfig { hidden: 128, depth: 4, frequencies: 8 },
             shadow_net: NetworkConfig { hidden: 64, depth: 3, frequencies: 4 },
-            // The logits' steps were tuned at 2e-2 (20 x the skinning stages' earlier 1e-3).
-            static_learning_rate_scale: 5.0,
+            // The logits' steps were tuned at 2e-2 (20 x the skinning stages' 1e-3).
+            static_learning_rate_scale: 20.0,
             displacement_scale: 0.05,
             template_refinement: TemplateRefinementConfig::default(),
             pose_refinement: PoseRefinementConfig::default(),
@@ -627,7 +627,7 @@ mod tests {
     fn the_shipped_skinning_rate_is_the_one_skin_net_is_tested_at() {
         // models/tests/skin_net.rs shows SkinNet learning at this rate (`SHIPPED_SKINNING_RATE`):
         // change it there too.
-        assert_eq!(TrainConfig::default().skinning.learning_rate, 4e-3);
+        assert_eq!(TrainConfig::default().skinning.learning_rate, 1e-3);
     }
 
     /// Every numeric field, set far out of range: where `validate` refuses it, the message

@@ -102,14 +102,14 @@ pub fn turntable(mesh: &TriMesh, colors: &[Vec3], up: Vec3, views: usize, size: 
 /// `losses.png`: each loss term, the stepped network's gradient norm and its relative update
 /// against the iteration (log scale), one panel per series that was ever non-zero, the four
 /// stages one after another on the x axis.
-pub fn plot_losses(records: &[crate::objective::LossRecord], path: &std::path::Path) -> anyhow::Result<()> {
+pub fn plot_losses(records: &[crate::loss_log::LossRecord], path: &std::path::Path) -> anyhow::Result<()> {
     use plotters::prelude::*;
     crate::labels::ensure_font();
-    type Series = Box<dyn Fn(&crate::objective::LossRecord) -> f32>;
+    type Series = Box<dyn Fn(&crate::loss_log::LossRecord) -> f32>;
     let mut terms: Vec<(String, Series)> = crate::config::LossTerm::ALL
         .into_iter()
         .map(|term| {
-            (term.name().replace('_', " "), Box::new(move |r: &crate::objective::LossRecord| r.term(term)) as Series)
+            (term.name().replace('_', " "), Box::new(move |r: &crate::loss_log::LossRecord| r.term(term)) as Series)
         })
         .collect();
     terms.push(("total".into(), Box::new(|r| r.total)));

@@ -9,6 +9,7 @@ pub mod data;
 pub mod figures;
 pub mod labels;
 pub mod loaded_run;
+pub mod loss_log;
 pub mod losses;
 pub mod model;
 pub mod objective;

@@ -17,10 +17,10 @@ use crate::character_dir::CharacterDir;
 use crate::checkpoint::{self, CheckpointState};
 use crate::config::{Supervision, TrainConfig};
 use crate::data::ViewCache;
+use crate::loss_log::{LossRecord, losses_csv};
 use crate::model::{
     CharacterModel, ModelSpec, POSE_CORRECTIONS_FILE, TEMPLATE_OFFSETS_FILE, Variant, skinning_support,
 };
-use crate::objective::LossRecord;
 use crate::optimizer::new_optimizer;
 use crate::prepare::{PrepareOptions, prepare, settle_canonical_frame};
 use crate::run_dir::{
@@ -519,7 +519,7 @@ fn finish_run(
 ) -> anyhow::Result<TrainSummary> {
     let Progress { model, state, losses, .. } = progress;
     model.save(&run.root).with_context(|| format!("{}: cannot write the networks", run.root.display()))?;
-    write_atomically(&run.losses_csv(), checkpoint::losses_csv(&losses).as_bytes())?;
+    write_atomically(&run.losses_csv(), losses_csv(&losses).as_bytes())?;
     crate::figures::plot_losses(&losses, &run.losses_png())?;
     if let Some(corrections) = &model.pose_corrections {
         crate::pose_refinement::write_refined_motion(run, capture, corrections)?;

@@ -117,7 +117,7 @@ pub struct StageSummary {
     pub name: String,
     pub iterations: usize,
     pub seconds: f64,
-    pub final_losses: Option<crate::objective::LossRecord>,
+    pub final_losses: Option<crate::loss_log::LossRecord>,
 }
 
 /// `train_summary.json`.

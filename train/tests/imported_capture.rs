@@ -9,8 +9,8 @@ use vinecs_datasets::dynacap::{ImportOptions, import};
 use vinecs_datasets::frame_range::FrameRange;
 use vinecs_datasets::generator::{FramePlan, GeneratorOptions, render_capture};
 use vinecs_datasets::skeletool::{BoneRule, SkeletoolCharacter, SkeletoolMotion, SkeletoolSkeleton};
-use vinecs_train::checkpoint::parse_losses_csv;
 use vinecs_train::config::{StageConfig, TrainConfig};
+use vinecs_train::loss_log::parse_losses_csv;
 use vinecs_train::run::{TrainOptions, run_training};
 use vinecs_train::stage::Stage;
 

@@ -9,9 +9,9 @@ use vinecs_datasets::generator::{Deformation, GeneratorOptions, GroundTruthFrame
 use vinecs_datasets::{Capture, KeyOptions};
 use vinecs_models::ComputeDevice;
 use vinecs_train::character::TrainingCharacter;
-use vinecs_train::checkpoint::parse_losses_csv;
 use vinecs_train::config::{AlbedoFrames, LossTerm, StageConfig, Supervision, TrainConfig};
 use vinecs_train::data::ViewCache;
+use vinecs_train::loss_log::parse_losses_csv;
 use vinecs_train::model::{ModelSpec, Variant};
 use vinecs_train::prepare::{PrepareOptions, prepare};
 use vinecs_train::probe::probe_losses;
@@ -115,7 +115,7 @@ fn scans_supervise_the_skinning_stages_alone() {
             && r.term(LossTerm::Rendering) == 0.0),
         "scan supervision used another data term"
     );
-    let mean = |rows: &[vinecs_train::objective::LossRecord]| {
+    let mean = |rows: &[vinecs_train::loss_log::LossRecord]| {
         rows.iter().map(|r| r.term(LossTerm::Scan)).sum::<f32>() / rows.len() as f32
     };
     let (first, last) = (mean(&losses[..5]), mean(&losses[25..30]));
