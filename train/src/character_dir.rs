@@ -15,13 +15,27 @@
 
 use std::path::{Path, PathBuf};
 
-/// The files of the prepared character in `root`.
-#[derive(Clone, Copy, Debug)]
-pub struct CharacterDir<'a> {
-    pub root: &'a Path,
+/// The files of the prepared character in `root`; it derefs to `root`, so it goes wherever a
+/// folder path does.
+#[derive(Clone, Debug)]
+pub struct CharacterDir {
+    pub root: PathBuf,
 }
 
-impl<'a> CharacterDir<'a> {
+impl std::ops::Deref for CharacterDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.root
+    }
+}
+
+impl AsRef<Path> for CharacterDir {
+    fn as_ref(&self) -> &Path {
+        &self.root
+    }
+}
+
+impl CharacterDir {
     pub const TEMPLATE: &'static str = "template.obj";
     pub const UNREFINED_TEMPLATE: &'static str = "template_unrefined.obj";
     pub const WEIGHTS: &'static str = "weights.npy";
@@ -34,8 +48,8 @@ impl<'a> CharacterDir<'a> {
     pub const FILES: [&'static str; 7] =
         [Self::TEMPLATE, Self::WEIGHTS, Self::LABELS, Self::SKIN, Self::RIGID, Self::GEODESIC, Self::SUMMARY];
 
-    pub fn new(root: &'a Path) -> CharacterDir<'a> {
-        CharacterDir { root }
+    pub fn new(root: &Path) -> CharacterDir {
+        CharacterDir { root: root.to_path_buf() }
     }
     pub fn template(&self) -> PathBuf {
         self.root.join(Self::TEMPLATE)

@@ -14,7 +14,6 @@ use vinecs_models::ComputeDevice;
 use vinecs_models::burn;
 
 use crate::character::{TrainingCharacter, adopt_character_frame, check_character_frame};
-use crate::character_dir::CharacterDir;
 use crate::config::{Supervision, TrainConfig};
 use crate::data::{FramePose, pose_tensors};
 use crate::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
@@ -52,11 +51,11 @@ impl LoadedRun {
         let joint_names: Vec<String> = capture.skeleton.joints.iter().map(|j| j.name.clone()).collect();
         check_same_capture(&info, &run.info(), capture)?;
         let character = TrainingCharacter::read(&run.character(), capture.skeleton.len())?;
-        check_character_frame(capture, &character.summary, &CharacterDir::new(&run.character()).summary())?;
+        check_character_frame(capture, &character.summary, &run.character().summary())?;
         anyhow::ensure!(
             character.summary.joints == joint_names,
             "{}: the run's skeleton joints {:?} differ from the capture's {:?}",
-            CharacterDir::new(&run.character()).summary().display(),
+            run.character().summary().display(),
             character.summary.joints,
             joint_names
         );

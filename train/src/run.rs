@@ -13,7 +13,6 @@ use vinecs_models::burn::optim::ModuleOptimizer;
 use vinecs_reconstruct::ReconstructOptions;
 
 use crate::character::{TrainingCharacter, adopt_character_frame, check_character_frame};
-use crate::character_dir::CharacterDir;
 use crate::checkpoint::{self, CheckpointState};
 use crate::config::{Supervision, TrainConfig};
 use crate::data::ViewCache;
@@ -95,7 +94,7 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
     let mut capture = Capture::open(&options.data)?;
     let run = RunDir::new(&options.out);
     if options.resume {
-        if CharacterDir::new(&run.character()).summary().exists() {
+        if run.character().summary().exists() {
             adopt_character_frame(&mut capture, &run.character())?;
         }
         let views = ViewCache::new(&capture, options.key, options.cache_bytes);
@@ -264,7 +263,7 @@ fn train_run(
                 "the template offsets moved the template's vertices by {:.2} mm on average, {:.2} mm at most; baked into {}",
                 report.mean_offset * 1e3,
                 report.max_offset * 1e3,
-                CharacterDir::new(&run.character()).template().display()
+                run.character().template().display()
             );
             // Stage 1 is complete; its optimiser state (the offsets' included) is not needed.
             progress.optimizer = new_optimizer();
@@ -399,7 +398,7 @@ fn prepare_options(options: &TrainOptions) -> PrepareOptions {
 pub(crate) fn read_character(run: &RunDir, capture: &Capture) -> anyhow::Result<TrainingCharacter> {
     let j = capture.skeleton.len();
     let character = TrainingCharacter::read(&run.character(), j)?;
-    check_character_frame(capture, &character.summary, &CharacterDir::new(&run.character()).summary())?;
+    check_character_frame(capture, &character.summary, &run.character().summary())?;
     let names: Vec<String> = capture.skeleton.joints.iter().map(|j| j.name.clone()).collect();
     anyhow::ensure!(
         character.summary.joints == names,

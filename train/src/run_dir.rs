@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::character_dir::CharacterDir;
 use crate::model::Variant;
 
 pub struct RunDir {
@@ -154,8 +155,8 @@ impl RunDir {
     pub fn info(&self) -> PathBuf {
         self.root.join("run.json")
     }
-    pub fn character(&self) -> PathBuf {
-        self.root.join("character")
+    pub fn character(&self) -> CharacterDir {
+        CharacterDir { root: self.root.join("character") }
     }
     pub fn checkpoint(&self) -> PathBuf {
         self.root.join("checkpoint")

@@ -11,7 +11,6 @@ use vinecs::surface_metrics::{SAMPLES_PER_SQUARE_METRE, compare, sample_surface}
 use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::cesium_man;
 use vinecs_datasets::generator::{GeneratorOptions, generate};
-use vinecs_train::character_dir::CharacterDir;
 use vinecs_train::config::{StageConfig, TemplateRefinementConfig, TemplateRefinementMode, TrainConfig};
 use vinecs_train::loss_log::parse_losses_csv;
 use vinecs_train::run::{TrainOptions, run_training};
@@ -65,8 +64,8 @@ fn stage_one_pulls_an_inflated_template_back_to_the_true_surface() {
         run_training(&TrainOptions { cache_bytes: 1 << 28, ..TrainOptions::new(&data, &out, config) }).unwrap();
 
     let character = RunDir::new(&out).character();
-    let unrefined = read_mesh(&CharacterDir::new(&character).unrefined_template()).unwrap();
-    let refined = read_mesh(&CharacterDir::new(&character).template()).unwrap();
+    let unrefined = read_mesh(&character.unrefined_template()).unwrap();
+    let refined = read_mesh(&character.template()).unwrap();
     let (before, after) = (chamfer(&unrefined, &truth), chamfer(&refined, &truth));
     eprintln!("inflated template {before:.3} cm -> refined {after:.3} cm from the truth");
     // Measured 1.76 -> 1.14 cm; the silhouettes of these 160 px views resolve about a pixel
