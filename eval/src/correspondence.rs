@@ -28,12 +28,27 @@ impl Correspondence {
     /// template (`posed`, the prepared vertices) and the same vertex of a ground-truth mesh;
     /// `None` when the mesh has another vertex count (a scan, not a posed template).
     pub fn vertex_error_cm(&self, posed: &[Vec3], ground_truth: &[Vec3]) -> Option<f64> {
-        if ground_truth.len() != self.prepared_index.len() || self.prepared_index.is_empty() {
+        self.vertex_error_cm_within(posed, ground_truth, None)
+    }
+
+    /// The same over the capture vertices whose prepared vertex is in `subset` (every vertex
+    /// with `None`); `None` also when no vertex is.
+    pub fn vertex_error_cm_within(
+        &self,
+        posed: &[Vec3],
+        ground_truth: &[Vec3],
+        subset: Option<&[bool]>,
+    ) -> Option<f64> {
+        if ground_truth.len() != self.prepared_index.len() {
             return None;
         }
-        let sum: f64 =
-            self.prepared_index.iter().zip(ground_truth).map(|(&i, g)| f64::from(posed[i].distance(*g))).sum();
-        Some(100.0 * sum / ground_truth.len() as f64)
+        let (sum, count) = self
+            .prepared_index
+            .iter()
+            .zip(ground_truth)
+            .filter(|&(&i, _)| subset.is_none_or(|s| s[i]))
+            .fold((0.0, 0usize), |(sum, count), (&i, g)| (sum + f64::from(posed[i].distance(*g)), count + 1));
+        (count > 0).then(|| 100.0 * sum / count as f64)
     }
 }
 
@@ -52,6 +67,12 @@ mod tests {
         let error = correspondence.vertex_error_cm(&posed, &truth).unwrap();
         assert!((error - 1.0).abs() < 1e-5, "{error}");
         assert_eq!(correspondence.vertex_error_cm(&posed, &truth[..3]), None);
+        // Over the prepared vertex X alone (the two capture copies of it), moved twice as far.
+        let mut moved = posed.clone();
+        moved[1] += Vec3::Z * 0.01;
+        let within = correspondence.vertex_error_cm_within(&moved, &truth, Some(&[false, true, false])).unwrap();
+        assert!((within - 2.0).abs() < 1e-5, "{within}");
+        assert_eq!(correspondence.vertex_error_cm_within(&moved, &truth, Some(&[false; 3])), None);
         // A decimated template lost Y.
         assert!(Correspondence::between(&capture, &[Vec3::ZERO, Vec3::X]).is_none());
     }

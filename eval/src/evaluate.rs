@@ -14,6 +14,7 @@ use vinecs_train::data::{FramePose, frame_pose};
 use vinecs_train::loaded_run::LoadedRun;
 
 use crate::correspondence::Correspondence;
+use crate::edge_stretch::{EdgeStretch, EdgeStretchAccumulator};
 use crate::metrics::{SAMPLES_PER_SQUARE_METRE, SurfaceMetrics, compare, sample_surface};
 use crate::pose_dependence::pose_dependence;
 
@@ -26,6 +27,9 @@ pub struct FrameResult {
     /// Mean distance (cm) between each template vertex and the same vertex of the ground
     /// truth, where the ground truth has the template's vertices ([`Correspondence`]).
     pub vertex_error: Option<f64>,
+    /// The same over the template vertices labelled [`CLOTHING`], where the character has any.
+    #[serde(default)]
+    pub clothing_vertex_error: Option<f64>,
 }
 
 pub struct Evaluation {
@@ -37,6 +41,15 @@ pub struct Evaluation {
     pub surface_distances: Vec<(String, u32, Vec<f32>)>,
     /// Per run, how much its weights change over the test frames ([`pose_dependence`]).
     pub pose_dependence: BTreeMap<String, f64>,
+    /// Per method, how far its posed template stretches its edges over the test frames.
+    pub edge_stretch: BTreeMap<String, EdgeStretch>,
+    /// The same over the edges within the parsing label [`CLOTHING`], where the characters
+    /// have it: a garment's tear is a small part of the whole mesh.
+    pub clothing_edge_stretch: BTreeMap<String, EdgeStretch>,
+    /// The same of the ground truth against the capture's template, where the ground truth has
+    /// the template's vertices: what the true motion stretches (a cloth-simulated garment
+    /// hardly; a volume-preserving twist a little).
+    pub ground_truth_edge_stretch: Option<EdgeStretch>,
 }
 
 /// The ground truth of a test frame: its mesh, samples and query structure.
@@ -152,6 +165,25 @@ pub fn evaluate(
     if reference.is_some() {
         correspondences.push(first);
     }
+    // Per method, as `posed` below lists them, the canonical template its edges stretch from
+    // (over the whole mesh and over its clothing).
+    let clothing_of = |run: &LoadedRun| run.character.vertices_labelled(CLOTHING);
+    let stretch_of = |run: &LoadedRun| {
+        let template = &run.character.template;
+        let clothing = clothing_of(run).map(|c| EdgeStretchAccumulator::within(template, Some(&c)));
+        (EdgeStretchAccumulator::new(template), clothing)
+    };
+    let mut clothing = vec![clothing_of(&runs[0]), clothing_of(&runs[0])];
+    clothing.extend(runs[1..].iter().map(clothing_of));
+    if reference.is_some() {
+        clothing.push(clothing_of(&runs[0]));
+    }
+    let mut stretches = vec![stretch_of(&runs[0])];
+    stretches.extend(runs.iter().map(stretch_of));
+    if reference.is_some() {
+        stretches.push(stretch_of(&runs[0]));
+    }
+    let mut ground_truth_stretch = capture_template.as_ref().map(EdgeStretchAccumulator::new);
     let poses: Vec<FramePose> = frames
         .iter()
         .map(|&frame| {
@@ -184,7 +216,15 @@ pub fn evaluate(
                 )),
             ));
         }
-        for ((name, mesh), correspondence) in posed.iter().zip(&correspondences) {
+        if let Some(stretch) = ground_truth_stretch.as_mut() {
+            match capture_template.as_ref() {
+                Some(template) if template.vertex_count() == gt.mesh.vertex_count() => stretch.add(&gt.mesh.positions),
+                _ => ground_truth_stretch = None,
+            }
+        }
+        for ((((name, mesh), correspondence), stretch), clothing) in
+            posed.iter().zip(&correspondences).zip(&mut stretches).zip(&clothing)
+        {
             // A NaN vertex makes every metric NaN: refused, never reported.
             if let Some(v) = mesh.positions.iter().position(|p| !p.is_finite()) {
                 anyhow::bail!(
@@ -194,9 +234,16 @@ pub fn evaluate(
             }
             let samples = sample_surface(mesh, SAMPLES_PER_SQUARE_METRE, 1_000_000 + frame as u64);
             let metrics = compare(mesh, &samples, &gt.query, &gt.samples)?;
+            stretch.0.add(&mesh.positions);
+            if let Some(clothing) = stretch.1.as_mut() {
+                clothing.add(&mesh.positions);
+            }
             let vertex_error =
                 correspondence.as_ref().and_then(|c| c.vertex_error_cm(&mesh.positions, &gt.mesh.positions));
-            per_frame.push(FrameResult { frame, method: name.clone(), metrics, vertex_error });
+            let clothing_vertex_error = correspondence.as_ref().zip(clothing.as_deref()).and_then(|(c, clothing)| {
+                c.vertex_error_cm_within(&mesh.positions, &gt.mesh.positions, Some(clothing))
+            });
+            per_frame.push(FrameResult { frame, method: name.clone(), metrics, vertex_error, clothing_vertex_error });
             surface_distances.push((
                 name.clone(),
                 frame,
@@ -212,8 +259,31 @@ pub fn evaluate(
             runs.iter().zip(&methods[1..]).map(|(run, name)| (name.clone(), pose_dependence(run, &poses))).collect()
         }
     };
-    Ok(Evaluation { frames, methods, per_frame, surface_distances, pose_dependence })
+    let edge_stretch = methods
+        .iter()
+        .zip(&stretches)
+        .filter_map(|(name, stretch)| Some((name.clone(), stretch.0.finish()?)))
+        .collect();
+    let clothing_edge_stretch = methods
+        .iter()
+        .zip(&stretches)
+        .filter_map(|(name, stretch)| Some((name.clone(), stretch.1.as_ref()?.finish()?)))
+        .collect();
+    let ground_truth_edge_stretch = ground_truth_stretch.and_then(|stretch| stretch.finish());
+    Ok(Evaluation {
+        frames,
+        methods,
+        per_frame,
+        surface_distances,
+        pose_dependence,
+        edge_stretch,
+        clothing_edge_stretch,
+        ground_truth_edge_stretch,
+    })
 }
+
+/// The parsing label (DATASET.md) whose edges get a stretch of their own.
+pub const CLOTHING: &str = "clothing";
 
 /// The method name of the baseline row: the template posed with the initial weights.
 pub const INITIAL: &str = "initial";
@@ -225,6 +295,8 @@ impl Evaluation {
         self.per_frame.extend(other.per_frame);
         self.surface_distances.extend(other.surface_distances);
         self.pose_dependence.extend(other.pose_dependence);
+        self.edge_stretch.extend(other.edge_stretch);
+        self.clothing_edge_stretch.extend(other.clothing_edge_stretch);
     }
 
     /// The method name of the first evaluated run (`methods` is [`INITIAL`], one name per run,
@@ -235,9 +307,17 @@ impl Evaluation {
 
     /// The mean vertex error (cm) of `method` over the test frames, when every frame has one.
     pub fn mean_vertex_error(&self, method: &str) -> Option<f64> {
-        let errors: Option<Vec<f64>> =
-            self.per_frame.iter().filter(|r| r.method == method).map(|r| r.vertex_error).collect();
-        errors.filter(|e| !e.is_empty()).map(|e| e.iter().sum::<f64>() / e.len() as f64)
+        self.mean_of(method, |r| r.vertex_error)
+    }
+
+    /// The mean clothing vertex error (cm) of `method`, when every frame has one.
+    pub fn mean_clothing_vertex_error(&self, method: &str) -> Option<f64> {
+        self.mean_of(method, |r| r.clothing_vertex_error)
+    }
+
+    fn mean_of(&self, method: &str, value: impl Fn(&FrameResult) -> Option<f64>) -> Option<f64> {
+        let values: Option<Vec<f64>> = self.per_frame.iter().filter(|r| r.method == method).map(value).collect();
+        values.filter(|e| !e.is_empty()).map(|e| e.iter().sum::<f64>() / e.len() as f64)
     }
 
     pub fn mean(&self, method: &str) -> SurfaceMetrics {

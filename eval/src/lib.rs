@@ -2,6 +2,7 @@
 //! ground-truth surfaces on held-out frames, the paper's tables and figures.
 
 pub mod correspondence;
+pub mod edge_stretch;
 pub mod evaluate;
 pub mod figures;
 pub mod metrics;

@@ -8,6 +8,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::edge_stretch::EdgeStretch;
 use crate::evaluate::{Evaluation, INITIAL};
 use crate::metrics::{SAMPLES_PER_SQUARE_METRE, SurfaceMetrics};
 use crate::resolution::ResolutionResult;
@@ -24,10 +25,23 @@ pub struct MetricsFile {
     /// (`correspondence.rs`); empty otherwise.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub vertex_error: BTreeMap<String, f64>,
+    /// The same over the vertices labelled `clothing`, where the character has any.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub clothing_vertex_error: BTreeMap<String, f64>,
     /// Per run, the mean fraction of a vertex's weight that moves over the test frames
     /// (`pose_dependence.rs`): 0 for static weights.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub pose_dependence: BTreeMap<String, f64>,
+    /// Per method, the 99th percentile and maximum of the posed / canonical edge-length ratio
+    /// over every edge of every test frame (`edge_stretch.rs`): a torn garment shows here.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub edge_stretch: BTreeMap<String, EdgeStretch>,
+    /// The same over the edges within the `clothing` label, where the character has one.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub clothing_edge_stretch: BTreeMap<String, EdgeStretch>,
+    /// The same of the ground truth against the capture's template, where it has its vertices.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ground_truth_edge_stretch: Option<EdgeStretch>,
 }
 
 pub fn metrics_file(evaluation: &Evaluation) -> MetricsFile {
@@ -42,39 +56,72 @@ pub fn metrics_file(evaluation: &Evaluation) -> MetricsFile {
             .iter()
             .filter_map(|m| Some((m.clone(), evaluation.mean_vertex_error(m)?)))
             .collect(),
+        clothing_vertex_error: evaluation
+            .methods
+            .iter()
+            .filter_map(|m| Some((m.clone(), evaluation.mean_clothing_vertex_error(m)?)))
+            .collect(),
         pose_dependence: evaluation.pose_dependence.clone(),
+        edge_stretch: evaluation.edge_stretch.clone(),
+        clothing_edge_stretch: evaluation.clothing_edge_stretch.clone(),
+        ground_truth_edge_stretch: evaluation.ground_truth_edge_stretch,
     }
 }
 
 pub fn per_frame_csv(evaluation: &Evaluation) -> String {
-    let mut text = String::from("frame,method,chamfer,m2s,s2m,hausdorff_m2s,hausdorff_s2m,vertex_error\n");
+    let mut text =
+        String::from("frame,method,chamfer,m2s,s2m,hausdorff_m2s,hausdorff_s2m,vertex_error,clothing_vertex_error\n");
     for r in &evaluation.per_frame {
         let m = r.metrics;
         let vertex_error = r.vertex_error.map(|e| format!("{e:.5}")).unwrap_or_default();
+        let clothing = r.clothing_vertex_error.map(|e| format!("{e:.5}")).unwrap_or_default();
         text.push_str(&format!(
-            "{},{},{:.5},{:.5},{:.5},{:.5},{:.5},{vertex_error}\n",
+            "{},{},{:.5},{:.5},{:.5},{:.5},{:.5},{vertex_error},{clothing}\n",
             r.frame, r.method, m.chamfer, m.m2s, m.s2m, m.hausdorff_m2s, m.hausdorff_s2m
         ));
     }
     text
 }
 
-/// A markdown table of `rows` (method, metrics), with a vertex error column when
-/// `vertex_error` has every row's.
-pub fn table(title: &str, rows: &[(String, SurfaceMetrics)], vertex_error: &BTreeMap<String, f64>) -> String {
-    let with_vertices = rows.iter().all(|(name, _)| vertex_error.contains_key(name));
-    let (vertex_header, vertex_rule) = if with_vertices { (" Vertex error (cm) |", "---:|") } else { ("", "") };
+/// A markdown table of `rows` (method, metrics), with a column for each of `vertex_errors`'
+/// maps (column title, error per method; the best in bold) that has every row's, then one for
+/// each of `edge_stretch`'s.
+pub fn table(
+    title: &str,
+    rows: &[(String, SurfaceMetrics)],
+    vertex_errors: &[(&str, &BTreeMap<String, f64>)],
+    edge_stretch: &[(&str, &BTreeMap<String, EdgeStretch>)],
+) -> String {
+    let vertex_columns: Vec<_> =
+        vertex_errors.iter().filter(|(_, errors)| rows.iter().all(|(name, _)| errors.contains_key(name))).collect();
+    let vertex_header: String = vertex_columns.iter().map(|(title, _)| format!(" {title} (cm) |")).collect();
+    let vertex_rule = "---:|".repeat(vertex_columns.len());
+    let stretch_columns: Vec<_> =
+        edge_stretch.iter().filter(|(_, stretch)| rows.iter().all(|(name, _)| stretch.contains_key(name))).collect();
+    let stretch_header: String = stretch_columns.iter().map(|(title, _)| format!(" {title} p99 / max |")).collect();
+    let stretch_rule = "---:|".repeat(stretch_columns.len());
     let mut text = format!(
-        "{title}\n\n| Method | Chamfer (cm) | M2S (cm) | S2M (cm) | Hausdorff M2S (cm) | Hausdorff S2M (cm) |{vertex_header}\n|---|---:|---:|---:|---:|---:|{vertex_rule}\n"
+        "{title}\n\n| Method | Chamfer (cm) | M2S (cm) | S2M (cm) | Hausdorff M2S (cm) | Hausdorff S2M (cm) |{vertex_header}{stretch_header}\n|---|---:|---:|---:|---:|---:|{vertex_rule}{stretch_rule}\n"
     );
     let bold_if = |value: f64, best: f64| if value == best { format!("**{value:.3}**") } else { format!("{value:.3}") };
     let best = rows.iter().map(|(_, m)| m.chamfer).fold(f64::INFINITY, f64::min);
-    let best_vertex = vertex_error.values().copied().fold(f64::INFINITY, f64::min);
     for (name, m) in rows {
-        let vertex =
-            if with_vertices { format!(" {} |", bold_if(vertex_error[name], best_vertex)) } else { String::new() };
+        let vertex: String = vertex_columns
+            .iter()
+            .map(|(_, errors)| {
+                let best = errors.values().copied().fold(f64::INFINITY, f64::min);
+                format!(" {} |", bold_if(errors[name], best))
+            })
+            .collect();
+        let stretch: String = stretch_columns
+            .iter()
+            .map(|(_, stretch)| {
+                let EdgeStretch { p99, max } = stretch[name];
+                format!(" {p99:.2} / {max:.2} |")
+            })
+            .collect();
         text.push_str(&format!(
-            "| {name} | {} | {:.3} | {:.3} | {:.3} | {:.3} |{vertex}\n",
+            "| {name} | {} | {:.3} | {:.3} | {:.3} | {:.3} |{vertex}{stretch}\n",
             bold_if(m.chamfer, best),
             m.m2s,
             m.s2m,
@@ -83,6 +130,22 @@ pub fn table(title: &str, rows: &[(String, SurfaceMetrics)], vertex_error: &BTre
         ));
     }
     text
+}
+
+/// One line under the table: what the edge stretch column means, with the ground truth's own.
+pub fn edge_stretch_line(metrics: &MetricsFile) -> String {
+    if metrics.edge_stretch.is_empty() {
+        return String::new();
+    }
+    let truth = match metrics.ground_truth_edge_stretch {
+        Some(EdgeStretch { p99, max }) => {
+            format!("; the ground truth's own against the capture's template: {p99:.2} / {max:.2}")
+        }
+        None => String::new(),
+    };
+    format!(
+        "\nEdge stretch: the posed / canonical edge-length ratio over every edge and test frame, 99th percentile / maximum (1 = unstretched; a torn garment shows as several), over the whole mesh and, where the character has the parsing label `clothing`, over the edges within it{truth}\n"
+    )
 }
 
 /// One line under the table: how much each run's weights move over the test frames.
@@ -139,7 +202,11 @@ pub fn write_report(
         "Surface error on the {} test frames of {capture_name} (mean over frames; lower is better)",
         evaluation.frames.len()
     );
-    let mut text = table(&title, &rows, &metrics.vertex_error);
+    let stretch = [("Edge stretch", &metrics.edge_stretch), ("Clothing edge stretch", &metrics.clothing_edge_stretch)];
+    let vertex_errors =
+        [("Vertex error", &metrics.vertex_error), ("Clothing vertex error", &metrics.clothing_vertex_error)];
+    let mut text = table(&title, &rows, &vertex_errors, &stretch);
+    text.push_str(&edge_stretch_line(&metrics));
     text.push_str(&pose_dependence_line(&metrics));
     if !resolutions.is_empty() {
         std::fs::write(dir.join("resolutions.json"), serde_json::to_string_pretty(resolutions)?)?;

@@ -59,7 +59,26 @@ fn chamfer_of(data: &Path, run: &Path) -> (f64, f64) {
     println!("pose dependence of ours: {dependence:.5}");
     assert!(dependence > 1e-5 && dependence < 0.5, "pose dependence {dependence}");
     assert!(!metrics.pose_dependence.contains_key("initial"), "the initial weights are no run");
+    // Every row gets its edge stretch, and the generated ground truth (the template's vertices)
+    // its own; skinning a tight character stretches no edge to twice its length at the 99th
+    // percentile.
+    for method in ["initial", "ours"] {
+        let stretch = metrics.edge_stretch[method];
+        println!("edge stretch of {method}: p99 {:.3}, max {:.3}", stretch.p99, stretch.max);
+        assert!(stretch.p99 > 1.0 && stretch.p99 < 2.0 && stretch.max >= stretch.p99, "{method}: {stretch:?}");
+    }
+    // CesiumMan's generated parsing labels clothe most of it: the clothing columns are there,
+    // and learning brings the clothing's vertices closer too.
+    let clothing = |m: &str| metrics.clothing_vertex_error[m];
+    println!("clothing vertex error: initial {:.4} cm, ours {:.4} cm", clothing("initial"), clothing("ours"));
+    assert!(clothing("ours") < 0.8 * clothing("initial"));
+    assert!(metrics.clothing_edge_stretch["ours"].p99 < 2.0, "{:?}", metrics.clothing_edge_stretch);
+    let truth = metrics.ground_truth_edge_stretch.expect("the ground truth has the template's vertices");
+    println!("edge stretch of the ground truth: p99 {:.3}, max {:.3}", truth.p99, truth.max);
+    assert!(truth.p99 > 1.0 && truth.p99 < 2.0, "{truth:?}");
     let table = std::fs::read_to_string(run.join("eval").join("table.md")).unwrap();
+    assert!(table.contains("Edge stretch p99 / max") && table.contains("the ground truth's own"), "{table}");
+    assert!(table.contains("Clothing vertex error (cm)") && table.contains("Clothing edge stretch"), "{table}");
     assert!(table.contains("Pose dependence of the weights") && table.contains("ours 0."), "{table}");
     (metrics.methods["initial"].chamfer, metrics.methods["ours"].chamfer)
 }

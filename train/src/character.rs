@@ -7,7 +7,7 @@ use vinecs::TriMesh;
 use vinecs_datasets::Capture;
 
 use crate::character_dir::CharacterDir;
-use crate::prepare::{CharacterSummary, PrepareError, read_template};
+use crate::prepare::{CharacterSummary, PrepareError, UNLABELLED, read_template};
 
 /// Template, initial weights and regulariser sets, at the template's resolution.
 #[derive(Clone, Debug)]
@@ -18,6 +18,8 @@ pub struct TrainingCharacter {
     pub weights: Vec<f32>,
     /// Rigid skin set R of Eq. 9.
     pub rigid: Vec<bool>,
+    /// Parsing label id per vertex (names in `summary.labels`; `UNLABELLED` when unknown).
+    pub labels: Vec<u8>,
     /// Geodesic distances `[J][N]` of Eq. 8.
     pub geodesic: Vec<Vec<f32>>,
     pub max_geodesic: f32,
@@ -99,6 +101,13 @@ pub fn check_character_frame(capture: &Capture, summary: &CharacterSummary, path
 }
 
 impl TrainingCharacter {
+    /// The vertices whose parsing label is `name`, or `None` when no vertex has it.
+    pub fn vertices_labelled(&self, name: &str) -> Option<Vec<bool>> {
+        let id = self.summary.labels.iter().position(|l| l == name)? as u8;
+        let labelled: Vec<bool> = self.labels.iter().map(|&l| l == id).collect();
+        labelled.contains(&true).then_some(labelled)
+    }
+
     /// Reads `dir`; `joints` is the capture skeleton's joint count, which every file must match.
     pub fn read(dir: &Path, joints: usize) -> Result<TrainingCharacter, CharacterError> {
         let files = CharacterDir::new(dir);
@@ -117,6 +126,19 @@ impl TrainingCharacter {
         let weights = vinecs_datasets::weights_file::read_weights(&weights_path, n as usize, joints)
             .map_err(PrepareError::from)?;
         let rigid: Vec<u8> = read_npy(&files.rigid(), &[n])?;
+        let labels_path = files.labels();
+        let labels: Vec<u8> = read_npy(&labels_path, &[n])?;
+        let label_count = summary.labels.len();
+        if let Some(v) = labels.iter().position(|&l| l != UNLABELLED && l as usize >= label_count) {
+            return Err(file_error(
+                &labels_path,
+                format!(
+                    "vertex {v} has label {}; expected one of the {label_count} labels of {} or {UNLABELLED}",
+                    labels[v],
+                    summary_path.display()
+                ),
+            ));
+        }
         let geodesic_path = files.geodesic();
         let geodesic: Vec<f32> = read_npy(&geodesic_path, &[j, n])?;
         if let Some(k) = geodesic.iter().position(|d| !d.is_finite() || *d < 0.0) {
@@ -136,6 +158,7 @@ impl TrainingCharacter {
             joints,
             weights,
             rigid: rigid.into_iter().map(|r| r != 0).collect(),
+            labels,
             geodesic: geodesic.chunks(n as usize).map(|c| c.to_vec()).collect(),
             max_geodesic: summary.max_geodesic,
             summary,
