@@ -97,6 +97,41 @@ impl ReferenceWeights {
     }
 }
 
+/// What a row is measured by beyond the surface distances, which depends on the template it
+/// poses: its vertices against the ground truth's, its clothing, its edges.
+struct TemplateScoring {
+    correspondence: Option<Correspondence>,
+    clothing: Option<Vec<bool>>,
+    stretch: EdgeStretchAccumulator,
+    clothing_stretch: Option<EdgeStretchAccumulator>,
+}
+
+impl TemplateScoring {
+    fn new(run: &LoadedRun, capture_template: Option<&TriMesh>) -> TemplateScoring {
+        let template = &run.character.template;
+        let clothing = run.character.vertices_labelled(CLOTHING);
+        TemplateScoring {
+            correspondence: capture_template.and_then(|t| Correspondence::between(&t.positions, &template.positions)),
+            clothing_stretch: clothing.as_deref().map(|c| EdgeStretchAccumulator::within(template, Some(c))),
+            clothing,
+            stretch: EdgeStretchAccumulator::new(template),
+        }
+    }
+
+    /// Adds a frame's posed template to the edge stretch; returns its vertex error over every
+    /// vertex and over the clothing, where the ground truth has the capture template's vertices.
+    fn add(&mut self, posed: &[Vec3], ground_truth: &[Vec3]) -> (Option<f64>, Option<f64>) {
+        self.stretch.add(posed);
+        if let Some(stretch) = self.clothing_stretch.as_mut() {
+            stretch.add(posed);
+        }
+        let Some(correspondence) = &self.correspondence else { return (None, None) };
+        let clothing =
+            self.clothing.as_deref().and_then(|c| correspondence.vertex_error_cm_within(posed, ground_truth, Some(c)));
+        (correspondence.vertex_error_cm(posed, ground_truth), clothing)
+    }
+}
+
 /// Test poses fitted to the images (`vinecs_train::test_pose_fitting`), per method: those
 /// fitted with the initial weights and those fitted with each run's skinning.
 pub struct FittedTestPoses {
@@ -156,32 +191,10 @@ pub fn evaluate(
     // Per method, as `posed` below lists them: initial and reference weights pose the first
     // run's template.
     let capture_template = capture.template()?;
-    let correspondence_of = |run: &LoadedRun| {
-        capture_template.as_ref().and_then(|t| Correspondence::between(&t.positions, &run.character.template.positions))
-    };
-    let first = correspondence_of(&runs[0]);
-    let mut correspondences = vec![first.clone(), first.clone()];
-    correspondences.extend(runs[1..].iter().map(correspondence_of));
+    let mut scorings = vec![TemplateScoring::new(&runs[0], capture_template.as_ref())];
+    scorings.extend(runs.iter().map(|run| TemplateScoring::new(run, capture_template.as_ref())));
     if reference.is_some() {
-        correspondences.push(first);
-    }
-    // Per method, as `posed` below lists them, the canonical template its edges stretch from
-    // (over the whole mesh and over its clothing).
-    let clothing_of = |run: &LoadedRun| run.character.vertices_labelled(CLOTHING);
-    let stretch_of = |run: &LoadedRun| {
-        let template = &run.character.template;
-        let clothing = clothing_of(run).map(|c| EdgeStretchAccumulator::within(template, Some(&c)));
-        (EdgeStretchAccumulator::new(template), clothing)
-    };
-    let mut clothing = vec![clothing_of(&runs[0]), clothing_of(&runs[0])];
-    clothing.extend(runs[1..].iter().map(clothing_of));
-    if reference.is_some() {
-        clothing.push(clothing_of(&runs[0]));
-    }
-    let mut stretches = vec![stretch_of(&runs[0])];
-    stretches.extend(runs.iter().map(stretch_of));
-    if reference.is_some() {
-        stretches.push(stretch_of(&runs[0]));
+        scorings.push(TemplateScoring::new(&runs[0], capture_template.as_ref()));
     }
     let mut ground_truth_stretch = capture_template.as_ref().map(EdgeStretchAccumulator::new);
     let poses: Vec<FramePose> = frames
@@ -222,9 +235,7 @@ pub fn evaluate(
                 _ => ground_truth_stretch = None,
             }
         }
-        for ((((name, mesh), correspondence), stretch), clothing) in
-            posed.iter().zip(&correspondences).zip(&mut stretches).zip(&clothing)
-        {
+        for ((name, mesh), scoring) in posed.iter().zip(&mut scorings) {
             // A NaN vertex makes every metric NaN: refused, never reported.
             if let Some(v) = mesh.positions.iter().position(|p| !p.is_finite()) {
                 anyhow::bail!(
@@ -234,15 +245,7 @@ pub fn evaluate(
             }
             let samples = sample_surface(mesh, SAMPLES_PER_SQUARE_METRE, 1_000_000 + frame as u64);
             let metrics = compare(mesh, &samples, &gt.query, &gt.samples)?;
-            stretch.0.add(&mesh.positions);
-            if let Some(clothing) = stretch.1.as_mut() {
-                clothing.add(&mesh.positions);
-            }
-            let vertex_error =
-                correspondence.as_ref().and_then(|c| c.vertex_error_cm(&mesh.positions, &gt.mesh.positions));
-            let clothing_vertex_error = correspondence.as_ref().zip(clothing.as_deref()).and_then(|(c, clothing)| {
-                c.vertex_error_cm_within(&mesh.positions, &gt.mesh.positions, Some(clothing))
-            });
+            let (vertex_error, clothing_vertex_error) = scoring.add(&mesh.positions, &gt.mesh.positions);
             per_frame.push(FrameResult { frame, method: name.clone(), metrics, vertex_error, clothing_vertex_error });
             surface_distances.push((
                 name.clone(),
@@ -259,15 +262,12 @@ pub fn evaluate(
             runs.iter().zip(&methods[1..]).map(|(run, name)| (name.clone(), pose_dependence(run, &poses))).collect()
         }
     };
-    let edge_stretch = methods
-        .iter()
-        .zip(&stretches)
-        .filter_map(|(name, stretch)| Some((name.clone(), stretch.0.finish()?)))
-        .collect();
+    let edge_stretch =
+        methods.iter().zip(&scorings).filter_map(|(name, s)| Some((name.clone(), s.stretch.finish()?))).collect();
     let clothing_edge_stretch = methods
         .iter()
-        .zip(&stretches)
-        .filter_map(|(name, stretch)| Some((name.clone(), stretch.1.as_ref()?.finish()?)))
+        .zip(&scorings)
+        .filter_map(|(name, s)| Some((name.clone(), s.clothing_stretch.as_ref()?.finish()?)))
         .collect();
     let ground_truth_edge_stretch = ground_truth_stretch.and_then(|stretch| stretch.finish());
     Ok(Evaluation {

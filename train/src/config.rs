@@ -29,12 +29,14 @@ pub enum LossTerm {
     PosePrior,
     /// Smoothness of the corrected motion (`crate::pose_refinement`).
     PoseSmoothness,
+    /// Smoothness of the learned change of the weights over the template.
+    WeightSmoothness,
 }
 
 impl LossTerm {
     /// Every term, in the order of `losses.csv`'s columns: adding a term means adding it
     /// here, to [`LossTerm::name`], to [`TrainConfig::weight`] and its loss function.
-    pub const ALL: [LossTerm; 9] = [
+    pub const ALL: [LossTerm; 10] = [
         LossTerm::Silhouette,
         LossTerm::Scan,
         LossTerm::Rendering,
@@ -44,6 +46,7 @@ impl LossTerm {
         LossTerm::TemplateSmoothness,
         LossTerm::PosePrior,
         LossTerm::PoseSmoothness,
+        LossTerm::WeightSmoothness,
     ];
 
     /// The term's column in `losses.csv` and its key in `train_summary.json`.
@@ -58,6 +61,7 @@ impl LossTerm {
             LossTerm::TemplateSmoothness => "template_smoothness",
             LossTerm::PosePrior => "pose_prior",
             LossTerm::PoseSmoothness => "pose_smoothness",
+            LossTerm::WeightSmoothness => "weight_smoothness",
         }
     }
 
@@ -122,6 +126,9 @@ pub struct LossWeights {
     pub part: f32,
     /// Smoothness of the template offsets (`template_refinement`).
     pub template_smoothness: f32,
+    /// Smoothness of the learned change of the weights over the template
+    /// (`losses::weight_smoothness_loss`).
+    pub weight_smoothness: f32,
 }
 
 impl Default for LossWeights {
@@ -134,6 +141,7 @@ impl Default for LossWeights {
             geodesic: 0.01,
             part: 1.0,
             template_smoothness: 1.0,
+            weight_smoothness: 100.0,
         }
     }
 }
@@ -151,6 +159,7 @@ impl TrainConfig {
             LossTerm::Geodesic => w.geodesic,
             LossTerm::Part => w.part,
             LossTerm::TemplateSmoothness => w.template_smoothness,
+            LossTerm::WeightSmoothness => w.weight_smoothness,
             LossTerm::PosePrior => self.pose_refinement.prior,
             LossTerm::PoseSmoothness => self.pose_refinement.smoothness,
         }
@@ -423,6 +432,8 @@ impl TrainConfig {
             still_joint_degrees: 0.0,
             // Runs from before the robust silhouette loss squared every residual.
             silhouette_robust_pixels: 0.0,
+            // Runs from before the weight smoothness had none.
+            losses: LossWeights { weight_smoothness: 0.0, ..LossWeights::default() },
             ..TrainConfig::default()
         };
         TrainConfig::read_over(path, before_pose_fields)
@@ -785,6 +796,17 @@ mod tests {
         assert_eq!(resumed.still_joint_degrees, 0.0);
         let fresh = TrainConfig::read(&path).unwrap();
         assert_eq!(fresh.still_joint_degrees, 10.0);
+    }
+
+    #[test]
+    fn a_run_from_before_the_weight_smoothness_resumes_without_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("config.toml");
+        write_without(&path, &TrainConfig::default(), &["weight_smoothness"]);
+        let resumed = TrainConfig::read_resolved(&path).unwrap();
+        assert_eq!(resumed.losses.weight_smoothness, 0.0);
+        assert_eq!(resumed.losses.part, LossWeights::default().part, "the other weights are the file's");
+        assert_eq!(TrainConfig::read(&path).unwrap().losses.weight_smoothness, 100.0);
     }
 
     /// A folder for a run's `config.toml`, and today's defaults with pose refinement on.

@@ -87,10 +87,12 @@ pub struct LossRecord {
 /// The columns after the terms' in `losses.csv`.
 const TRAILING_COLUMNS: [&str; 4] = ["total", "gradient_norm", "update_ratio", "pose_correction"];
 
-/// The terms the `losses.csv` of earlier builds logged, which `--resume` reads back: today's
-/// first seven (before the pose columns) and first six (before `template_smoothness`).
-fn earlier_terms() -> [&'static [LossTerm]; 2] {
-    [&LossTerm::ALL[..7], &LossTerm::ALL[..6]]
+/// The terms the `losses.csv` of earlier builds logged, which `--resume` reads back, and how
+/// many of the trailing columns followed them: today's first nine (before
+/// `weight_smoothness`), first seven (before the pose columns and `pose_correction`) and first
+/// six (before `template_smoothness`).
+fn earlier_layouts() -> [(&'static [LossTerm], usize); 3] {
+    [(&LossTerm::ALL[..9], 4), (&LossTerm::ALL[..7], 3), (&LossTerm::ALL[..6], 3)]
 }
 
 impl LossRecord {
@@ -115,15 +117,14 @@ impl LossRecord {
         row
     }
 
-    /// A row of [`Self::csv_header`], or of an earlier build's header (the terms of
-    /// [`earlier_terms`], then total, gradient norm and update ratio).
+    /// A row of [`Self::csv_header`], or of an earlier build's header (the terms and trailing
+    /// columns of [`earlier_layouts`]).
     pub fn parse_csv_row(line: &str) -> Option<LossRecord> {
         let f: Vec<&str> = line.split(',').collect();
-        let today = LossTerm::ALL.len() + 2 + TRAILING_COLUMNS.len();
-        let terms: &[LossTerm] = match f.len() {
-            n if n == today => &LossTerm::ALL,
-            n => earlier_terms().into_iter().find(|terms| n == terms.len() + 2 + TRAILING_COLUMNS.len() - 1)?,
-        };
+        let today: (&[LossTerm], usize) = (&LossTerm::ALL, TRAILING_COLUMNS.len());
+        let (terms, _) = std::iter::once(today)
+            .chain(earlier_layouts())
+            .find(|(terms, trailing)| f.len() == 2 + terms.len() + trailing)?;
         let numbers: Vec<f32> = f[2..].iter().map(|v| v.parse::<f32>().ok()).collect::<Option<_>>()?;
         let mut record =
             LossRecord { stage: Stage::from_name(f[0])?, iteration: f[1].parse().ok()?, ..Default::default() };
@@ -175,11 +176,16 @@ mod tests {
         let renamed = record.csv_row().replacen("shadow", "shading", 1);
         assert_eq!(LossRecord::parse_csv_row(&renamed), None);
         assert_eq!(LossRecord::csv_header().split(',').count(), record.csv_row().split(',').count());
-        // The header as the builds before this table wrote it.
+        // The header as the builds before this table wrote it, with `weight_smoothness` after.
         assert_eq!(
             LossRecord::csv_header(),
-            "stage,iteration,silhouette,scan,rendering,laplacian,geodesic,part,template_smoothness,pose_prior,pose_smoothness,total,gradient_norm,update_ratio,pose_correction"
+            "stage,iteration,silhouette,scan,rendering,laplacian,geodesic,part,template_smoothness,pose_prior,pose_smoothness,weight_smoothness,total,gradient_norm,update_ratio,pose_correction"
         );
+        let before_weight_smoothness =
+            "refinement,3,1.0e0,0.0e0,2.0e0,3.0e0,4.0e0,5.0e0,9.0e0,1.5e0,2.5e0,6.0e0,7.0e0,8.0e0,0.5e0";
+        let parsed = LossRecord::parse_csv_row(before_weight_smoothness).expect("a row before weight_smoothness");
+        let poses = (parsed.term(LossTerm::PoseSmoothness), parsed.term(LossTerm::WeightSmoothness));
+        assert_eq!((poses, parsed.total, parsed.pose_correction), ((2.5, 0.0), 6.0, 0.5));
         let earlier = "refinement,3,1.0e0,0.0e0,2.0e0,3.0e0,4.0e0,5.0e0,6.0e0,7.0e0,8.0e0";
         let parsed = LossRecord::parse_csv_row(earlier).expect("a row of an earlier build");
         let part = (parsed.term(LossTerm::Part), parsed.term(LossTerm::TemplateSmoothness));

@@ -49,11 +49,11 @@ impl UniformLaplacian {
         }
     }
 
-    /// `[B, N, 3]` -> `[B, N, 3]`.
-    pub fn apply(&self, vertices: Tensor<3>) -> Tensor<3> {
-        let [b, n, _] = vertices.dims();
-        let gathered = vertices.clone().select(1, self.neighbours.clone()).reshape([b, n, self.valence, 3]);
-        vertices - (gathered * self.weights.clone()).sum_dim(2).reshape([b, n, 3])
+    /// `[B, N, C]` -> `[B, N, C]` (vertices: `C = 3`; weights: `C = J`).
+    pub fn apply(&self, values: Tensor<3>) -> Tensor<3> {
+        let [b, n, c] = values.dims();
+        let gathered = values.clone().select(1, self.neighbours.clone()).reshape([b, n, self.valence, c]);
+        values - (gathered * self.weights.clone()).sum_dim(2).reshape([b, n, c])
     }
 
     /// The same on the host, for constant reference meshes.
@@ -97,6 +97,19 @@ pub fn laplacian_loss(
 pub fn offset_smoothness_loss(offsets: Tensor<2>, laplacian: &UniformLaplacian) -> Tensor<1> {
     let [n, _] = offsets.dims();
     let deltas = laplacian.apply(offsets.reshape([1, n, 3])) / laplacian.edge_length;
+    (deltas.clone() * deltas).sum_dim(2).mean()
+}
+
+/// Smoothness of what learning changed in the weights `[B, N, J]` over the template:
+/// `L_ws = 1 / (B N) sum_b sum_i |delta_i(W_b - W^0)|^2`, the uniform Laplacian of the change
+/// from the initial weights `W^0` `[N, J]` (not in the paper). The images determine the weights
+/// only where the training poses move joints apart; where they do not (a joint the training
+/// frames hardly bend, a skirt between the legs), nothing else keeps neighbouring vertices from
+/// drifting to different joints, and a test pose that bends there tears the surface. Bone heat
+/// is smooth, so a smooth change keeps the weights smooth without pulling them back to it.
+pub fn weight_smoothness_loss(weights: Tensor<3>, initial: Tensor<2>, laplacian: &UniformLaplacian) -> Tensor<1> {
+    let [n, j] = initial.dims();
+    let deltas = laplacian.apply(weights - initial.reshape([1, n, j]));
     (deltas.clone() * deltas).sum_dim(2).mean()
 }
 
@@ -212,6 +225,24 @@ mod tests {
         assert!(host.iter().zip(&tensor).all(|(a, b)| (a - b).abs() < 1e-6));
         let reference = Tensor::from_data(TensorData::new(host, [1, 4, 3]), &device);
         assert!(value(laplacian_loss(posed(&small, &device), Some(reference), &laplacian)).abs() < 1e-10);
+    }
+
+    #[test]
+    fn weight_smoothness_charges_changes_that_differ_from_the_neighbours() {
+        let device = device();
+        let laplacian = UniformLaplacian::new(&tetrahedron(1.0), &device);
+        let initial = Tensor::<2>::from_floats([[1.0, 0.0], [0.5, 0.5], [0.0, 1.0], [0.25, 0.75]], &device);
+        let batch = |w: Tensor<2>| w.reshape([1, 4, 2]).repeat_dim(0, 2);
+        // No change, or the same change everywhere: nothing to charge.
+        assert_eq!(value(weight_smoothness_loss(batch(initial.clone()), initial.clone(), &laplacian)), 0.0);
+        let shifted = initial.clone() + Tensor::<2>::from_floats([[-0.1, 0.1]; 4], &device);
+        assert!(value(weight_smoothness_loss(batch(shifted), initial.clone(), &laplacian)).abs() < 1e-12);
+        // Vertex 0 alone moves 0.5 of its weight: its delta is (-0.5, 0.5), each other vertex's
+        // (1/6, -1/6); (0.5 + 3 * 2/36) / 4 vertices.
+        let torn =
+            initial.clone() + Tensor::<2>::from_floats([[-0.5, 0.5], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]], &device);
+        let loss = value(weight_smoothness_loss(batch(torn), initial, &laplacian));
+        assert!((loss - (0.5 + 6.0 / 36.0) / 4.0).abs() < 1e-6, "{loss}");
     }
 
     #[test]

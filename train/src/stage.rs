@@ -103,7 +103,7 @@ impl Stage {
             terms.push(LossTerm::Laplacian);
             // The displacement variant has no weights for these to regularise.
             if variant != Variant::Displacement {
-                terms.extend([LossTerm::Geodesic, LossTerm::Part]);
+                terms.extend([LossTerm::Geodesic, LossTerm::Part, LossTerm::WeightSmoothness]);
             }
         }
         if self.uses_rendering(variant, config.supervision) {

@@ -399,6 +399,14 @@ impl<'a> Trainer<'a> {
                 let l = losses::geodesic_loss(batch.skin_weights.clone(), self.geodesic_penalty.clone());
                 objective.add(LossTerm::Geodesic, l, weights.geodesic);
             }
+            if uses(LossTerm::WeightSmoothness) {
+                let l = losses::weight_smoothness_loss(
+                    batch.skin_weights.clone(),
+                    self.points.initial.clone(),
+                    &self.laplacian,
+                );
+                objective.add(LossTerm::WeightSmoothness, l, weights.weight_smoothness);
+            }
             if let (true, Some(rigid)) = (uses(LossTerm::Part), &self.rigid) {
                 let l = losses::part_loss(batch.skin_weights.clone(), rigid);
                 objective.add(LossTerm::Part, l, weights.part);
