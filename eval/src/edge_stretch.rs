@@ -22,8 +22,8 @@ pub struct EdgeStretch {
 /// Collects the ratios of one mesh over several posed frames.
 #[derive(Clone, Debug)]
 pub struct EdgeStretchAccumulator {
-    edges: Vec<(u32, u32)>,
-    rest_lengths: Vec<f32>,
+    /// Each measured edge with its canonical length.
+    edges: Vec<((u32, u32), f32)>,
     ratios: Vec<f32>,
 }
 
@@ -36,24 +36,18 @@ impl EdgeStretchAccumulator {
     /// Over the edges of `canonical` whose both ends are in `vertices` (every edge with `None`).
     pub fn within(canonical: &TriMesh, vertices: Option<&[bool]>) -> EdgeStretchAccumulator {
         let inside = |v: u32| vertices.is_none_or(|set| set[v as usize]);
-        let edges: Vec<(u32, u32)> = edges(canonical)
+        let edges = edges(canonical)
             .into_iter()
-            .filter(|&(a, b)| {
-                inside(a)
-                    && inside(b)
-                    && canonical.positions[a as usize].distance(canonical.positions[b as usize]) >= MIN_EDGE_LENGTH
-            })
+            .filter(|&(a, b)| inside(a) && inside(b))
+            .map(|(a, b)| ((a, b), canonical.positions[a as usize].distance(canonical.positions[b as usize])))
+            .filter(|&(_, rest)| rest >= MIN_EDGE_LENGTH)
             .collect();
-        let rest_lengths = edges
-            .iter()
-            .map(|&(a, b)| canonical.positions[a as usize].distance(canonical.positions[b as usize]))
-            .collect();
-        EdgeStretchAccumulator { edges, rest_lengths, ratios: Vec::new() }
+        EdgeStretchAccumulator { edges, ratios: Vec::new() }
     }
 
     /// Adds the ratios of `posed` (the canonical mesh's vertices in a frame's pose).
     pub fn add(&mut self, posed: &[Vec3]) {
-        for (&(a, b), &rest) in self.edges.iter().zip(&self.rest_lengths) {
+        for &((a, b), rest) in &self.edges {
             self.ratios.push(posed[a as usize].distance(posed[b as usize]) / rest);
         }
     }

@@ -99,6 +99,7 @@ impl ReferenceWeights {
 
 /// What a row is measured by beyond the surface distances, which depends on the template it
 /// poses: its vertices against the ground truth's, its clothing, its edges.
+#[derive(Clone)]
 struct TemplateScoring {
     correspondence: Option<Correspondence>,
     clothing: Option<Vec<bool>>,
@@ -191,10 +192,11 @@ pub fn evaluate(
     // Per method, as `posed` below lists them: initial and reference weights pose the first
     // run's template.
     let capture_template = capture.template()?;
-    let mut scorings = vec![TemplateScoring::new(&runs[0], capture_template.as_ref())];
-    scorings.extend(runs.iter().map(|run| TemplateScoring::new(run, capture_template.as_ref())));
+    let first = TemplateScoring::new(&runs[0], capture_template.as_ref());
+    let mut scorings = vec![first.clone(), first.clone()];
+    scorings.extend(runs[1..].iter().map(|run| TemplateScoring::new(run, capture_template.as_ref())));
     if reference.is_some() {
-        scorings.push(TemplateScoring::new(&runs[0], capture_template.as_ref()));
+        scorings.push(first);
     }
     let mut ground_truth_stretch = capture_template.as_ref().map(EdgeStretchAccumulator::new);
     let poses: Vec<FramePose> = frames

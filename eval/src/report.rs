@@ -105,13 +105,13 @@ pub fn table(
     );
     let bold_if = |value: f64, best: f64| if value == best { format!("**{value:.3}**") } else { format!("{value:.3}") };
     let best = rows.iter().map(|(_, m)| m.chamfer).fold(f64::INFINITY, f64::min);
+    let vertex_best: Vec<f64> =
+        vertex_columns.iter().map(|(_, errors)| errors.values().copied().fold(f64::INFINITY, f64::min)).collect();
     for (name, m) in rows {
         let vertex: String = vertex_columns
             .iter()
-            .map(|(_, errors)| {
-                let best = errors.values().copied().fold(f64::INFINITY, f64::min);
-                format!(" {} |", bold_if(errors[name], best))
-            })
+            .zip(&vertex_best)
+            .map(|((_, errors), &best)| format!(" {} |", bold_if(errors[name], best)))
             .collect();
         let stretch: String = stretch_columns
             .iter()
