@@ -634,6 +634,61 @@ impl TrainConfig {
 mod tests {
     use super::*;
 
+    /// Every numeric setting of `config` as (dotted key, value), as a user writes it in TOML.
+    fn numeric_keys(table: &toml::Table, prefix: &str, out: &mut Vec<(String, toml::Value)>) {
+        for (key, value) in table {
+            let path = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+            match value {
+                toml::Value::Table(inner) => numeric_keys(inner, &path, out),
+                toml::Value::Integer(_) | toml::Value::Float(_) => out.push((path, value.clone())),
+                _ => {}
+            }
+        }
+    }
+
+    fn set_key(table: &mut toml::Table, path: &str, value: toml::Value) {
+        match path.split_once('.') {
+            None => {
+                table.insert(path.to_string(), value);
+            }
+            Some((head, rest)) => set_key(table[head].as_table_mut().expect("a table"), rest, value),
+        }
+    }
+
+    #[test]
+    fn every_refused_setting_is_named_by_its_own_key() {
+        // `validate` spells the keys by hand; a key renamed in serde but not there would send
+        // the user looking for a field that does not exist. So: set each numeric key to values
+        // no setting accepts and check that a refusal names exactly that key.
+        let defaults: toml::Table = toml::from_str(&TrainConfig::default().to_toml()).unwrap();
+        let mut keys = Vec::new();
+        numeric_keys(&defaults, "", &mut keys);
+        let mut refused = Vec::new();
+        for (path, default) in &keys {
+            let bad: Vec<toml::Value> = match default {
+                toml::Value::Integer(_) => vec![0.into(), 10_000_000_000i64.into()],
+                _ => vec![(-1.0).into(), 0.0.into(), 1e30.into(), f64::NAN.into()],
+            };
+            for value in bad {
+                let mut table = defaults.clone();
+                set_key(&mut table, path, value.clone());
+                // Values serde itself refuses (out of an integer's range) are named by serde.
+                let Ok(config) = table.try_into::<TrainConfig>() else { continue };
+                if let Err(message) = config.validate() {
+                    assert!(message.contains(&format!("`{path}`")), "{path} = {value} was refused as: {message}");
+                    refused.push(path.clone());
+                }
+            }
+        }
+        refused.dedup();
+        // The checks must have fired for settings that validate guards, or this test checks nothing.
+        for path in
+            ["frames_per_iteration", "skinning.learning_rate", "losses.weight_smoothness", "pose_refinement.fit.decay"]
+        {
+            assert!(refused.iter().any(|p| p == path), "{path} was never refused; refused: {refused:?}");
+        }
+    }
+
     #[test]
     fn the_shipped_skinning_rate_is_the_one_skin_net_is_tested_at() {
         // models/tests/skin_net.rs shows SkinNet learning at this rate (`SHIPPED_SKINNING_RATE`):
