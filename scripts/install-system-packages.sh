@@ -4,14 +4,25 @@
 # on machines without a GPU), pkg-config, Python 3 with venv (trimesh and onnxruntime
 # cross-checks), Node.js with npm (the Khronos glTF validator of the GLB tests, three.js of
 # the viewer), Chromium (the viewer's headless test) and Blender with numpy (the GLB import test and the Blender capture generator).
+#
+# usage: scripts/install-system-packages.sh [train]
+#   train: only what building and running `train` and `eval` on the CPU backend needs (Embree and
+#   pkg-config), for the Quick start's first command; without it, everything the tests need.
 set -euo pipefail
-packages=(libembree-dev mesa-vulkan-drivers libvulkan1 pkg-config python3 python3-venv chromium blender python3-numpy ffmpeg)
+if [ "${1:-}" = "train" ]; then
+  packages=(libembree-dev pkg-config)
+elif [ -z "${1:-}" ]; then
+  packages=(libembree-dev mesa-vulkan-drivers libvulkan1 pkg-config python3 python3-venv chromium blender python3-numpy ffmpeg)
+else
+  echo "install-system-packages.sh: unknown package set '$1' (expected 'train' or nothing)" >&2
+  exit 2
+fi
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
 # Node.js may come from elsewhere than Debian (NodeSource's nodejs bundles npm): the commands count.
-if ! command -v node > /dev/null || ! command -v npm > /dev/null; then
+if [ -z "${1:-}" ] && { ! command -v node > /dev/null || ! command -v npm > /dev/null; }; then
   missing+=(nodejs npm)
 fi
 if [ ${#missing[@]} -eq 0 ]; then
