@@ -16,7 +16,7 @@ done
 [ -z "$out" ] && out=runs/cesiumman && args+=(--out "$out")
 # Only what this job runs, on the CPU backend: the first build then skips wgpu and CubeCL and
 # the exporters' ONNX and tract crates (README, Quick start, for what each costs). The test
-# command builds both backends and every binary; `cargo build --release` builds the same.
+# command builds both backends and every binary, as `cargo build --release --workspace` does.
 cargo build --release --workspace --bin train --bin eval --no-default-features --features ndarray
 target/release/train "${args[@]}"
 target/release/eval --run "$out"

@@ -634,7 +634,7 @@ impl TrainConfig {
 mod tests {
     use super::*;
 
-    /// Every numeric setting of `config` as (dotted key, value), as a user writes it in TOML.
+    /// Every numeric setting under `table` as (dotted key, value), as a user writes it in TOML.
     fn numeric_keys(table: &toml::Table, prefix: &str, out: &mut Vec<(String, toml::Value)>) {
         for (key, value) in table {
             let path = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
