@@ -141,7 +141,7 @@ impl Default for LossWeights {
             geodesic: 0.01,
             part: 1.0,
             template_smoothness: 1.0,
-            weight_smoothness: 30.0,
+            weight_smoothness: 100.0,
         }
     }
 }
@@ -861,7 +861,7 @@ mod tests {
         let resumed = TrainConfig::read_resolved(&path).unwrap();
         assert_eq!(resumed.losses.weight_smoothness, 0.0);
         assert_eq!(resumed.losses.part, LossWeights::default().part, "the other weights are the file's");
-        assert_eq!(TrainConfig::read(&path).unwrap().losses.weight_smoothness, 30.0, "a new config takes the default");
+        assert_eq!(TrainConfig::read(&path).unwrap().losses.weight_smoothness, 100.0, "a new config takes the default");
     }
 
     /// A folder for a run's `config.toml`, and today's defaults with pose refinement on.
