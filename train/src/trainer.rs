@@ -508,7 +508,7 @@ impl<'a> Trainer<'a> {
         // Only the triangle ids come back to the host: the whole raster is four times the data,
         // and its copy was a fifth of an appearance stage's time.
         let [_, _, _, channels] = viewed.raster.dims();
-        let ids = read(viewed.raster.clone().narrow(3, channels - 1, 1))?;
+        let triangle_ids = read(viewed.raster.clone().narrow(3, channels - 1, 1))?;
         let posed_values = read(batch.posed.clone().detach())?;
         // Host constants per view: posed normals and unit directions from the camera.
         let mut constants = Vec::with_capacity(v * n * 6);
@@ -530,7 +530,7 @@ impl<'a> Trainer<'a> {
         let mut colours = Vec::new();
         for view in 0..v {
             let data = &viewed.views[view];
-            let ids = &ids[view * h * w..][..h * w];
+            let ids = &triangle_ids[view * h * w..][..h * w];
             let candidates: Vec<usize> = (0..h * w).filter(|&p| ids[p] > 0.0 && data.is_foreground(p)).collect();
             for i in distinct(rng, candidates.len(), self.config.pixels_per_view) {
                 let p = candidates[i];
