@@ -24,6 +24,23 @@ pub struct Camera {
 }
 
 impl Camera {
+    /// The camera with its images resized to `width` x `height`: focal lengths, skew and
+    /// principal point scale with the image, as pixel (0, 0) covers [0, 1) x [0, 1) in both.
+    pub fn rescaled(&self, width: u32, height: u32) -> Camera {
+        let sx = width as f32 / self.width as f32;
+        let sy = height as f32 / self.height as f32;
+        Camera {
+            width,
+            height,
+            fx: self.fx * sx,
+            skew: self.skew * sx,
+            cx: self.cx * sx,
+            fy: self.fy * sy,
+            cy: self.cy * sy,
+            ..self.clone()
+        }
+    }
+
     /// A camera at `eye` looking at `target`, with `up` pointing up in the image.
     pub fn look_at(name: &str, width: u32, height: u32, focal: f32, eye: Vec3, target: Vec3, up: Vec3) -> Camera {
         let forward = (target - eye).normalize();

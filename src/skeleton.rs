@@ -99,6 +99,15 @@ impl Skeleton {
     pub fn normalized_pose(&self, pose: &Pose, up: Vec3) -> Vec<f32> {
         vinecs_kinematics::normalized_pose(self.joints[0].rest_rotation, &pose.rotations, up)
     }
+
+    /// The motion at a frame from the poses of frames `[t, t - 1, t - 2]`
+    /// (`vinecs_kinematics::motion_features`: velocity and acceleration of the normalised pose,
+    /// and of the root in the heading frame of `t`).
+    pub fn motion_features(&self, window: [&Pose; 3], up: Vec3) -> Vec<f32> {
+        let frames = window
+            .map(|p| vinecs_kinematics::MotionFrame { rotations: &p.rotations, root_translation: p.root_translation });
+        vinecs_kinematics::motion_features(self.joints[0].rest_rotation, up, frames)
+    }
 }
 
 #[cfg(test)]

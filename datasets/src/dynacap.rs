@@ -27,9 +27,7 @@ use crate::frame_range::FrameRange;
 use crate::generator::TEMPLATE_WEIGHTS;
 use crate::generator::render::Appearance;
 use crate::mask_cleanup::clean_mask;
-use crate::skeletool::{
-    BoneRule, Calibration, CharacterFile, SkeletoolCharacter, SkeletoolMotion, SkeletoolSkeleton, rescaled,
-};
+use crate::skeletool::{BoneRule, Calibration, CharacterFile, SkeletoolCharacter, SkeletoolMotion, SkeletoolSkeleton};
 use crate::video::decode_frames;
 use crate::weights_file::write_weights;
 use crate::writer::write_metadata;
@@ -258,7 +256,7 @@ pub fn import(options: &ImportOptions, show_progress: bool) -> anyhow::Result<Im
         cameras.push(match options.resize {
             Some(width) => {
                 let height = ((camera.height as f64 * width as f64 / camera.width as f64).round() as u32).max(1);
-                rescaled(camera, width, height)
+                camera.rescaled(width, height)
             }
             None => camera.clone(),
         });

@@ -6,9 +6,7 @@ use std::path::{Path, PathBuf};
 use glam::Vec3;
 use vinecs_datasets::skeletool::calibration::CalibratedCamera;
 use vinecs_datasets::skeletool::skin::{BoneRule, RuleDifference, rule_differences};
-use vinecs_datasets::skeletool::{
-    Calibration, CharacterFile, SkeletoolMotion, SkeletoolSkeleton, SkeletoolSkin, rescaled,
-};
+use vinecs_datasets::skeletool::{Calibration, CharacterFile, SkeletoolMotion, SkeletoolSkeleton, SkeletoolSkin};
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/skeletool").join(name)
@@ -69,7 +67,7 @@ fn calibration_round_trip_and_units() {
 fn rescaled_intrinsics_project_to_scaled_pixels() {
     let file = fixture("two.calibration");
     let camera = Calibration::read(&file).unwrap().to_cameras(&file).unwrap().remove(0);
-    let small = rescaled(&camera, 250, 200);
+    let small = camera.rescaled(250, 200);
     assert_eq!((small.width, small.height), (250, 200));
     for x in [Vec3::new(0.1, 0.2, 0.0), Vec3::new(-0.4, 1.1, 0.5)] {
         let (p, _) = camera.project(x).unwrap();
@@ -77,7 +75,7 @@ fn rescaled_intrinsics_project_to_scaled_pixels() {
         assert!((q - p * 0.25).length() < 1e-3, "{p} -> {q}");
     }
     // The image edges stay the image edges (pixel (0, 0) covers [0, 1) x [0, 1)).
-    let wide = rescaled(&camera, 1285, 1028);
+    let wide = camera.rescaled(1285, 1028);
     assert!((wide.cx - 500.5 * 1.285).abs() < 1e-3 && (wide.cy - 400.25 * 1.285).abs() < 1e-3);
 }
 

@@ -81,7 +81,19 @@ pub fn weights_in_poses(
 
 /// Fig. 5: per-vertex distance (cm) of each method's posed template to the ground truth,
 /// coloured from 0 to `max_cm`.
+/// Height, pixels, below which a figure's panels are rendered larger than the capture's images:
+/// a 128-pixel view shows no hem and leaves no room for its caption.
+const MIN_PANEL_HEIGHT: u32 = 384;
+
+/// `camera` with its image enlarged by a whole factor until it is at least `height` pixels high
+/// (the same view, finer pixels).
+fn at_least(camera: &Camera, height: u32) -> Camera {
+    let factor = height.div_ceil(camera.height.max(1)).max(1);
+    camera.rescaled(camera.width * factor, camera.height * factor)
+}
+
 pub fn error_maps(meshes: &[(String, TriMesh, Vec<f32>)], camera: &Camera, max_cm: f32) -> RgbImage {
+    let camera = &at_least(camera, MIN_PANEL_HEIGHT);
     let panels: Vec<RgbImage> = meshes
         .iter()
         .map(|(name, mesh, errors)| {

@@ -48,10 +48,12 @@ struct Args {
     fit_test_poses: bool,
 }
 
-/// Fig. 3-5 of the first run, on up to three test frames spread over the split.
+/// Fig. 3-5 of the first run, on up to three test frames spread over the split; the error
+/// maps also show the run's skinning alone when it has motion offsets (`skinning_alone`).
 fn write_figures(
     capture: &Capture,
     run: &LoadedRun,
+    skinning_alone: Option<&LoadedRun>,
     evaluation: &vinecs_eval::evaluate::Evaluation,
     out: &std::path::Path,
 ) -> anyhow::Result<()> {
@@ -73,9 +75,16 @@ fn write_figures(
     let meshes: Vec<(String, vinecs::TriMesh, Vec<f32>)> = evaluation
         .surface_distances
         .iter()
-        .filter(|(name, frame, _)| *frame == worst && (name == INITIAL || name == evaluation.first_run()))
+        .filter(|(name, frame, _)| {
+            let alone = skinning_alone.is_some_and(|r| &r.name == name);
+            *frame == worst && (name == INITIAL || name == evaluation.first_run() || alone)
+        })
         .map(|(name, _, errors)| {
-            let positions = if name == INITIAL { run.pose_initial(&pose) } else { run.pose(&pose) };
+            let positions = match skinning_alone {
+                _ if name == INITIAL => run.pose_initial(&pose),
+                Some(alone) if &alone.name == name => alone.pose(&pose),
+                _ => run.pose(&pose),
+            };
             (format!("{name}, frame {worst}"), run.character.template.with_positions(positions), errors.clone())
         })
         .collect();
@@ -101,6 +110,9 @@ fn run(args: Args) -> anyhow::Result<()> {
     for other in &args.compare {
         runs.push(LoadedRun::open(other, &capture)?);
     }
+    // A run with motion offsets is also scored by its skinning alone.
+    let skinning_alone: Vec<LoadedRun> = runs.iter().filter_map(LoadedRun::without_motion_offsets).collect();
+    runs.extend(skinning_alone);
     let reference = args.weights.as_deref().map(|path| ReferenceWeights::read(path, &capture, &runs[0])).transpose()?;
     let mut evaluation = evaluate(&capture, &runs, reference.as_ref(), None, true)?;
     let fitted = if args.fit_test_poses { Some(fit_test_poses(&capture, &runs)?) } else { None };
@@ -126,7 +138,9 @@ fn run(args: Args) -> anyhow::Result<()> {
     let out = args.run.join("eval");
     let trained_vertices = runs[0].character.template.vertex_count();
     let metrics = write_report(&evaluation, &out, &capture.subject.name, &resolutions, trained_vertices)?;
-    write_figures(&capture, &runs[0], &evaluation, &out)?;
+    let first_alone =
+        runs.iter().find(|r| r.name == vinecs_train::loaded_run::without_motion_offsets_name(&runs[0].name));
+    write_figures(&capture, &runs[0], first_alone, &evaluation, &out)?;
     for name in &metrics.order {
         let m = metrics.methods[name];
         let vertex = metrics.vertex_error.get(name).map(|e| format!(", vertex error {e:.3} cm")).unwrap_or_default();

@@ -10,7 +10,7 @@ use glam::{Affine3A, Quat, Vec3};
 use serde::Serialize;
 use vinecs::skeleton::{Pose, axis_angle_to_quat};
 use vinecs_datasets::Capture;
-use vinecs_train::data::frame_pose;
+use vinecs_train::data::{clip_window, frame_pose, frame_pose_in_motion};
 use vinecs_train::loaded_run::LoadedRun;
 
 use vinecs_datasets::generator::render::srgb_to_linear;
@@ -109,8 +109,6 @@ pub fn export_gltf(
     let rest = &template.positions;
     let j = run.character.joints;
     let canonical = capture.canonical_pose();
-    let learned = |frame: u32, pose: &Pose| run.pose(&frame_pose(capture, frame, pose));
-
     let BakedSkin { influences, correctives: baked } = bake_skin(run, capture, k)?;
 
     let default_motion: Vec<(u32, Pose)>;
@@ -127,6 +125,13 @@ pub fn export_gltf(
     let mut sorted: Vec<&(u32, Pose)> = motion.iter().collect();
     sorted.sort_by_key(|(f, _)| *f);
     anyhow::ensure!(!sorted.is_empty(), "the motion has no frames");
+    // The learned surface of an animated frame follows the clip's own motion (the motion
+    // offsets see the two frames before it), a test frame outside the clip the capture's.
+    let clip: Vec<&Pose> = sorted.iter().map(|(_, p)| p).collect();
+    let learned = |index: usize, frame: u32, pose: &Pose| match index < clip.len() {
+        true => run.pose(&frame_pose_in_motion(capture, frame, clip_window(&clip, index))),
+        false => run.pose(&frame_pose(capture, frame, pose)),
+    };
 
     // Coefficients and errors of every animated frame, and of the test frames in any case.
     let split_of = |f: u32| {
@@ -148,7 +153,7 @@ pub fn export_gltf(
     let without_targets = BakedPoser::new(rest, &influences, &Correctives { targets: Vec::new() });
     for (index, (frame, pose)) in reported.iter().enumerate() {
         let transforms = joint_matrices(&capture.skeleton, canonical, pose);
-        let target = learned(*frame, pose);
+        let target = learned(index, *frame, pose);
         let coefficients = baked.coefficients(&correctives(rest, &influences, &transforms, &target));
         let (mean_m, max_m) = distances(&with_targets.pose(&coefficients, &transforms), &target);
         let (mean0, max0) = distances(&without_targets.pose(&[], &transforms), &target);

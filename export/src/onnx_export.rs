@@ -247,6 +247,12 @@ pub fn export_run(run: &LoadedRun, capture: &Capture, target: &Path) -> anyhow::
             run.dir.display()
         );
     }
+    if run.model.motion_offsets.is_some() {
+        tracing::warn!(
+            "{}: the run's motion offsets are not in the ONNX export (its graphs and the runtime pose with the skinning alone); `export --format gltf --motion CLIP` bakes them into the corrective morph targets",
+            run.dir.display()
+        );
+    }
     // Checked before any work; the files go into a sibling folder, moved into place when all
     // are written. An earlier export (its character.json) is replaced whole.
     let own = |d: &Path| d.join(vinecs_runtime::manifest::MANIFEST_FILE).is_file();

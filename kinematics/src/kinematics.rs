@@ -48,17 +48,24 @@ pub fn skinning_transforms(canonical_world: &[Affine3A], posed_world: &[Affine3A
     posed_world.iter().zip(canonical_world).map(|(g, g_c)| *g * g_c.inverse()).collect()
 }
 
+/// The character's heading: the twist about `up` of the root's world rotation relative to its
+/// rest orientation `root_rest` (swing-twist decomposition), for the root's local rotation
+/// `root_rotation` (axis-angle). What [`normalized_pose`] removes.
+pub fn heading(root_rest: Quat, root_rotation: Vec3, up: Vec3) -> Quat {
+    let up = up.normalize();
+    let world_delta = root_rest * axis_angle_to_quat(root_rotation) * root_rest.inverse();
+    let axis_part = world_delta.xyz().dot(up) * up;
+    let twist = Quat::from_xyzw(axis_part.x, axis_part.y, axis_part.z, world_delta.w);
+    if twist.length_squared() < 1e-12 { Quat::IDENTITY } else { twist.normalize() }
+}
+
 /// The pose SkinNet takes: no root translation and no yaw about `up`. The root's rotation
 /// relative to its rest orientation `root_rest` loses its twist about `up` (swing-twist
 /// decomposition of its world rotation); the result is `[alpha' (3), rho (3 (J - 1))]`,
 /// zero at rest.
 pub fn normalized_pose(root_rest: Quat, rotations: &[Vec3], up: Vec3) -> Vec<f32> {
-    let up = up.normalize();
     let world_delta = root_rest * axis_angle_to_quat(rotations[0]) * root_rest.inverse();
-    let axis_part = world_delta.xyz().dot(up) * up;
-    let twist = Quat::from_xyzw(axis_part.x, axis_part.y, axis_part.z, world_delta.w);
-    let yaw = if twist.length_squared() < 1e-12 { Quat::IDENTITY } else { twist.normalize() };
-    let without_yaw = yaw.inverse() * world_delta;
+    let without_yaw = heading(root_rest, rotations[0], up).inverse() * world_delta;
     let root = quat_to_axis_angle(root_rest.inverse() * without_yaw * root_rest);
     let mut out = Vec::with_capacity(3 * rotations.len());
     out.extend_from_slice(&root.to_array());

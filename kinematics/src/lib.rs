@@ -9,9 +9,11 @@
 pub mod encoding;
 pub mod kinematics;
 pub mod lbs;
+pub mod motion;
 
 pub use encoding::encode_point;
 pub use kinematics::{
-    axis_angle_to_quat, forward_kinematics, normalized_pose, quat_to_axis_angle, skinning_transforms,
+    axis_angle_to_quat, forward_kinematics, heading, normalized_pose, quat_to_axis_angle, skinning_transforms,
 };
 pub use lbs::blend_point;
+pub use motion::{MotionFrame, motion_feature_count, motion_features, motion_groups};

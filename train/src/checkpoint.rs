@@ -33,18 +33,29 @@ pub struct CheckpointState {
     /// Wall-clock seconds spent so far in the `refit` stage (absent from earlier builds' states).
     #[serde(default)]
     pub refit_seconds: f64,
+    /// Wall-clock seconds spent so far in the `offsets` stage (absent from earlier builds' states).
+    #[serde(default)]
+    pub offsets_seconds: f64,
 }
 
 impl CheckpointState {
     /// A run's state before its first iteration of `stage`.
     pub fn start(stage: Stage) -> CheckpointState {
-        CheckpointState { stage, next_iteration: 0, stage_seconds: [0.0; 4], poses_seconds: 0.0, refit_seconds: 0.0 }
+        CheckpointState {
+            stage,
+            next_iteration: 0,
+            stage_seconds: [0.0; 4],
+            poses_seconds: 0.0,
+            refit_seconds: 0.0,
+            offsets_seconds: 0.0,
+        }
     }
 
     pub fn seconds(&self, stage: Stage) -> f64 {
         match stage {
             Stage::Poses => self.poses_seconds,
             Stage::Refit => self.refit_seconds,
+            Stage::Offsets => self.offsets_seconds,
             paper => self.stage_seconds[paper.index()],
         }
     }
@@ -53,6 +64,7 @@ impl CheckpointState {
         match stage {
             Stage::Poses => &mut self.poses_seconds,
             Stage::Refit => &mut self.refit_seconds,
+            Stage::Offsets => &mut self.offsets_seconds,
             paper => &mut self.stage_seconds[paper.index()],
         }
     }

@@ -31,12 +31,16 @@ pub enum LossTerm {
     PoseSmoothness,
     /// Smoothness of the learned change of the weights over the template.
     WeightSmoothness,
+    /// Smoothness of the motion offsets over the template (`crate::losses::offset_smoothness_loss`).
+    OffsetSmoothness,
+    /// Size of the motion offsets, far larger on skin (`crate::losses::offset_magnitude_loss`).
+    OffsetMagnitude,
 }
 
 impl LossTerm {
     /// Every term, in the order of `losses.csv`'s columns: adding a term means adding it
     /// here, to [`LossTerm::name`], to [`TrainConfig::weight`] and its loss function.
-    pub const ALL: [LossTerm; 10] = [
+    pub const ALL: [LossTerm; 12] = [
         LossTerm::Silhouette,
         LossTerm::Scan,
         LossTerm::Rendering,
@@ -47,6 +51,8 @@ impl LossTerm {
         LossTerm::PosePrior,
         LossTerm::PoseSmoothness,
         LossTerm::WeightSmoothness,
+        LossTerm::OffsetSmoothness,
+        LossTerm::OffsetMagnitude,
     ];
 
     /// The term's column in `losses.csv` and its key in `train_summary.json`.
@@ -62,6 +68,8 @@ impl LossTerm {
             LossTerm::PosePrior => "pose_prior",
             LossTerm::PoseSmoothness => "pose_smoothness",
             LossTerm::WeightSmoothness => "weight_smoothness",
+            LossTerm::OffsetSmoothness => "offset_smoothness",
+            LossTerm::OffsetMagnitude => "offset_magnitude",
         }
     }
 
@@ -70,6 +78,8 @@ impl LossTerm {
         match self {
             LossTerm::PosePrior => "pose_refinement.prior".to_string(),
             LossTerm::PoseSmoothness => "pose_refinement.smoothness".to_string(),
+            LossTerm::OffsetSmoothness => "motion_offsets.smoothness".to_string(),
+            LossTerm::OffsetMagnitude => "motion_offsets.magnitude".to_string(),
             term => format!("losses.{}", term.name()),
         }
     }
@@ -162,6 +172,8 @@ impl TrainConfig {
             LossTerm::WeightSmoothness => w.weight_smoothness,
             LossTerm::PosePrior => self.pose_refinement.prior,
             LossTerm::PoseSmoothness => self.pose_refinement.smoothness,
+            LossTerm::OffsetSmoothness => self.motion_offsets.smoothness,
+            LossTerm::OffsetMagnitude => self.motion_offsets.magnitude,
         }
     }
 }
@@ -266,6 +278,58 @@ impl Default for PoseRefinementConfig {
     }
 }
 
+/// Motion-dependent offsets of loose garments (`vinecs_models::nets::MotionOffsetNet`),
+/// learned in their own stage after the skinning's.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct MotionOffsetsConfig {
+    /// Learn offsets that follow the motion of the last three frames.
+    pub enabled: bool,
+    /// The `offsets` stage after stage 4: the offsets alone, the skinning frozen, from the
+    /// silhouette and rendering losses of the training frames.
+    pub fit: StageConfig,
+    pub net: NetworkConfig,
+    /// Output scale of the network, metres.
+    pub scale: f32,
+    /// Weight of the offsets' smoothness over the template.
+    pub smoothness: f32,
+    /// Weight of the offsets' size (`magnitude_scale_meters` costs one unit).
+    pub magnitude: f32,
+    /// The offset, metres, that costs one unit of the size term.
+    pub magnitude_scale_meters: f32,
+    /// How many times more an offset costs on vertices labelled `skin` (skin does not swing).
+    pub skin: f32,
+    /// Standard deviation (radians) of Gaussian noise on the offsets' pose input in their
+    /// stage, as `pose_noise` for SkinNet.
+    pub pose_noise: f64,
+    /// Standard deviation of Gaussian noise on the offsets' motion input in their stage, in
+    /// units of each group's root mean square over the training frames.
+    pub motion_noise: f64,
+    /// Whether the offsets see the normalised pose besides the motion.
+    pub pose_input: bool,
+    /// Whether a still motion has no offsets (the skinning alone explains a still frame).
+    pub zero_when_still: bool,
+}
+
+impl Default for MotionOffsetsConfig {
+    fn default() -> Self {
+        MotionOffsetsConfig {
+            enabled: false,
+            fit: StageConfig { iterations: 300, learning_rate: 1e-3, decay: 0.1 },
+            net: NetworkConfig { hidden: 128, depth: 4, frequencies: 6 },
+            scale: 0.1,
+            smoothness: 100.0,
+            magnitude: 0.1,
+            magnitude_scale_meters: 0.05,
+            skin: 1e4,
+            pose_noise: 0.3,
+            motion_noise: 0.5,
+            pose_input: true,
+            zero_when_still: true,
+        }
+    }
+}
+
 /// The frames the albedo stage fits AlbedoNet on.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
@@ -347,6 +411,8 @@ pub struct TrainConfig {
     pub template_refinement: TemplateRefinementConfig,
     /// Per-frame corrections of the tracked poses.
     pub pose_refinement: PoseRefinementConfig,
+    /// Offsets of loose garments that follow the motion.
+    pub motion_offsets: MotionOffsetsConfig,
     /// A joint that turns less than this (degrees) against its parent over the training
     /// frames shares its parent's learned correction (`crate::still_joints`): the images cannot
     /// tell their weights apart, so they keep the initial weights' split. 0 turns it off.
@@ -388,6 +454,7 @@ impl Default for TrainConfig {
             displacement_scale: 0.05,
             template_refinement: TemplateRefinementConfig::default(),
             pose_refinement: PoseRefinementConfig::default(),
+            motion_offsets: MotionOffsetsConfig::default(),
             still_joint_degrees: 10.0,
             skinning_joints_only: false,
         }
@@ -486,6 +553,8 @@ impl TrainConfig {
             ("albedo_net.depth", self.albedo_net.depth),
             ("shadow_net.hidden", self.shadow_net.hidden),
             ("shadow_net.depth", self.shadow_net.depth),
+            ("motion_offsets.net.hidden", self.motion_offsets.net.hidden),
+            ("motion_offsets.net.depth", self.motion_offsets.net.depth),
         ];
         for (field, value) in positive {
             if value == 0 {
@@ -512,6 +581,10 @@ impl TrainConfig {
             ("albedo.iterations", self.albedo.iterations, 1_000_000),
             ("shadow.iterations", self.shadow.iterations, 1_000_000),
             ("refinement.iterations", self.refinement.iterations, 1_000_000),
+            ("motion_offsets.fit.iterations", self.motion_offsets.fit.iterations, 1_000_000),
+            ("motion_offsets.net.hidden", self.motion_offsets.net.hidden, MAX_HIDDEN),
+            ("motion_offsets.net.depth", self.motion_offsets.net.depth, MAX_DEPTH),
+            ("motion_offsets.net.frequencies", self.motion_offsets.net.frequencies, MAX_FREQUENCIES),
         ];
         for (field, value, limit) in bounded {
             if value > limit {
@@ -528,6 +601,7 @@ impl TrainConfig {
             ("pose_refinement.fit.learning_rate", self.pose_refinement.fit.learning_rate),
             ("pose_refinement.refit.learning_rate", self.pose_refinement.refit.learning_rate),
             ("pose_refinement.learning_rate", self.pose_refinement.learning_rate),
+            ("motion_offsets.fit.learning_rate", self.motion_offsets.fit.learning_rate),
         ] {
             // Adam's steps are in the parameters' units (network weights, metres, radians):
             // beyond 1 every step throws the parameters across their whole range.
@@ -545,6 +619,7 @@ impl TrainConfig {
             ("albedo", &self.albedo),
             ("shadow", &self.shadow),
             ("refinement", &self.refinement),
+            ("motion_offsets.fit", &self.motion_offsets.fit),
         ] {
             if !(stage.decay > 0.0 && stage.decay <= 1.0) {
                 return Err(format!("field `{field}.decay` must be in (0, 1], got {}", stage.decay));
@@ -618,6 +693,25 @@ impl TrainConfig {
                 "field `displacement_scale` must be in (0, 10] metres, got {}",
                 self.displacement_scale
             ));
+        }
+        let offsets = &self.motion_offsets;
+        for (field, value) in [
+            ("motion_offsets.scale", offsets.scale),
+            ("motion_offsets.magnitude_scale_meters", offsets.magnitude_scale_meters),
+        ] {
+            if !(value > 0.0 && value <= 10.0) {
+                return Err(format!("field `{field}` must be in (0, 10] metres, got {value}"));
+            }
+        }
+        for (field, value) in
+            [("motion_offsets.pose_noise", offsets.pose_noise), ("motion_offsets.motion_noise", offsets.motion_noise)]
+        {
+            if !(0.0..=10.0).contains(&value) {
+                return Err(format!("field `{field}` must be in [0, 10], got {value}"));
+            }
+        }
+        if !(0.0..=1e6).contains(&offsets.skin) {
+            return Err(format!("field `motion_offsets.skin` must be a number in [0, 1e6], got {}", offsets.skin));
         }
         if self.vertices < 100 {
             return Err(format!("field `vertices` must be at least 100, got {}", self.vertices));

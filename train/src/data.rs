@@ -26,6 +26,9 @@ pub struct FramePose {
     pub local_rotations: Vec<f32>,
     /// Local translation of every joint `[J, 3]`.
     pub local_translations: Vec<f32>,
+    /// The motion at the frame (`vinecs::Skeleton::motion_features`), the motion offsets'
+    /// input: from the capture's poses of this frame and the two before it.
+    pub motion: Vec<f32>,
 }
 
 pub use vinecs_models::kinematics::affine_rows;
@@ -46,7 +49,38 @@ pub fn normalized_poses(frames: &[&FramePose], joints: usize, device: &Device) -
     Tensor::from_data(TensorData::new(normalized, [frames.len(), 3 * joints]), device)
 }
 
+/// The motion offsets' inputs `[B, 6J + 8]` of a batch of frames.
+pub fn motion_tensor(frames: &[&FramePose], device: &Device) -> Tensor<2> {
+    let motion: Vec<f32> = frames.iter().flat_map(|f| f.motion.iter().copied()).collect();
+    let width = motion.len() / frames.len().max(1);
+    Tensor::from_data(TensorData::new(motion, [frames.len(), width]), device)
+}
+
+/// The clip's `index`-th pose and the two before it in `clip`, its first poses repeating the
+/// first (the window of [`frame_pose_in_motion`]).
+pub fn clip_window<'a>(clip: &[&'a Pose], index: usize) -> [&'a Pose; 3] {
+    [clip[index], clip[index.saturating_sub(1)], clip[index.saturating_sub(2)]]
+}
+
+/// The poses of `frame` and the two frames before it, as the capture's motion holds them
+/// (`pose` for `frame` itself, which may be a corrected or fitted one); a frame before the
+/// motion's first repeats the one after it, as a clip's first frames do.
+pub fn motion_window<'a>(capture: &'a Capture, frame: u32, pose: &'a Pose) -> [&'a Pose; 3] {
+    let earlier = |back: u32| frame.checked_sub(back).and_then(|f| capture.pose(f));
+    let previous = earlier(1).unwrap_or(pose);
+    [pose, previous, earlier(2).unwrap_or(previous)]
+}
+
+/// `frame` of the capture in `pose`, its motion from the capture's poses before it.
 pub fn frame_pose(capture: &Capture, frame: u32, pose: &Pose) -> FramePose {
+    frame_pose_in_motion(capture, frame, motion_window(capture, frame, pose))
+}
+
+/// `frame` in the pose `window[0]` of a motion whose two frames before it are `window[1]` and
+/// `window[2]` (a clip's own, not the capture's).
+pub fn frame_pose_in_motion(capture: &Capture, frame: u32, window: [&Pose; 3]) -> FramePose {
+    let pose = window[0];
+    let motion = capture.skeleton.motion_features(window, capture.subject.up);
     let affines = capture.skeleton.skinning_transforms(capture.canonical_pose(), pose);
     let (local_rotations, local_translations) = vinecs_models::kinematics::local_frames(&capture.skeleton, pose);
     FramePose {
@@ -57,6 +91,7 @@ pub fn frame_pose(capture: &Capture, frame: u32, pose: &Pose) -> FramePose {
         slot: None,
         local_rotations,
         local_translations,
+        motion,
     }
 }
 

@@ -15,9 +15,14 @@ use vinecs_models::burn;
 
 use crate::character::{TrainingCharacter, adopt_character_frame, check_character_frame};
 use crate::config::{Supervision, TrainConfig};
-use crate::data::{FramePose, pose_tensors};
+use crate::data::{FramePose, motion_tensor, pose_tensors};
 use crate::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
 use crate::run_dir::{RunDir, RunInfo, check_same_capture};
+
+/// The name of a run's row scored by its skinning alone, without its motion offsets.
+pub fn without_motion_offsets_name(name: &str) -> String {
+    format!("{name} without motion offsets")
+}
 
 /// A trained run loaded for use (networks on the ndarray device, no autodiff).
 pub struct LoadedRun {
@@ -103,6 +108,30 @@ impl LoadedRun {
         Ok((capture, run))
     }
 
+    /// The same run without its motion offsets (its skinning alone), named for it; `None`
+    /// when it has none.
+    pub fn without_motion_offsets(&self) -> Option<LoadedRun> {
+        self.model.motion_offsets.as_ref()?;
+        let model = CharacterModel {
+            spec: self.model.spec.clone(),
+            skinning: self.model.skinning.clone(),
+            albedo: self.model.albedo.clone(),
+            shadow: self.model.shadow.clone(),
+            template_offsets: self.model.template_offsets.clone(),
+            pose_corrections: self.model.pose_corrections.clone(),
+            motion_offsets: None,
+        };
+        Some(LoadedRun {
+            dir: self.dir.clone(),
+            name: without_motion_offsets_name(&self.name),
+            info: self.info.clone(),
+            character: self.character.clone(),
+            model,
+            points: self.points.clone(),
+            device: self.device.clone(),
+        })
+    }
+
     /// The run's posed template at `pose`.
     pub fn pose(&self, pose: &FramePose) -> Vec<Vec3> {
         self.pose_points(&self.points, pose)
@@ -111,7 +140,7 @@ impl LoadedRun {
     /// Any query points (for example another resolution's vertices) posed by the run.
     pub fn pose_points(&self, points: &QueryPoints, pose: &FramePose) -> Vec<Vec3> {
         let (transforms, poses) = pose_tensors(&[pose], self.character.joints, &self.device);
-        let (posed, _) = self.model.pose(points, transforms, poses);
+        let (posed, _) = self.model.pose(points, transforms, poses, motion_tensor(&[pose], &self.device));
         posed
             .into_data()
             .try_into_vec::<f32>()

@@ -88,11 +88,11 @@ pub struct LossRecord {
 const TRAILING_COLUMNS: [&str; 4] = ["total", "gradient_norm", "update_ratio", "pose_correction"];
 
 /// The terms the `losses.csv` of earlier builds logged, which `--resume` reads back, and how
-/// many of the trailing columns followed them: today's first nine (before
-/// `weight_smoothness`), first seven (before the pose columns and `pose_correction`) and first
-/// six (before `template_smoothness`).
-fn earlier_layouts() -> [(&'static [LossTerm], usize); 3] {
-    [(&LossTerm::ALL[..9], 4), (&LossTerm::ALL[..7], 3), (&LossTerm::ALL[..6], 3)]
+/// many of the trailing columns followed them: today's first ten (before the motion offsets'
+/// terms), first nine (before `weight_smoothness`), first seven (before the pose columns and
+/// `pose_correction`) and first six (before `template_smoothness`).
+fn earlier_layouts() -> [(&'static [LossTerm], usize); 4] {
+    [(&LossTerm::ALL[..10], 4), (&LossTerm::ALL[..9], 4), (&LossTerm::ALL[..7], 3), (&LossTerm::ALL[..6], 3)]
 }
 
 impl LossRecord {
@@ -176,11 +176,17 @@ mod tests {
         let renamed = record.csv_row().replacen("shadow", "shading", 1);
         assert_eq!(LossRecord::parse_csv_row(&renamed), None);
         assert_eq!(LossRecord::csv_header().split(',').count(), record.csv_row().split(',').count());
-        // The header as the builds before this table wrote it, with `weight_smoothness` after.
+        // The header as the builds before this table wrote it, with `weight_smoothness` and
+        // the motion offsets' terms after.
         assert_eq!(
             LossRecord::csv_header(),
-            "stage,iteration,silhouette,scan,rendering,laplacian,geodesic,part,template_smoothness,pose_prior,pose_smoothness,weight_smoothness,total,gradient_norm,update_ratio,pose_correction"
+            "stage,iteration,silhouette,scan,rendering,laplacian,geodesic,part,template_smoothness,pose_prior,pose_smoothness,weight_smoothness,offset_smoothness,offset_magnitude,total,gradient_norm,update_ratio,pose_correction"
         );
+        let before_offsets =
+            "refinement,3,1.0e0,0.0e0,2.0e0,3.0e0,4.0e0,5.0e0,9.0e0,1.5e0,2.5e0,6.0e0,7.0e0,8.0e0,0.25e0,0.5e0";
+        let parsed = LossRecord::parse_csv_row(before_offsets).expect("a row before the motion offsets");
+        let smoothness = (parsed.term(LossTerm::WeightSmoothness), parsed.term(LossTerm::OffsetMagnitude));
+        assert_eq!((smoothness, parsed.total, parsed.pose_correction), ((6.0, 0.0), 7.0, 0.5));
         let before_weight_smoothness =
             "refinement,3,1.0e0,0.0e0,2.0e0,3.0e0,4.0e0,5.0e0,9.0e0,1.5e0,2.5e0,6.0e0,7.0e0,8.0e0,0.5e0";
         let parsed = LossRecord::parse_csv_row(before_weight_smoothness).expect("a row before weight_smoothness");

@@ -90,14 +90,25 @@ pub fn laplacian_loss(
     (difference.clone() * difference).sum_dim(2).mean()
 }
 
-/// Smoothness of template offsets `d` `[N, 3]` (`crate::template_refinement`):
-/// `1 / N sum_i |delta_i(d)|^2 / l^2`, the uniform Laplacian of the offsets in units of the
-/// mean edge length. It keeps corrections smooth over the surface without pulling the template
-/// itself towards a smoother one (the Laplacian of the corrected template would shrink it).
-pub fn offset_smoothness_loss(offsets: Tensor<2>, laplacian: &UniformLaplacian) -> Tensor<1> {
-    let [n, _] = offsets.dims();
-    let deltas = laplacian.apply(offsets.reshape([1, n, 3])) / laplacian.edge_length;
+/// Smoothness of offsets `d` `[B, N, 3]` of the template's vertices (the template
+/// refinement's, `crate::template_refinement`, with `B = 1`, or each frame's motion offsets):
+/// `1 / (B N) sum_b sum_i |delta_i(d_b)|^2 / l^2`, the uniform Laplacian of the offsets in units
+/// of the mean edge length. It keeps corrections smooth over the surface without pulling the
+/// template itself towards a smoother one (the Laplacian of the corrected template would
+/// shrink it).
+pub fn offset_smoothness_loss(offsets: Tensor<3>, laplacian: &UniformLaplacian) -> Tensor<1> {
+    let deltas = laplacian.apply(offsets) / laplacian.edge_length;
     (deltas.clone() * deltas).sum_dim(2).mean()
+}
+
+/// Size of the motion offsets `o` `[B, N, 3]`: `1 / (B N) sum_b sum_i c_i |o_bi|^2 / s^2`,
+/// with `s` the offset that costs one unit and per-vertex costs `c` `[N]` (1, and more on skin,
+/// which does not swing). Nothing but the images asks for an offset, so where they do not
+/// (a tight garment, the body) the offsets stay near zero and the skinning explains the frame.
+pub fn offset_magnitude_loss(offsets: Tensor<3>, costs: Tensor<1>, scale_meters: f32) -> Tensor<1> {
+    let [b, n, _] = offsets.dims();
+    let squared = (offsets.clone() * offsets).sum_dim(2).reshape([b, n]) / (scale_meters * scale_meters);
+    (squared * costs.reshape([1, n])).mean()
 }
 
 /// Smoothness of what learning changed in the weights `[B, N, J]` over the template:

@@ -71,6 +71,10 @@ struct Args {
     /// or a fitted body model): sets the configuration's `pose_refinement.enabled`.
     #[arg(long)]
     refine_poses: bool,
+    /// Learn offsets of loose garments that follow the motion (a skirt's swing), after the
+    /// skinning: sets the configuration's `motion_offsets.enabled`.
+    #[arg(long)]
+    motion_offsets: bool,
 }
 
 /// `--device`: parsed by `ComputeDevice`'s `FromStr` (which says how to build a backend that
@@ -131,11 +135,14 @@ fn run(args: Args) -> anyhow::Result<()> {
     if args.refine_poses {
         config.pose_refinement.enabled = true;
     }
+    if args.motion_offsets {
+        config.motion_offsets.enabled = true;
+    }
     let options = TrainOptions {
         data,
         out: out.clone(),
         config,
-        config_given: args.config.is_some() || args.supervision.is_some() || args.refine_poses,
+        config_given: args.config.is_some() || args.supervision.is_some() || args.refine_poses || args.motion_offsets,
         resume: args.resume,
         variant,
         views: args.views,

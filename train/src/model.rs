@@ -11,12 +11,13 @@ use serde::{Deserialize, Serialize};
 use vinecs_models::burn;
 use vinecs_models::nets::skin_net::prior_logits;
 use vinecs_models::nets::{
-    AlbedoNet, AlbedoNetConfig, DisplacementNet, DisplacementNetConfig, PositionalEncoding, ShadowNet, ShadowNetConfig,
-    SkinNet, SkinNetConfig, StaticWeights, TemplateOffsets,
+    AlbedoNet, AlbedoNetConfig, DisplacementNet, DisplacementNetConfig, MotionOffsetNet, MotionOffsetNetConfig,
+    PositionalEncoding, ShadowNet, ShadowNetConfig, SkinNet, SkinNetConfig, StaticWeights, TemplateOffsets,
 };
 use vinecs_models::ops::lbs;
 
 use crate::config::{MAX_DEPTH, MAX_HIDDEN, TrainConfig};
+use crate::data::FramePose;
 use crate::optimizer::step_module;
 use crate::pose_refinement::PoseCorrections;
 use crate::update_stats::{ParameterSnapshot, UpdateStats};
@@ -58,6 +59,8 @@ pub enum Network {
     Shadow,
     /// The pose corrections (`crate::pose_refinement`).
     Poses,
+    /// The motion offsets of loose garments.
+    MotionOffsets,
 }
 
 /// Everything needed to rebuild the networks of a run (written as `RUN/model.json`).
@@ -70,6 +73,9 @@ pub struct ModelSpec {
     pub displacement_net: DisplacementNetConfig,
     pub albedo_net: AlbedoNetConfig,
     pub shadow_net: ShadowNetConfig,
+    /// The motion offsets' network, when the run learns one (absent from earlier runs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion_offset_net: Option<MotionOffsetNetConfig>,
 }
 
 impl ModelSpec {
@@ -121,7 +127,63 @@ impl ModelSpec {
         if !(d.scale > 0.0 && d.scale <= 10.0) {
             return Err(format!("field `displacement_net.scale`: {}, expected a length in (0, 10] m", d.scale));
         }
+        if let Some(offsets) = &self.motion_offset_net {
+            offsets.encoding.check("motion_offset_net.encoding")?;
+            if !(1..=MAX_HIDDEN).contains(&offsets.hidden) || !(1..=MAX_DEPTH).contains(&offsets.depth) {
+                return Err(format!(
+                    "field `motion_offset_net`: hidden {}, depth {}; expected 1 to {MAX_HIDDEN} and 1 to {MAX_DEPTH}",
+                    offsets.hidden, offsets.depth
+                ));
+            }
+            if offsets.pose_dims != 3 * self.joints {
+                return Err(format!(
+                    "field `motion_offset_net.pose_dims`: {}, expected 3 x {} joints",
+                    offsets.pose_dims, self.joints
+                ));
+            }
+            let expected = vinecs_kinematics::motion_feature_count(self.joints);
+            if offsets.motion_scale.len() != expected {
+                return Err(format!(
+                    "field `motion_offset_net.motion_scale`: {} values, expected {expected} (6 x {} joints + 8)",
+                    offsets.motion_scale.len(),
+                    self.joints
+                ));
+            }
+            if let Some(bad) = offsets.motion_scale.iter().find(|v| !(v.is_finite() && **v > 0.0 && **v <= 1e6)) {
+                return Err(format!("field `motion_offset_net.motion_scale`: {bad}, expected factors in (0, 1e6]"));
+            }
+            if !(offsets.scale > 0.0 && offsets.scale <= 10.0) {
+                return Err(format!(
+                    "field `motion_offset_net.scale`: {}, expected a length in (0, 10] m",
+                    offsets.scale
+                ));
+            }
+        }
         Ok(())
+    }
+
+    /// The spec with a motion offsets' network as `config.motion_offsets` describes it, its
+    /// input scaled by the motion of the training `frames`.
+    pub fn with_motion_offsets(
+        mut self,
+        config: &TrainConfig,
+        template: &vinecs::TriMesh,
+        frames: &[FramePose],
+    ) -> ModelSpec {
+        let offsets = &config.motion_offsets;
+        let (lo, hi) = template.bounds();
+        let motions: Vec<&[f32]> = frames.iter().map(|f| f.motion.as_slice()).collect();
+        self.motion_offset_net = Some(MotionOffsetNetConfig {
+            encoding: PositionalEncoding::for_bounds(lo.to_array(), hi.to_array(), offsets.net.frequencies),
+            pose_dims: 3 * self.joints,
+            motion_scale: MotionOffsetNetConfig::motion_scale_of(self.joints, &motions),
+            hidden: offsets.net.hidden,
+            depth: offsets.net.depth,
+            scale: offsets.scale,
+            pose_input: offsets.pose_input,
+            zero_when_still: offsets.zero_when_still,
+        });
+        self
     }
 
     pub fn new(config: &TrainConfig, variant: Variant, template: &vinecs::TriMesh, joints: usize) -> ModelSpec {
@@ -160,6 +222,7 @@ impl ModelSpec {
                 hidden: config.shadow_net.hidden,
                 depth: config.shadow_net.depth,
             },
+            motion_offset_net: None,
         }
     }
 }
@@ -270,6 +333,8 @@ pub struct CharacterModel {
     /// Corrections of the training frames' tracked poses (`crate::pose_refinement`); `None`
     /// when they are not refined.
     pub pose_corrections: Option<PoseCorrections>,
+    /// Offsets of loose garments that follow the motion; `None` when the run learns none.
+    pub motion_offsets: Option<MotionOffsetNet>,
 }
 
 const SKINNING_FILE: &str = "skinning.bpk";
@@ -279,6 +344,7 @@ pub const TEMPLATE_OFFSETS_FILE: &str = "template_offsets.bpk";
 pub const POSE_CORRECTIONS_FILE: &str = "pose_corrections.bpk";
 const ALBEDO_FILE: &str = "albedo_net.bpk";
 const SHADOW_FILE: &str = "shadow_net.bpk";
+const MOTION_OFFSETS_FILE: &str = "motion_offset_net.bpk";
 
 impl CharacterModel {
     pub fn new(spec: ModelSpec, initial_weights: &QueryPoints, device: &Device) -> CharacterModel {
@@ -298,7 +364,19 @@ impl CharacterModel {
         if let Some(shadow) = &shadow {
             initialise(shadow);
         }
-        CharacterModel { spec, skinning, albedo, shadow, template_offsets: None, pose_corrections: None }
+        let motion_offsets = spec.motion_offset_net.as_ref().map(|c| c.init(device));
+        if let Some(offsets) = &motion_offsets {
+            initialise(offsets);
+        }
+        CharacterModel {
+            spec,
+            skinning,
+            albedo,
+            shadow,
+            template_offsets: None,
+            pose_corrections: None,
+            motion_offsets,
+        }
     }
 
     /// The model with zero corrections of `frames` training frames' poses to learn.
@@ -333,6 +411,10 @@ impl CharacterModel {
                 Network::Skinning | Network::Poses => c.clone(),
                 _ => c.clone().no_grad(),
             }),
+            motion_offsets: self
+                .motion_offsets
+                .as_ref()
+                .map(|o| if trained == Network::MotionOffsets { o.clone() } else { frozen(o) }),
         }
     }
 
@@ -350,18 +432,46 @@ impl CharacterModel {
     }
 
     /// Posed meshes `[B, N, 3]` (Eq. 2: LBS of the canonical points, corrected by the template
-    /// offsets when there are any, with the weights) and the weights used, for skinning
-    /// transforms `[B, J, 3, 4]` and normalised poses `[B, 3J]`.
-    pub fn pose(&self, points: &QueryPoints, transforms: Tensor<4>, poses: Tensor<2>) -> (Tensor<3>, Tensor<3>) {
+    /// offsets and the motion offsets when there are any, with the weights) and the weights
+    /// used, for skinning transforms `[B, J, 3, 4]`, normalised poses `[B, 3J]` and motion
+    /// features `[B, 6J + 8]`.
+    pub fn pose(
+        &self,
+        points: &QueryPoints,
+        transforms: Tensor<4>,
+        poses: Tensor<2>,
+        motion: Tensor<2>,
+    ) -> (Tensor<3>, Tensor<3>) {
+        let offsets = self.motion_offsets_at(points, poses.clone(), motion);
+        self.pose_with_offsets(points, transforms, poses, offsets)
+    }
+
+    /// The motion offsets `[B, N, 3]` (metres, canonical) at `points` for normalised poses
+    /// `[B, 3J]` and motion features `[B, 6J + 8]`; `None` without a motion offsets' network.
+    pub fn motion_offsets_at(&self, points: &QueryPoints, poses: Tensor<2>, motion: Tensor<2>) -> Option<Tensor<3>> {
+        let (net, config) = (self.motion_offsets.as_ref()?, self.spec.motion_offset_net.as_ref()?);
+        let encoded = config.encoding.encode_tensor(points.positions.clone());
+        Some(net.forward(encoded, poses, config.scaled_motion(motion)))
+    }
+
+    /// [`Self::pose`] with the motion offsets `[B, N, 3]` given (or none).
+    pub fn pose_with_offsets(
+        &self,
+        points: &QueryPoints,
+        transforms: Tensor<4>,
+        poses: Tensor<2>,
+        motion_offsets: Option<Tensor<3>>,
+    ) -> (Tensor<3>, Tensor<3>) {
         let weights = self.weights(points, poses.clone());
         let positions = match &self.template_offsets {
             Some(offsets) => offsets.apply(points.positions.clone()),
             None => points.positions.clone(),
         };
-        (self.skin(points, positions, weights.clone(), transforms, poses), weights)
+        (self.skin(points, positions, weights.clone(), transforms, poses, motion_offsets), weights)
     }
 
-    /// Canonical `positions` `[N, 3]` (at `points`) posed with `weights` `[B, N, J]`.
+    /// Canonical `positions` `[N, 3]` (at `points`), displaced by per-pose canonical
+    /// `offsets` `[B, N, 3]` when given, posed with `weights` `[B, N, J]`.
     pub fn skin(
         &self,
         points: &QueryPoints,
@@ -369,25 +479,29 @@ impl CharacterModel {
         weights: Tensor<3>,
         transforms: Tensor<4>,
         poses: Tensor<2>,
+        offsets: Option<Tensor<3>>,
     ) -> Tensor<3> {
-        match &self.skinning {
-            Skinning::Displacement(net) => {
-                let b = poses.dims()[0];
-                let n = positions.dims()[0];
-                let displaced = positions.reshape([1, n, 3]) + net.forward(points.encoded.clone(), poses);
-                let per_pose: Vec<Tensor<3>> = (0..b)
-                    .map(|k| {
-                        lbs(
-                            displaced.clone().narrow(0, k, 1).reshape([n, 3]),
-                            weights.clone().narrow(0, k, 1),
-                            transforms.clone().narrow(0, k, 1),
-                        )
-                    })
-                    .collect();
-                Tensor::cat(per_pose, 0)
-            }
-            _ => lbs(positions, weights, transforms),
-        }
+        let displacement = match &self.skinning {
+            Skinning::Displacement(net) => Some(net.forward(points.encoded.clone(), poses)),
+            _ => None,
+        };
+        let offsets = match (displacement, offsets) {
+            (Some(a), Some(b)) => Some(a + b),
+            (a, b) => a.or(b),
+        };
+        let Some(offsets) = offsets else { return lbs(positions, weights, transforms) };
+        let [b, n, _] = offsets.dims();
+        let displaced = positions.reshape([1, n, 3]) + offsets;
+        let per_pose: Vec<Tensor<3>> = (0..b)
+            .map(|k| {
+                lbs(
+                    displaced.clone().narrow(0, k, 1).reshape([n, 3]),
+                    weights.clone().narrow(0, k, 1),
+                    transforms.clone().narrow(0, k, 1),
+                )
+            })
+            .collect();
+        Tensor::cat(per_pose, 0)
     }
 
     /// Eq. 4: the colour `[M, 3]` of canonical points `x [M, 3]` seen in poses `[M, 3J]` with
@@ -419,6 +533,9 @@ impl CharacterModel {
         if let Some(corrections) = &self.pose_corrections {
             corrections.clone().save_file(dir.join(POSE_CORRECTIONS_FILE))?;
         }
+        if let Some(offsets) = &self.motion_offsets {
+            offsets.clone().save_file(dir.join(MOTION_OFFSETS_FILE))?;
+        }
         Ok(())
     }
 
@@ -442,6 +559,10 @@ impl CharacterModel {
         };
         self.pose_corrections = match self.pose_corrections {
             Some(corrections) => Some(load_checked(corrections, &dir.join(POSE_CORRECTIONS_FILE))?),
+            None => None,
+        };
+        self.motion_offsets = match self.motion_offsets {
+            Some(offsets) => Some(load_checked(offsets, &dir.join(MOTION_OFFSETS_FILE))?),
             None => None,
         };
         Ok(self)
@@ -494,6 +615,49 @@ mod tests {
         let initial = [1.0, 0.0, 0.5, 0.5, 0.0, 1.0];
         let points = QueryPoints::new(&template.positions, &initial, 2, &spec.skin_net.encoding, &device);
         (CharacterModel::new(spec, &points, &device), points, device)
+    }
+
+    #[test]
+    fn motion_offsets_start_at_zero_are_saved_and_checked_in_the_spec() {
+        let (model, points, device) = model_and_points();
+        let template = vinecs::TriMesh {
+            positions: vec![Vec3::ZERO, Vec3::X, Vec3::Y],
+            faces: vec![[0, 1, 2]],
+            colors: None,
+            normals: None,
+        };
+        let motion = vec![0.1; vinecs_kinematics::motion_feature_count(2)];
+        let frame = FramePose {
+            frame: 1,
+            transforms: Vec::new(),
+            affines: Vec::new(),
+            normalized: vec![0.2; 6],
+            slot: None,
+            local_rotations: Vec::new(),
+            local_translations: Vec::new(),
+            motion: motion.clone(),
+        };
+        let spec = model.spec.clone().with_motion_offsets(&TrainConfig::default(), &template, &[frame]);
+        spec.check().unwrap();
+        let with = CharacterModel::new(spec.clone(), &points, &device);
+        let identity: Vec<f32> = [1.0f32, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0].repeat(2);
+        let transforms = Tensor::<4>::from_data(TensorData::new(identity, [1, 2, 3, 4]), &device);
+        let poses = Tensor::<2>::from_data(TensorData::new(vec![0.2f32; 6], [1, 6]), &device);
+        let motion = Tensor::<2>::from_data(
+            TensorData::new(motion, [1, spec.motion_offset_net.as_ref().unwrap().motion_dims()]),
+            &device,
+        );
+        let (posed, _) = with.pose(&points, transforms.clone(), poses.clone(), motion.clone());
+        let (alone, _) = with.pose_with_offsets(&points, transforms, poses.clone(), None);
+        assert_eq!(posed.into_data().try_to_vec::<f32>().unwrap(), alone.into_data().try_to_vec::<f32>().unwrap());
+        let dir = tempfile::tempdir().unwrap();
+        with.save(dir.path()).unwrap();
+        assert!(dir.path().join(MOTION_OFFSETS_FILE).is_file());
+        let loaded = CharacterModel::new(spec.clone(), &points, &device).load(dir.path()).unwrap();
+        assert!(loaded.motion_offsets_at(&points, poses, motion).is_some());
+        let mut wrong = spec;
+        wrong.motion_offset_net.as_mut().unwrap().motion_scale.pop();
+        assert!(wrong.check().unwrap_err().contains("motion_offset_net.motion_scale"));
     }
 
     #[test]

@@ -29,3 +29,16 @@ pub fn step_module<M: Module>(
     let update_ratio = before.relative_change(&ParameterSnapshot::of(&module));
     (module, UpdateStats { gradient_norm, update_ratio })
 }
+
+/// One step of a network the model may not have (`None`: nothing to step).
+pub fn step_present<M: Module>(
+    optimizer: &mut ModuleOptimizer,
+    rate: f64,
+    slot: &mut Option<M>,
+    grads: &mut burn::tensor::Gradients,
+) -> UpdateStats {
+    let Some(module) = slot.take() else { return UpdateStats::default() };
+    let (module, stats) = step_module(optimizer, rate, module, grads);
+    *slot = Some(module);
+    stats
+}

@@ -383,6 +383,7 @@ mod tests {
                 slot: (t > 0).then_some(t as usize),
                 local_rotations: Vec::new(),
                 local_translations: Vec::new(),
+                motion: Vec::new(),
             })
             .collect()
     }

@@ -51,7 +51,7 @@ pub fn probe_losses(trainer: &Trainer, spec: &ModelSpec, weights: &[f32]) -> any
     for batch in frames.chunks(trainer.config.frames_per_iteration.max(1)) {
         let (_, record) = trainer.losses(&model, Stage::Skinning, batch, &views, &mut rng, None)?;
         let (transforms, poses) = crate::data::pose_tensors(batch, trainer.character.joints, &trainer.device);
-        let (posed, _) = model.pose(&trainer.points, transforms, poses);
+        let (posed, _) = model.pose_with_offsets(&trainer.points, transforms, poses, None);
         let plain = scalar(&losses::laplacian_loss(posed.clone(), None, &trainer.laplacian));
         let relative =
             scalar(&losses::laplacian_loss(posed, Some(trainer.reference_deltas(batch)), &trainer.laplacian));

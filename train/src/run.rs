@@ -194,6 +194,11 @@ fn train_run(
     if config.still_joint_degrees > 0.0 {
         spec.skin_net.joint_groups = still_joint_groups(&config, capture);
     }
+    if config.motion_offsets.enabled && Stage::Offsets.runs_for(options.variant, config.supervision) {
+        let frames = crate::data::frame_poses(capture, &capture.subject.train);
+        spec = spec.with_motion_offsets(&config, &character.template, &frames);
+        tracing::info!("the run learns motion offsets after the skinning (motion_offsets)");
+    }
     write_json(&run.model(), &spec)?;
     let trainer = |character| {
         Trainer::new(&config, device.clone(), character, capture, cameras.clone(), views, &spec.skin_net.encoding)
@@ -457,8 +462,10 @@ fn train_stage(
         progress.optimizer = new_optimizer();
         progress.state = CheckpointState { stage, next_iteration: 0, ..progress.state };
     }
-    // A pose-only stage corrects the poses of a run that refines them; there are none else.
-    let nothing_to_fit = stage.fits_poses_alone() && progress.model.pose_corrections.is_none();
+    // A pose-only stage corrects the poses of a run that refines them, the offsets stage the
+    // offsets of a run that learns them; there are none else.
+    let nothing_to_fit = (stage.fits_poses_alone() && progress.model.pose_corrections.is_none())
+        || (stage == Stage::Offsets && progress.model.motion_offsets.is_none());
     if !stage.runs_for(options.variant, config.supervision) || nothing_to_fit || first >= iterations {
         return Ok(());
     }
@@ -526,9 +533,10 @@ fn finish_run(
     let refined_poses = model.pose_corrections.is_some();
     let stages: Vec<StageSummary> = SCHEDULE
         .iter()
-        .filter(|s| match s.fits_poses_alone() {
-            true => refined_poses && s.config(config).iterations > 0,
-            false => s.runs_for(options.variant, config.supervision),
+        .filter(|s| match (s.fits_poses_alone(), **s == Stage::Offsets) {
+            (true, _) => refined_poses && s.config(config).iterations > 0,
+            (_, true) => model.motion_offsets.is_some() && s.config(config).iterations > 0,
+            _ => s.runs_for(options.variant, config.supervision),
         })
         .map(|s| StageSummary {
             name: s.name().to_string(),

@@ -19,12 +19,16 @@ pub enum Stage {
     Poses,
     /// Pose corrections alone again after stage 1, fitted with the skinning it learned.
     Refit,
+    /// The motion offsets alone, after stage 4, with the skinning frozen
+    /// (`vinecs_models::nets::MotionOffsetNet`).
+    Offsets,
 }
 
 /// Every stage in the order a run goes through them: the paper's four, with [`Stage::Poses`]
-/// before them and [`Stage::Refit`] after stage 1 when poses are refined.
-pub const SCHEDULE: [Stage; 6] =
-    [Stage::Poses, Stage::Skinning, Stage::Refit, Stage::Albedo, Stage::Shadow, Stage::Refinement];
+/// before them and [`Stage::Refit`] after stage 1 when poses are refined, and
+/// [`Stage::Offsets`] last when the run learns motion offsets.
+pub const SCHEDULE: [Stage; 7] =
+    [Stage::Poses, Stage::Skinning, Stage::Refit, Stage::Albedo, Stage::Shadow, Stage::Refinement, Stage::Offsets];
 
 impl Stage {
     pub fn name(self) -> &'static str {
@@ -35,6 +39,7 @@ impl Stage {
             Stage::Refinement => "refinement",
             Stage::Poses => "poses",
             Stage::Refit => "refit",
+            Stage::Offsets => "offsets",
         }
     }
 
@@ -44,7 +49,7 @@ impl Stage {
     }
 
     /// The stage's index in the seeds of its random draws: the paper's stages in order, then
-    /// `poses` and `refit` (so that adding them changed no draw of the others).
+    /// `poses`, `refit` and `offsets` (so that adding them changed no draw of the others).
     pub fn index(self) -> usize {
         match self {
             Stage::Skinning => 0,
@@ -53,6 +58,7 @@ impl Stage {
             Stage::Refinement => 3,
             Stage::Poses => 4,
             Stage::Refit => 5,
+            Stage::Offsets => 6,
         }
     }
 
@@ -75,6 +81,7 @@ impl Stage {
             Stage::Refinement => &config.refinement,
             Stage::Poses => &config.pose_refinement.fit,
             Stage::Refit => &config.pose_refinement.refit,
+            Stage::Offsets => &config.motion_offsets.fit,
         }
     }
 
@@ -94,6 +101,9 @@ impl Stage {
             terms.extend([LossTerm::PosePrior, LossTerm::PoseSmoothness]);
             terms.retain(|&term| config.weight(term) > 0.0);
             return terms;
+        }
+        if self == Stage::Offsets {
+            terms.extend([LossTerm::Silhouette, LossTerm::OffsetSmoothness, LossTerm::OffsetMagnitude]);
         }
         if self.trains_skinning() {
             terms.push(match config.supervision {
@@ -121,7 +131,7 @@ impl Stage {
         match self {
             Stage::Albedo => variant != Variant::NoRend,
             Stage::Shadow => variant != Variant::NoRend && variant != Variant::AlbedoOnly,
-            Stage::Poses | Stage::Refit => supervision == Supervision::Images,
+            Stage::Poses | Stage::Refit | Stage::Offsets => supervision == Supervision::Images,
             _ => true,
         }
     }
@@ -133,6 +143,7 @@ impl Stage {
             Stage::Albedo => Network::Albedo,
             Stage::Shadow => Network::Shadow,
             Stage::Poses | Stage::Refit => Network::Poses,
+            Stage::Offsets => Network::MotionOffsets,
         }
     }
 
@@ -153,7 +164,7 @@ impl Stage {
         }
         match self {
             Stage::Skinning | Stage::Poses | Stage::Refit => false,
-            Stage::Refinement => variant != Variant::NoRend,
+            Stage::Refinement | Stage::Offsets => variant != Variant::NoRend,
             _ => true,
         }
     }
@@ -167,7 +178,7 @@ mod tests {
     fn every_stage_is_scheduled_once_with_a_seed_index_and_a_name_of_its_own() {
         let mut indices: Vec<usize> = SCHEDULE.iter().map(|s| s.index()).collect();
         indices.sort();
-        assert_eq!(indices, [0, 1, 2, 3, 4, 5]);
+        assert_eq!(indices, [0, 1, 2, 3, 4, 5, 6]);
         for (position, stage) in SCHEDULE.into_iter().enumerate() {
             assert_eq!(stage.position(), position);
             assert_eq!(Stage::from_name(stage.name()), Some(stage));
@@ -175,6 +186,8 @@ mod tests {
         // The refit follows stage 1 and comes before the appearance stages.
         assert!(Stage::Skinning.position() < Stage::Refit.position());
         assert!(Stage::Refit.position() < Stage::Albedo.position());
+        // The offsets learn on the finished skinning.
+        assert_eq!(SCHEDULE.last(), Some(&Stage::Offsets));
         assert!(SCHEDULE.iter().filter(|s| s.fits_poses_alone()).eq([Stage::Poses, Stage::Refit].iter()));
     }
 }

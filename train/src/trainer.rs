@@ -9,7 +9,8 @@
 //!
 //! With pose refinement (`crate::pose_refinement`) a `poses` stage runs first: the training
 //! frames' pose corrections alone, with the initial weights; stages 1 and 4 then refine the
-//! corrections beside the skinning.
+//! corrections beside the skinning. With motion offsets an `offsets` stage runs last: their
+//! network alone, SkinNet frozen (`vinecs_models::nets::MotionOffsetNet`).
 
 use std::sync::Arc;
 
@@ -25,16 +26,28 @@ use vinecs_models::projection::CameraTensors;
 use crate::character::TrainingCharacter;
 use crate::config::LossTerm;
 use crate::config::{AlbedoFrames, LaplacianReference, TrainConfig};
-use crate::data::{FramePose, ViewCache, normalized_poses, pose_tensors};
+use crate::data::{FramePose, ViewCache, motion_tensor, normalized_poses, pose_tensors};
 use crate::loss_log::LossRecord;
 use crate::losses::{self, RigidSet, UniformLaplacian};
 use crate::model::{CharacterModel, Network, QueryPoints, Skinning};
 use crate::objective::Objective;
-use crate::optimizer::step_module;
+use crate::optimizer::{step_module, step_present};
 use crate::pose_refinement::{self, PosePredictable, TrackedMotion, mean_correction_degrees};
 use crate::sampling::{distinct, iteration_rng, pose_noise};
 use crate::stage::Stage;
-use crate::update_stats::UpdateStats;
+
+/// Noise added to a trained network's inputs (not to the pose that drives LBS): its output
+/// must then hold for every input near a training frame's, which keeps a network fitted on a
+/// few hundred frames from memorising each.
+pub struct InputNoise {
+    /// `[B * 3J]`, radians, on the normalised pose.
+    pub pose: Vec<f32>,
+    /// `[B * (6J + 8)]` on the motion features (the offsets stage's).
+    pub motion: Option<Vec<f32>>,
+}
+
+/// Seeds the motion noise apart from the pose noise of the same iteration.
+const MOTION_NOISE_STREAM: u64 = 0x6d6f_7469_6f6e;
 
 /// Near and far planes of the rasteriser's depth.
 pub const NEAR: f32 = 0.05;
@@ -102,6 +115,20 @@ pub struct Trainer<'a> {
     pub pose_predictable: Option<PosePredictable>,
     /// What the `poses` stage poses the template with.
     pub poses_skinning: PosesSkinning,
+    /// Per template vertex, what a motion offset there costs in the size term (1, or
+    /// `motion_offsets.skin` on skin) `[N]`.
+    pub offset_costs: Tensor<1>,
+}
+
+/// Per vertex of `character`, the cost of a motion offset there: `skin` times more on the
+/// vertices labelled `skin`.
+fn offset_costs(character: &TrainingCharacter, skin: f32, device: &Device) -> Tensor<1> {
+    let n = character.template.vertex_count();
+    let costs: Vec<f32> = match character.vertices_labelled("skin") {
+        Some(labelled) => labelled.iter().map(|&s| if s { skin.max(1.0) } else { 1.0 }).collect(),
+        None => vec![1.0; n],
+    };
+    Tensor::from_data(TensorData::new(costs, [n]), device)
 }
 
 /// The prior's pose-predictable part, when pose refinement asks for it.
@@ -160,6 +187,7 @@ impl<'a> Trainer<'a> {
             tracked: TrackedMotion::new(&frames, &device),
             pose_predictable: pose_predictable(config, capture, &frames, &device),
             poses_skinning: PosesSkinning::Initial,
+            offset_costs: offset_costs(character, config.motion_offsets.skin, &device),
             frames,
             device,
         }
@@ -211,8 +239,8 @@ impl<'a> Trainer<'a> {
             .into_iter()
             .map(|i| &self.cameras[i])
             .collect();
-        let noise = self.pose_noise(stage, iteration, frames.len());
-        let (total, mut record) = self.losses(model, stage, &frames, &views, &mut rng, noise.as_deref())?;
+        let noise = self.input_noise(model, stage, iteration, frames.len());
+        let (total, mut record) = self.losses(model, stage, &frames, &views, &mut rng, noise.as_ref())?;
         record.iteration = iteration;
         anyhow::ensure!(
             record.total.is_finite(),
@@ -243,27 +271,14 @@ impl<'a> Trainer<'a> {
         let poses_rate = schedule.rate_at(iteration, config.pose_refinement.learning_rate);
         let stats = match stage.network() {
             Network::Skinning => model.step_skinning(optimizer, rate, offsets_rate, poses_rate, &mut grads),
-            Network::Poses => match model.pose_corrections.take() {
-                Some(corrections) => {
-                    let (corrections, stats) = step_module(optimizer, rate, corrections, &mut grads);
-                    model.pose_corrections = Some(corrections);
-                    stats
-                }
-                None => UpdateStats::default(),
-            },
+            Network::Poses => step_present(optimizer, rate, &mut model.pose_corrections, &mut grads),
             Network::Albedo => {
                 let (albedo, stats) = step_module(optimizer, rate, model.albedo.clone(), &mut grads);
                 model.albedo = albedo;
                 stats
             }
-            Network::Shadow => match model.shadow.take() {
-                Some(shadow) => {
-                    let (shadow, stats) = step_module(optimizer, rate, shadow, &mut grads);
-                    model.shadow = Some(shadow);
-                    stats
-                }
-                None => UpdateStats::default(),
-            },
+            Network::Shadow => step_present(optimizer, rate, &mut model.shadow, &mut grads),
+            Network::MotionOffsets => step_present(optimizer, rate, &mut model.motion_offsets, &mut grads),
         };
         record.gradient_norm = stats.gradient_norm;
         record.update_ratio = stats.update_ratio;
@@ -271,13 +286,31 @@ impl<'a> Trainer<'a> {
         Ok(record)
     }
 
-    /// Noise `[B * 3J]` of `pose_noise` radians for SkinNet's pose input in a stage that trains
-    /// it; None in the other stages or when the noise is off.
-    fn pose_noise(&self, stage: Stage, iteration: usize, frames: usize) -> Option<Vec<f32>> {
+    /// Noise of the trained network's inputs: `pose_noise` radians on SkinNet's pose in a
+    /// stage that trains it; in the offsets stage `motion_offsets.pose_noise` on the offsets'
+    /// pose and `motion_offsets.motion_noise` on their motion. None in the other stages or when
+    /// the noise is off.
+    fn input_noise(&self, model: &CharacterModel, stage: Stage, iteration: usize, frames: usize) -> Option<InputNoise> {
         let len = frames * 3 * self.character.joints;
-        stage
-            .trains_skinning()
-            .then(|| pose_noise(self.config.pose_noise, self.config.seed, stage.index(), iteration, len))?
+        let seed = self.config.seed;
+        if stage.trains_skinning() {
+            let pose = pose_noise(self.config.pose_noise, seed, stage.index(), iteration, len)?;
+            return Some(InputNoise { pose, motion: None });
+        }
+        let offsets = &self.config.motion_offsets;
+        let scale = &model.spec.motion_offset_net.as_ref().filter(|_| stage == Stage::Offsets)?.motion_scale;
+        let pose =
+            pose_noise(offsets.pose_noise, seed, stage.index(), iteration, len).unwrap_or_else(|| vec![0.0; len]);
+        // In units of each group's size: the noise before scaling is the noise over the scale.
+        let motion = pose_noise(
+            offsets.motion_noise,
+            seed ^ MOTION_NOISE_STREAM,
+            stage.index(),
+            iteration,
+            frames * scale.len(),
+        )
+        .map(|noise| noise.iter().zip(scale.iter().cycle()).map(|(n, s)| n / s).collect());
+        Some(InputNoise { pose, motion })
     }
 
     /// The loss terms of `stage` on `frames` seen from `views` (pixels for the rendering loss
@@ -291,7 +324,7 @@ impl<'a> Trainer<'a> {
         frames: &[&FramePose],
         views: &[&(usize, Camera)],
         rng: &mut impl rand::Rng,
-        pose_noise: Option<&[f32]>,
+        noise: Option<&InputNoise>,
     ) -> anyhow::Result<(Tensor<1>, LossRecord)> {
         let config = self.config;
         let weights = &config.losses;
@@ -302,10 +335,25 @@ impl<'a> Trainer<'a> {
             Some((rotations, shifts)) => self.corrected_pose_tensors(frames, rotations.clone(), shifts.clone()),
             None => pose_tensors(frames, self.character.joints, device),
         };
-        let network_poses = match pose_noise {
-            Some(noise) => poses.clone() + Tensor::from_data(TensorData::new(noise.to_vec(), poses.dims()), device),
+        let noisy_poses = match noise {
+            Some(noise) => poses.clone() + Tensor::from_data(TensorData::new(noise.pose.clone(), poses.dims()), device),
             None => poses.clone(),
         };
+        // The motion offsets start at exactly zero and only their own stage, the last, moves
+        // them: before it they are not evaluated. Test-time fitting poses with them. In their
+        // stage the noise reaches them alone, not the frozen SkinNet.
+        let motion_offsets = match stage == Stage::Offsets || self.poses_skinning == PosesSkinning::Model {
+            true => {
+                let motion = motion_tensor(frames, device);
+                let motion = match noise.and_then(|n| n.motion.clone()) {
+                    Some(n) => motion.clone() + Tensor::from_data(TensorData::new(n, motion.dims()), device),
+                    None => motion,
+                };
+                model.motion_offsets_at(&self.points, noisy_poses.clone(), motion)
+            }
+            false => None,
+        };
+        let network_poses = if stage == Stage::Offsets { poses.clone() } else { noisy_poses };
         let (posed, skin_weights) = match stage {
             // In training the corrections are fitted to the initial weights, which SkinNet
             // starts from; the refit poses with what stage 1 learned.
@@ -314,7 +362,9 @@ impl<'a> Trainer<'a> {
                 let weights = self.points.initial.clone().reshape([1, n, j]).repeat_dim(0, frames.len());
                 (lbs(self.points.positions.clone(), weights.clone(), transforms.clone()), weights)
             }
-            _ => model.pose(&self.points, transforms.clone(), network_poses.clone()),
+            _ => {
+                model.pose_with_offsets(&self.points, transforms.clone(), network_poses.clone(), motion_offsets.clone())
+            }
         };
         let batch = PosedBatch { posed, skin_weights, poses };
         let variant = model.spec.variant;
@@ -359,6 +409,24 @@ impl<'a> Trainer<'a> {
             }
             return Ok(objective.finish());
         }
+        if let (Stage::Offsets, Some(offsets)) = (stage, &motion_offsets) {
+            if let (true, Some(viewed)) = (silhouette, &viewed) {
+                objective.add(LossTerm::Silhouette, self.silhouette(viewed), weights.silhouette);
+            }
+            let settings = &config.motion_offsets;
+            if uses(LossTerm::OffsetSmoothness) {
+                let l = losses::offset_smoothness_loss(offsets.clone(), &self.laplacian);
+                objective.add(LossTerm::OffsetSmoothness, l, settings.smoothness);
+            }
+            if uses(LossTerm::OffsetMagnitude) {
+                let l = losses::offset_magnitude_loss(
+                    offsets.clone(),
+                    self.offset_costs.clone(),
+                    settings.magnitude_scale_meters,
+                );
+                objective.add(LossTerm::OffsetMagnitude, l, settings.magnitude);
+            }
+        }
         if stage.trains_skinning() {
             if let (true, Some(scans)) = (uses(LossTerm::Scan), &self.scans) {
                 let frame_ids: Vec<u32> = frames.iter().map(|f| f.frame).collect();
@@ -386,13 +454,15 @@ impl<'a> Trainer<'a> {
                         batch.skin_weights.clone(),
                         transforms.clone().detach(),
                         network_poses.clone(),
+                        None,
                     ),
                 };
                 let l = losses::laplacian_loss(posed, reference, &self.laplacian);
                 objective.add(LossTerm::Laplacian, l, weights.laplacian);
             }
             if let (true, Some(offsets)) = (weights.template_smoothness > 0.0, &model.template_offsets) {
-                let l = losses::offset_smoothness_loss(offsets.offsets.val(), &self.laplacian);
+                let n = offsets.offsets.dims()[0];
+                let l = losses::offset_smoothness_loss(offsets.offsets.val().reshape([1, n, 3]), &self.laplacian);
                 objective.add(LossTerm::TemplateSmoothness, l, weights.template_smoothness);
             }
             if uses(LossTerm::Geodesic) {
@@ -414,8 +484,12 @@ impl<'a> Trainer<'a> {
         }
         if let (true, Some(viewed)) = (rendering, &viewed) {
             let l = self.rendering(model, &batch, viewed, rng)?;
-            // The appearance stages optimise the rendering loss alone, at unit weight.
-            let weight = if stage.trains_skinning() { weights.rendering } else { 1.0 };
+            // The appearance stages optimise the rendering loss alone, at unit weight; the
+            // stages that move geometry weigh it against the silhouettes.
+            let weight = match stage.trains_skinning() || stage == Stage::Offsets {
+                true => weights.rendering,
+                false => 1.0,
+            };
             objective.add(LossTerm::Rendering, l, weight);
         }
         Ok(objective.finish())

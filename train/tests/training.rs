@@ -184,7 +184,7 @@ fn networks_start_from_the_initial_weights() {
         let model = CharacterModel::new(spec, &points, &device).load(&out).unwrap();
         for pose in frame_poses(&capture, &capture.subject.train) {
             let (transforms, poses) = vinecs_train::data::pose_tensors(&[&pose], j, &device);
-            let (posed, _) = model.pose(&points, transforms, poses);
+            let (posed, _) = model.pose_with_offsets(&points, transforms, poses, None);
             let posed = posed.into_data().try_into_vec::<f32>().unwrap();
             let reference =
                 vinecs::lbs::linear_blend_skinning(&character.template.positions, &character.weights, &pose.affines);

@@ -200,23 +200,6 @@ impl CalibratedCamera {
     }
 }
 
-/// A camera whose images were resized to `width` x `height`: focal lengths, skew and principal
-/// point scale with the image, as pixel (0, 0) covers [0, 1) x [0, 1) in both.
-pub fn rescaled(camera: &Camera, width: u32, height: u32) -> Camera {
-    let sx = width as f32 / camera.width as f32;
-    let sy = height as f32 / camera.height as f32;
-    Camera {
-        width,
-        height,
-        fx: camera.fx * sx,
-        skew: camera.skew * sx,
-        cx: camera.cx * sx,
-        fy: camera.fy * sy,
-        cy: camera.cy * sy,
-        ..camera.clone()
-    }
-}
-
 /// The next line, which must start with `key`.
 fn keyed<'a>(lines: &mut Lines<'a>, key: &str) -> Result<Fields<'a>, SkeletoolError> {
     let file = lines.file();

@@ -17,7 +17,7 @@ pub mod skin;
 mod text;
 
 pub use actor::SkeletoolCharacter;
-pub use calibration::{Calibration, rescaled};
+pub use calibration::Calibration;
 pub use character::CharacterFile;
 pub use convert::Conversion;
 pub use error::SkeletoolError;

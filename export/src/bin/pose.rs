@@ -44,14 +44,19 @@ fn run(args: Args) -> anyhow::Result<()> {
     let bar = ProgressBar::new(motion.len() as u64)
         .with_style(ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed} < {eta}]").expect("template"))
         .with_message("posing");
-    for frame in &motion {
-        let pose = vinecs::skeleton::Pose {
+    let poses: Vec<vinecs::skeleton::Pose> = motion
+        .iter()
+        .map(|frame| vinecs::skeleton::Pose {
             root_translation: frame.pose.root_translation,
             rotations: frame.pose.rotations.clone(),
-        };
+        })
+        .collect();
+    let clip: Vec<&vinecs::skeleton::Pose> = poses.iter().collect();
+    for (index, frame) in motion.iter().enumerate() {
         // `write_ply` refuses non-finite vertices (the run's networks and the motion are
-        // checked where they are read).
-        let vertices = run.pose(&vinecs_train::data::frame_pose(&capture, frame.frame, &pose));
+        // checked where they are read). The motion offsets follow the clip's own motion.
+        let window = vinecs_train::data::clip_window(&clip, index);
+        let vertices = run.pose(&vinecs_train::data::frame_pose_in_motion(&capture, frame.frame, window));
         let path = staged.path().join(format!("{:06}.ply", frame.frame));
         vinecs::mesh_io::write_ply(&path, &run.character.template.with_positions(vertices))?;
         bar.inc(1);

@@ -1,0 +1,150 @@
+//! Motion-dependent offsets of loose garments: a skirt's hem swings with the motion, not with
+//! the pose, so no skinning follows it. As DDC's per-vertex offset network (Habermann et al.,
+//! Real-time Deep Dynamic Characters, 2021), a network maps a canonical point and the motion
+//! of the last three frames (`vinecs_kinematics::motion_features`, with the normalised pose
+//! of the frame itself) to a canonical offset of the point, applied before skinning:
+//! `v(t) = LBS(x + o(gamma(x), theta_t, m_t), W(x, theta_t))`. The last layer starts at zero,
+//! so a character starts as its skinning alone.
+
+use burn::module::Module;
+use burn::nn::{Linear, LinearConfig};
+use burn::tensor::activation::relu;
+use burn::tensor::{Device, Tensor, TensorData};
+use serde::{Deserialize, Serialize};
+
+use super::PositionalEncoding;
+use super::mlp::Mlp;
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct MotionOffsetNetConfig {
+    pub encoding: PositionalEncoding,
+    /// Length of the normalised pose, `3 J`.
+    pub pose_dims: usize,
+    /// Per value of the motion features (`6 J + 8`), the factor that brings it to unit size:
+    /// one per group (`vinecs_kinematics::motion_groups`), the inverse of the group's root
+    /// mean square over the training frames.
+    pub motion_scale: Vec<f32>,
+    pub hidden: usize,
+    pub depth: usize,
+    /// Output scale in metres (the network's raw output is multiplied by it).
+    pub scale: f32,
+    /// Whether the network sees the normalised pose besides the motion.
+    pub pose_input: bool,
+    /// Whether a still motion has no offsets: `o(x, theta, m) = f(x, theta, m) - f(x, theta, 0)`.
+    pub zero_when_still: bool,
+}
+
+#[derive(Module, Debug)]
+pub struct MotionOffsetNet {
+    point_in: Linear,
+    pose_in: Option<Linear>,
+    motion_in: Linear,
+    body: Mlp,
+    scale: f32,
+    zero_when_still: bool,
+}
+
+impl MotionOffsetNetConfig {
+    /// The scales of [`Self::motion_scale`] for `joints` joints from the motion features of
+    /// the training frames (each `6 J + 8` values): per group the inverse root mean square,
+    /// or 1 for a group that never moves.
+    pub fn motion_scale_of(joints: usize, motions: &[&[f32]]) -> Vec<f32> {
+        let mut scale = Vec::new();
+        let mut start = 0;
+        for len in vinecs_kinematics::motion_groups(joints) {
+            let (sum, count) = motions.iter().fold((0.0f64, 0usize), |(s, c), m| {
+                (s + m[start..start + len].iter().map(|&v| (v as f64).powi(2)).sum::<f64>(), c + len)
+            });
+            let rms = if count > 0 { (sum / count as f64).sqrt() } else { 0.0 };
+            let factor = if rms > 1e-6 { (1.0 / rms) as f32 } else { 1.0 };
+            scale.extend(std::iter::repeat_n(factor, len));
+            start += len;
+        }
+        scale
+    }
+
+    pub fn motion_dims(&self) -> usize {
+        self.motion_scale.len()
+    }
+
+    pub fn init(&self, device: &Device) -> MotionOffsetNet {
+        MotionOffsetNet {
+            point_in: LinearConfig::new(self.encoding.dims(), self.hidden).init(device),
+            pose_in: self
+                .pose_input
+                .then(|| LinearConfig::new(self.pose_dims, self.hidden).with_bias(false).init(device)),
+            motion_in: LinearConfig::new(self.motion_dims(), self.hidden).with_bias(false).init(device),
+            body: Mlp::new(self.hidden, self.hidden, self.depth.saturating_sub(1), 3, device).with_constant_output(0.0),
+            scale: self.scale,
+            zero_when_still: self.zero_when_still,
+        }
+    }
+
+    /// Motion features `[B, M]` brought to unit size (the network's input).
+    pub fn scaled_motion(&self, motion: Tensor<2>) -> Tensor<2> {
+        let m = self.motion_dims();
+        let scale = Tensor::<2>::from_data(TensorData::new(self.motion_scale.clone(), [1, m]), &motion.device());
+        motion * scale
+    }
+}
+
+impl MotionOffsetNet {
+    /// Canonical offsets `[B, N, 3]` (metres) for encoded points `[N, E]`, normalised poses
+    /// `[B, 3J]` and scaled motion features `[B, M]`.
+    pub fn forward(&self, points: Tensor<2>, poses: Tensor<2>, motion: Tensor<2>) -> Tensor<3> {
+        let [b, _] = poses.dims();
+        let hidden_points = self.point_in.forward(points).unsqueeze_dim::<3>(0);
+        let h = hidden_points.dims()[2];
+        let pose = self.pose_in.as_ref().map(|layer| layer.forward(poses));
+        let of_frame = |frame: Tensor<2>| {
+            let frame = match &pose {
+                Some(pose) => frame + pose.clone(),
+                None => frame,
+            };
+            self.body.forward(relu(hidden_points.clone() + frame.reshape([b, 1, h])))
+        };
+        let moving = of_frame(self.motion_in.forward(motion));
+        let offsets = match self.zero_when_still {
+            true => moving - of_frame(Tensor::zeros([b, h], &hidden_points.device())),
+            false => moving,
+        };
+        offsets * self.scale
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_group_is_scaled_to_unit_size_and_a_still_one_left_alone() {
+        // One joint: groups of 3, 3, 3, 3, 2 values.
+        let a: Vec<f32> = [vec![2.0; 3], vec![0.0; 3], vec![0.5; 3], vec![0.0; 3], vec![0.1, -0.1]].concat();
+        let b: Vec<f32> = [vec![-2.0; 3], vec![0.0; 3], vec![0.5; 3], vec![0.0; 3], vec![0.1, 0.1]].concat();
+        let scale = MotionOffsetNetConfig::motion_scale_of(1, &[&a, &b]);
+        assert_eq!(scale.len(), 14);
+        for (k, expected) in [(0, 0.5), (3, 1.0), (6, 2.0), (9, 1.0), (12, 10.0)] {
+            assert!((scale[k] - expected).abs() < 1e-4, "value {k}: {}", scale[k]);
+        }
+    }
+
+    #[test]
+    fn offsets_start_at_zero_for_any_motion() {
+        let device = crate::ComputeDevice::default_compiled().burn_device().unwrap();
+        let config = MotionOffsetNetConfig {
+            encoding: PositionalEncoding::for_bounds([-1.0; 3], [1.0; 3], 2),
+            pose_dims: 6,
+            motion_scale: vec![1.0; 20],
+            hidden: 16,
+            depth: 2,
+            scale: 0.1,
+            pose_input: true,
+            zero_when_still: false,
+        };
+        let net = config.init(&device);
+        let points = config.encoding.encode(&[[0.1, 0.2, 0.3], [0.5, -0.5, 0.0]], &device);
+        let offsets = net.forward(points, Tensor::ones([3, 6], &device), Tensor::ones([3, 20], &device));
+        assert_eq!(offsets.dims(), [3, 2, 3]);
+        assert!(offsets.abs().max().into_scalar::<f32>() == 0.0);
+    }
+}
