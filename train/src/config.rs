@@ -309,6 +309,9 @@ pub struct MotionOffsetsConfig {
     pub pose_input: bool,
     /// Whether a still motion has no offsets (the skinning alone explains a still frame).
     pub zero_when_still: bool,
+    /// Where the offsets apply: `canonical` (before skinning) or `posed` (after it, in the
+    /// root's frame).
+    pub space: vinecs_models::nets::OffsetSpace,
 }
 
 impl Default for MotionOffsetsConfig {
@@ -326,6 +329,7 @@ impl Default for MotionOffsetsConfig {
             motion_noise: 0.5,
             pose_input: true,
             zero_when_still: true,
+            space: vinecs_models::nets::OffsetSpace::Canonical,
         }
     }
 }

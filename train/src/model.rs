@@ -12,7 +12,8 @@ use vinecs_models::burn;
 use vinecs_models::nets::skin_net::prior_logits;
 use vinecs_models::nets::{
     AlbedoNet, AlbedoNetConfig, DisplacementNet, DisplacementNetConfig, MotionOffsetNet, MotionOffsetNetConfig,
-    PositionalEncoding, ShadowNet, ShadowNetConfig, SkinNet, SkinNetConfig, StaticWeights, TemplateOffsets,
+    OffsetSpace, PositionalEncoding, ShadowNet, ShadowNetConfig, SkinNet, SkinNetConfig, StaticWeights,
+    TemplateOffsets,
 };
 use vinecs_models::ops::lbs;
 
@@ -182,6 +183,7 @@ impl ModelSpec {
             scale: offsets.scale,
             pose_input: offsets.pose_input,
             zero_when_still: offsets.zero_when_still,
+            space: offsets.space,
         });
         self
     }
@@ -470,8 +472,10 @@ impl CharacterModel {
         (self.skin(points, positions, weights.clone(), transforms, poses, motion_offsets), weights)
     }
 
-    /// Canonical `positions` `[N, 3]` (at `points`), displaced by per-pose canonical
-    /// `offsets` `[B, N, 3]` when given, posed with `weights` `[B, N, J]`.
+    /// Canonical `positions` `[N, 3]` (at `points`), displaced by per-pose motion `offsets`
+    /// `[B, N, 3]` when given, posed with `weights` `[B, N, J]`. The offsets are canonical
+    /// (added before skinning), or with `OffsetSpace::Posed` in the root's posed frame (rotated
+    /// by the root's skinning transform and added after it).
     pub fn skin(
         &self,
         points: &QueryPoints,
@@ -481,6 +485,13 @@ impl CharacterModel {
         poses: Tensor<2>,
         offsets: Option<Tensor<3>>,
     ) -> Tensor<3> {
+        let posed_space = self.spec.motion_offset_net.as_ref().is_some_and(|c| c.space == OffsetSpace::Posed);
+        if let (true, Some(offsets)) = (posed_space, &offsets) {
+            let [b, _, _] = offsets.dims();
+            let root = transforms.clone().narrow(1, 0, 1).narrow(3, 0, 3).reshape([b, 3, 3]);
+            let skinned = self.skin(points, positions, weights, transforms, poses, None);
+            return skinned + offsets.clone().matmul(root.swap_dims(1, 2));
+        }
         let displacement = match &self.skinning {
             Skinning::Displacement(net) => Some(net.forward(points.encoded.clone(), poses)),
             _ => None,
@@ -658,6 +669,43 @@ mod tests {
         let mut wrong = spec;
         wrong.motion_offset_net.as_mut().unwrap().motion_scale.pop();
         assert!(wrong.check().unwrap_err().contains("motion_offset_net.motion_scale"));
+    }
+
+    #[test]
+    fn posed_offsets_turn_with_the_root_and_add_after_skinning() {
+        let (model, points, device) = model_and_points();
+        let template = vinecs::TriMesh {
+            positions: vec![Vec3::ZERO, Vec3::X, Vec3::Y],
+            faces: vec![[0, 1, 2]],
+            colors: None,
+            normals: None,
+        };
+        let frame = FramePose {
+            frame: 1,
+            transforms: Vec::new(),
+            affines: Vec::new(),
+            normalized: vec![0.0; 6],
+            slot: None,
+            local_rotations: Vec::new(),
+            local_translations: Vec::new(),
+            motion: vec![0.1; vinecs_kinematics::motion_feature_count(2)],
+        };
+        let mut spec = model.spec.clone().with_motion_offsets(&TrainConfig::default(), &template, &[frame]);
+        spec.motion_offset_net.as_mut().unwrap().space = OffsetSpace::Posed;
+        let model = CharacterModel::new(spec, &points, &device);
+        // The root turned a quarter about z, the other joint still.
+        let quarter = [0.0f32, -1.0, 0.0, 0.5, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+        let still = [1.0f32, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+        let transforms = Tensor::<4>::from_data(TensorData::new([quarter, still].concat(), [1, 2, 3, 4]), &device);
+        let poses = Tensor::<2>::zeros([1, 6], &device);
+        let offsets = Tensor::<3>::from_data(TensorData::new([0.1f32, 0.0, 0.0].repeat(3), [1, 3, 3]), &device);
+        let weights = points.initial.clone().reshape([1, 3, 2]);
+        let positions = points.positions.clone();
+        let skin = |o| model.skin(&points, positions.clone(), weights.clone(), transforms.clone(), poses.clone(), o);
+        let moved = (skin(Some(offsets)) - skin(None)).into_data().try_to_vec::<f32>().unwrap();
+        for vertex in moved.chunks(3) {
+            assert!((vertex[0]).abs() < 1e-6 && (vertex[1] - 0.1).abs() < 1e-6 && vertex[2].abs() < 1e-6, "{moved:?}");
+        }
     }
 
     #[test]

@@ -32,6 +32,20 @@ pub struct MotionOffsetNetConfig {
     pub pose_input: bool,
     /// Whether a still motion has no offsets: `o(x, theta, m) = f(x, theta, m) - f(x, theta, 0)`.
     pub zero_when_still: bool,
+    /// Where the offsets apply (absent from earlier specs: canonical).
+    #[serde(default)]
+    pub space: OffsetSpace,
+}
+
+/// Where a motion offset moves a point.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum OffsetSpace {
+    /// In the canonical frame, before skinning: the offset turns with the point's joints.
+    #[default]
+    Canonical,
+    /// In the root's posed frame, after skinning: the offset turns with the whole body only.
+    Posed,
 }
 
 #[derive(Module, Debug)]
@@ -140,6 +154,7 @@ mod tests {
             scale: 0.1,
             pose_input: true,
             zero_when_still: false,
+            space: OffsetSpace::Canonical,
         };
         let net = config.init(&device);
         let points = config.encoding.encode(&[[0.1, 0.2, 0.3], [0.5, -0.5, 0.0]], &device);
