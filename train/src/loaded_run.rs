@@ -25,6 +25,7 @@ pub fn without_motion_offsets_name(name: &str) -> String {
 }
 
 /// A trained run loaded for use (networks on the ndarray device, no autodiff).
+#[derive(Clone)]
 pub struct LoadedRun {
     pub dir: PathBuf,
     pub name: String,
@@ -112,24 +113,10 @@ impl LoadedRun {
     /// when it has none.
     pub fn without_motion_offsets(&self) -> Option<LoadedRun> {
         self.model.motion_offsets.as_ref()?;
-        let model = CharacterModel {
-            spec: self.model.spec.clone(),
-            skinning: self.model.skinning.clone(),
-            albedo: self.model.albedo.clone(),
-            shadow: self.model.shadow.clone(),
-            template_offsets: self.model.template_offsets.clone(),
-            pose_corrections: self.model.pose_corrections.clone(),
-            motion_offsets: None,
-        };
-        Some(LoadedRun {
-            dir: self.dir.clone(),
-            name: without_motion_offsets_name(&self.name),
-            info: self.info.clone(),
-            character: self.character.clone(),
-            model,
-            points: self.points.clone(),
-            device: self.device.clone(),
-        })
+        let mut alone = self.clone();
+        alone.model.motion_offsets = None;
+        alone.name = without_motion_offsets_name(&self.name);
+        Some(alone)
     }
 
     /// The run's posed template at `pose`.

@@ -323,6 +323,7 @@ pub fn skinning_support(skeleton: &vinecs::Skeleton, initial: &[f32]) -> Vec<boo
     support
 }
 
+#[derive(Clone)]
 pub struct CharacterModel {
     pub spec: ModelSpec,
     pub skinning: Skinning,
@@ -613,42 +614,45 @@ mod tests {
 
     use super::*;
 
-    /// A full-variant model of a single triangle with two joints, on an autodiff device.
-    fn model_and_points() -> (CharacterModel, QueryPoints, Device) {
-        let device = vinecs_models::ComputeDevice::default_compiled().burn_device().unwrap().autodiff();
-        let template = vinecs::TriMesh {
+    fn triangle() -> vinecs::TriMesh {
+        vinecs::TriMesh {
             positions: vec![Vec3::ZERO, Vec3::X, Vec3::Y],
             faces: vec![[0, 1, 2]],
             colors: None,
             normals: None,
+        }
+    }
+
+    /// `spec` (of [`triangle`], two joints) with a motion offsets' network, its input scaled by
+    /// one frame whose motion is 0.1 everywhere.
+    fn with_motion_offsets(spec: &ModelSpec) -> ModelSpec {
+        let frame = FramePose {
+            frame: 1,
+            transforms: Vec::new(),
+            affines: Vec::new(),
+            normalized: vec![0.0; 6],
+            slot: None,
+            local_rotations: Vec::new(),
+            local_translations: Vec::new(),
+            motion: vec![0.1; vinecs_kinematics::motion_feature_count(2)],
         };
-        let spec = ModelSpec::new(&TrainConfig::default(), Variant::Full, &template, 2);
+        spec.clone().with_motion_offsets(&TrainConfig::default(), &triangle(), &[frame])
+    }
+
+    /// A full-variant model of a single triangle with two joints, on an autodiff device.
+    fn model_and_points() -> (CharacterModel, QueryPoints, Device) {
+        let device = vinecs_models::ComputeDevice::default_compiled().burn_device().unwrap().autodiff();
+        let spec = ModelSpec::new(&TrainConfig::default(), Variant::Full, &triangle(), 2);
         let initial = [1.0, 0.0, 0.5, 0.5, 0.0, 1.0];
-        let points = QueryPoints::new(&template.positions, &initial, 2, &spec.skin_net.encoding, &device);
+        let points = QueryPoints::new(&triangle().positions, &initial, 2, &spec.skin_net.encoding, &device);
         (CharacterModel::new(spec, &points, &device), points, device)
     }
 
     #[test]
     fn motion_offsets_start_at_zero_are_saved_and_checked_in_the_spec() {
         let (model, points, device) = model_and_points();
-        let template = vinecs::TriMesh {
-            positions: vec![Vec3::ZERO, Vec3::X, Vec3::Y],
-            faces: vec![[0, 1, 2]],
-            colors: None,
-            normals: None,
-        };
+        let spec = with_motion_offsets(&model.spec);
         let motion = vec![0.1; vinecs_kinematics::motion_feature_count(2)];
-        let frame = FramePose {
-            frame: 1,
-            transforms: Vec::new(),
-            affines: Vec::new(),
-            normalized: vec![0.2; 6],
-            slot: None,
-            local_rotations: Vec::new(),
-            local_translations: Vec::new(),
-            motion: motion.clone(),
-        };
-        let spec = model.spec.clone().with_motion_offsets(&TrainConfig::default(), &template, &[frame]);
         spec.check().unwrap();
         let with = CharacterModel::new(spec.clone(), &points, &device);
         let identity: Vec<f32> = [1.0f32, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0].repeat(2);
@@ -674,23 +678,7 @@ mod tests {
     #[test]
     fn posed_offsets_turn_with_the_root_and_add_after_skinning() {
         let (model, points, device) = model_and_points();
-        let template = vinecs::TriMesh {
-            positions: vec![Vec3::ZERO, Vec3::X, Vec3::Y],
-            faces: vec![[0, 1, 2]],
-            colors: None,
-            normals: None,
-        };
-        let frame = FramePose {
-            frame: 1,
-            transforms: Vec::new(),
-            affines: Vec::new(),
-            normalized: vec![0.0; 6],
-            slot: None,
-            local_rotations: Vec::new(),
-            local_translations: Vec::new(),
-            motion: vec![0.1; vinecs_kinematics::motion_feature_count(2)],
-        };
-        let mut spec = model.spec.clone().with_motion_offsets(&TrainConfig::default(), &template, &[frame]);
+        let mut spec = with_motion_offsets(&model.spec);
         spec.motion_offset_net.as_mut().unwrap().space = OffsetSpace::Posed;
         let model = CharacterModel::new(spec, &points, &device);
         // The root turned a quarter about z, the other joint still.
