@@ -10,8 +10,13 @@
 //! Then the same poses from the baked GLB data (4-joint LBS + 32 morph-target correctives, the
 //! formulas a glTF viewer evaluates, in Rust on all cores) against the exact network.
 //!
+//! Then motion offsets: milliseconds per frame of a motion through the runtime with a run's
+//! offsets' graphs and without them (the same export otherwise), posing alone and with
+//! `animate`'s PLY writing, for the shipped offsets' network and smaller ones.
+//!
 //! cargo bench --workspace --bench runtime_pose
 
+use std::path::Path;
 use std::time::Instant;
 
 use vinecs_datasets::Capture;
@@ -98,6 +103,87 @@ fn skin_net_flops(run: &LoadedRun, n: usize, with_point_half: bool) -> f64 {
     2.0 * (n * per_point) as f64
 }
 
+/// `run` with its template replaced by `mesh` (the initial weights interpolated to it).
+fn at_vertices(mut run: LoadedRun, mesh: &vinecs::TriMesh) -> LoadedRun {
+    let weights = run.initial_weights_at(&mesh.positions).unwrap();
+    run.points = QueryPoints::new(
+        &mesh.positions,
+        &weights,
+        run.character.joints,
+        &run.model.spec.skin_net.encoding,
+        &run.device,
+    );
+    run.character.template = mesh.clone();
+    run.character.weights = weights;
+    run
+}
+
+/// A copy of the export in `from` without its motion offsets, at `to`: the same character
+/// posed by its skinning alone.
+fn without_motion_offsets(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if !name.starts_with("motion_offset_net") {
+            std::fs::copy(&path, to.join(&name)).unwrap();
+        }
+    }
+    let manifest = to.join("character.json");
+    let mut value: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&manifest).unwrap()).unwrap();
+    value.as_object_mut().unwrap().remove("motion_offsets").expect("an export with motion offsets");
+    std::fs::write(&manifest, serde_json::to_string_pretty(&value).unwrap()).unwrap();
+}
+
+/// Per frame of `poses` posed as a motion (each frame after the two before it), without and
+/// with motion offsets, in alternating rounds so that the machine's drift reaches both alike:
+/// the median milliseconds of each and the median of the rounds' ratios, for posing alone and
+/// for `animate`'s loop (posing and writing the frame's PLY into `out`).
+fn paired_motion_ms(alone: &Character, with: &Character, poses: &[vinecs_runtime::Pose], out: &Path) -> [Paired; 2] {
+    let window = |k: usize| [&poses[k], &poses[k.saturating_sub(1)], &poses[k.saturating_sub(2)]];
+    std::fs::create_dir_all(out).unwrap();
+    let frames_ms = |character: &Character, write: bool| {
+        let start = Instant::now();
+        for k in 0..poses.len() {
+            let vertices = character.pose_in_motion(window(k)).unwrap();
+            if write {
+                let path = out.join(format!("{k:06}.ply"));
+                vinecs_runtime::ply::write_ply(&path, &vertices, &character.template.faces).unwrap();
+            }
+            std::hint::black_box(vertices);
+        }
+        start.elapsed().as_secs_f64() * 1e3 / poses.len() as f64
+    };
+    [false, true].map(|write| {
+        frames_ms(alone, write);
+        frames_ms(with, write);
+        let rounds: Vec<(f64, f64)> =
+            (0..2 * REPEATS).map(|_| (frames_ms(alone, write), frames_ms(with, write))).collect();
+        Paired::of(&rounds)
+    })
+}
+
+/// Medians of paired timings `(baseline, other)`.
+struct Paired {
+    baseline_ms: f64,
+    other_ms: f64,
+    ratio: f64,
+}
+
+impl Paired {
+    fn of(rounds: &[(f64, f64)]) -> Paired {
+        let median = |mut v: Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        Paired {
+            baseline_ms: median(rounds.iter().map(|r| r.0).collect()),
+            other_ms: median(rounds.iter().map(|r| r.1).collect()),
+            ratio: median(rounds.iter().map(|r| r.1 / r.0).collect()),
+        }
+    }
+}
+
 fn main() {
     let data = ensure_default_capture(true).unwrap();
     let dir = tempfile::tempdir().unwrap();
@@ -110,23 +196,13 @@ fn main() {
         ..TrainConfig::default()
     };
     let run_dir = dir.path().join("run");
-    run_training(&TrainOptions::new(&data, &run_dir, config)).unwrap();
+    run_training(&TrainOptions::new(&data, &run_dir, config.clone())).unwrap();
     let capture = Capture::open(&data).unwrap();
     let base = LoadedRun::open(&run_dir, &capture).unwrap();
     let poses = frame_poses(&capture, &capture.subject.test[..8]);
 
-    let mut large = LoadedRun::open(&run_dir, &capture).unwrap();
     let mesh = template_at(&capture, 10_000).unwrap();
-    let weights = base.initial_weights_at(&mesh.positions).unwrap();
-    large.points = QueryPoints::new(
-        &mesh.positions,
-        &weights,
-        large.character.joints,
-        &large.model.spec.skin_net.encoding,
-        &large.device,
-    );
-    large.character.template = mesh;
-    large.character.weights = weights;
+    let large = at_vertices(LoadedRun::open(&run_dir, &capture).unwrap(), &mesh);
 
     let threads = rayon::current_num_threads();
     let single = sgemm_gflops(1024, 1024, 1024, 1);
@@ -219,5 +295,60 @@ fn main() {
     println!("|---|---:|---:|---:|---:|");
     for row in baked_rows {
         println!("{row}");
+    }
+
+    // Motion offsets: runs that learned them (a few steps: the time does not depend on the
+    // values), the shipped network and smaller ones, posed through the runtime with and without
+    // their offsets' graphs, the same character otherwise.
+    let motion: Vec<u32> = (capture.subject.test[0]..).take(8).filter(|f| capture.pose(*f).is_some()).collect();
+    println!(
+        "\nmotion offsets through the runtime (tract, {threads} threads), {} consecutive frames as a motion, medians of {} alternating rounds (`added`: the median of the rounds' ratios); `animate` also writes each frame's PLY:",
+        motion.len(),
+        2 * REPEATS
+    );
+    println!(
+        "| offsets' network | template | vertices | skinning alone (ms/frame) | with offsets (ms/frame) | added | animate, skinning alone (ms/frame) | animate, with offsets (ms/frame) | added |"
+    );
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|");
+    let shipped = TrainConfig::default().motion_offsets.net;
+    let nets = [(shipped.hidden, shipped.depth), (64, 3), (32, 3)];
+    for (k, (hidden, depth)) in nets.into_iter().enumerate() {
+        let offsets_dir = dir.path().join(format!("offsets-run-{k}"));
+        let mut offsets_config = config.clone();
+        offsets_config.motion_offsets.enabled = true;
+        offsets_config.motion_offsets.fit = StageConfig::new(2, 1e-3);
+        offsets_config.motion_offsets.net.hidden = hidden;
+        offsets_config.motion_offsets.net.depth = depth;
+        run_training(&TrainOptions::new(&data, &offsets_dir, offsets_config)).unwrap();
+        let offsets_base = LoadedRun::open(&offsets_dir, &capture).unwrap();
+        let offsets_large = at_vertices(LoadedRun::open(&offsets_dir, &capture).unwrap(), &mesh);
+        let label = format!("{hidden} x {depth}{}", if k == 0 { " (shipped)" } else { "" });
+        for (name, run) in [("CesiumMan", &offsets_base), ("subdivided", &offsets_large)] {
+            let with_dir = dir.path().join(format!("offsets-export-{k}-{name}"));
+            vinecs_export::export_run(run, &capture, &with_dir).unwrap();
+            let alone_dir = dir.path().join(format!("offsets-export-{k}-{name}-alone"));
+            without_motion_offsets(&with_dir, &alone_dir);
+            let with = Character::open_with_threads(&with_dir, threads).unwrap();
+            let alone = Character::open_with_threads(&alone_dir, threads).unwrap();
+            let poses: Vec<vinecs_runtime::Pose> = motion
+                .iter()
+                .map(|f| {
+                    let source = capture.pose(*f).unwrap();
+                    let rotations: Vec<[f32; 3]> = source.rotations.iter().map(|r| r.to_array()).collect();
+                    with.checked_pose(&rotations, source.root_translation.to_array()).unwrap()
+                })
+                .collect();
+            let [posing, animating] = paired_motion_ms(&alone, &with, &poses, &dir.path().join("posed"));
+            println!(
+                "| {label} | {name} | {} | {:.2} | {:.2} | {:+.0}% | {:.2} | {:.2} | {:+.0}% |",
+                with.vertex_count(),
+                posing.baseline_ms,
+                posing.other_ms,
+                100.0 * (posing.ratio - 1.0),
+                animating.baseline_ms,
+                animating.other_ms,
+                100.0 * (animating.ratio - 1.0)
+            );
+        }
     }
 }

@@ -9,13 +9,16 @@ use anyhow::Context;
 use burn_onnx::export::{AxisSpec, InputSpec, OnnxExporter};
 use vinecs_datasets::Capture;
 use vinecs_datasets::weights_file::write_weights;
+use vinecs_models::burn::nn::Linear;
 use vinecs_models::burn::tensor::{Device, Tensor};
 use vinecs_models::nets::skin_net::PRIOR_EPSILON;
-use vinecs_models::nets::{AlbedoNet, PositionalEncoding, ShadowNet, SkinNet};
+use vinecs_models::nets::{
+    AlbedoNet, MotionOffsetNet, MotionOffsetNetConfig, OffsetSpace, PositionalEncoding, ShadowNet, SkinNet,
+};
 use vinecs_output::{Existing, StagedDir};
 use vinecs_runtime::manifest::{
-    Dimension, EncodingSpec, FORMAT, FORMAT_VERSION, GraphSpec, JointEntry, Manifest, NormalizedPoseSpec, PoseEntry,
-    SkinningSpec, TemplateSpec, TensorSpec,
+    self, Dimension, EncodingSpec, FORMAT, FORMAT_VERSION, GraphSpec, JointEntry, Manifest, MotionFeaturesSpec,
+    MotionOffsetsSpec, NormalizedPoseSpec, PoseEntry, SkinningSpec, TemplateSpec, TensorSpec,
 };
 use vinecs_train::loaded_run::LoadedRun;
 use vinecs_train::model::Skinning;
@@ -26,6 +29,8 @@ pub const SKIN_NET_FILE: &str = "skin_net.onnx";
 pub const SKIN_NET_POINTS_FILE: &str = "skin_net_points.onnx";
 pub const ALBEDO_NET_FILE: &str = "albedo_net.onnx";
 pub const SHADOW_NET_FILE: &str = "shadow_net.onnx";
+pub const MOTION_OFFSET_NET_POINTS_FILE: &str = "motion_offset_net_points.onnx";
+pub const MOTION_OFFSET_NET_FILE: &str = "motion_offset_net.onnx";
 pub const TEMPLATE_FILE: &str = "template.ply";
 pub const INITIAL_WEIGHTS_FILE: &str = "initial_weights.npy";
 pub const FIXED_WEIGHTS_FILE: &str = "weights.npy";
@@ -67,6 +72,50 @@ fn write_graph(dir: &Path, file: &str, bytes: Vec<u8>, names: &GraphNames) -> an
     std::fs::write(&path, named).with_context(|| format!("{}: cannot write", path.display()))
 }
 
+/// `point_features [P, H]`: a point graph's output, and its per-pose graph's first input.
+fn point_features_spec(h: usize, description: &str) -> TensorSpec {
+    spec("point_features", vec![points(), Dimension::Fixed(h)], description)
+}
+
+/// The point half of a network's first layer as a graph of its own, `encoded_points [P, E]` ->
+/// `point_features [P, H]`: it depends on no pose, so a runtime runs it once per point set.
+struct PointGraph<'a> {
+    file: &'a str,
+    /// The graph in an error message.
+    what: &'a str,
+    /// The meaning of its output.
+    features: &'a str,
+    doc: &'a str,
+}
+
+impl PointGraph<'_> {
+    /// Writes the graph of `layer` on points encoded by `encoding`, traced at the two point
+    /// counts `sizes`, into `dir`.
+    fn export(
+        &self,
+        layer: &Linear,
+        encoding: &PositionalEncoding,
+        sizes: (usize, usize),
+        device: &Device,
+        dir: &Path,
+    ) -> anyhow::Result<GraphSpec> {
+        let e = encoding.dims();
+        let h = layer.weight.dims()[1];
+        let encoded = |n: usize| Tensor::<2>::zeros([n, e], device);
+        let model = OnnxExporter::new()
+            .export_dynamic(layer, encoded(sizes.0), encoded(sizes.1), &[dynamic_rows()], |layer, p| layer.forward(p))
+            .map_err(|error| anyhow::anyhow!("{} cannot be exported: {error}", self.what))?;
+        let inputs = vec![spec(
+            "encoded_points",
+            vec![points(), Dimension::Fixed(e)],
+            "positional encoding of canonical points (see encoding)",
+        )];
+        let outputs = vec![point_features_spec(h, self.features)];
+        write_graph(dir, self.file, model.into_bytes(), &graph_names(&inputs, &outputs, self.doc))?;
+        Ok(GraphSpec { file: self.file.into(), encoding: encoding_spec(encoding), inputs, outputs })
+    }
+}
+
 /// SkinNet as two graphs. `skin_net_points.onnx`: `encoded_points [P, E]` -> `point_features
 /// [P, H]`, the point half of the first layer, which does not depend on the pose (run once per
 /// point set). `skin_net.onnx`, per pose: `point_features [P, H]`, `pose [1, 3J]`,
@@ -81,35 +130,15 @@ pub fn export_skin_net(
     let e = encoding.dims();
     let h = net.point_layer().weight.dims()[1];
     let (a, b) = trace_sizes(&[e, h, 3 * joints, joints]);
-    let encoded = |n: usize| Tensor::<2>::zeros([n, e], device);
-    let model = OnnxExporter::new()
-        .export_dynamic(net.point_layer(), encoded(a), encoded(b), &[dynamic_rows()], |layer, p| layer.forward(p))
-        .map_err(|e| anyhow::anyhow!("SkinNet's point features cannot be exported: {e}"))?;
-    let feature_spec = || {
-        spec(
-            "point_features",
-            vec![points(), Dimension::Fixed(h)],
-            "SkinNet's first layer on the encoded points without the pose: the output of skin_net_points",
-        )
-    };
-    let point_inputs = vec![spec(
-        "encoded_points",
-        vec![points(), Dimension::Fixed(e)],
-        "positional encoding of canonical points (see encoding)",
-    )];
-    let point_outputs = vec![feature_spec()];
-    write_graph(
-        dir,
-        SKIN_NET_POINTS_FILE,
-        model.into_bytes(),
-        &graph_names(&point_inputs, &point_outputs, "VINECS SkinNet, point features (Sec. 3.2)"),
-    )?;
-    let point_graph = GraphSpec {
-        file: SKIN_NET_POINTS_FILE.into(),
-        encoding: encoding_spec(encoding),
-        inputs: point_inputs,
-        outputs: point_outputs,
-    };
+    let features = "SkinNet's first layer on the encoded points without the pose: the output of skin_net_points";
+    let feature_spec = || point_features_spec(h, features);
+    let point_graph = PointGraph {
+        file: SKIN_NET_POINTS_FILE,
+        what: "SkinNet's point features",
+        features,
+        doc: "VINECS SkinNet, point features (Sec. 3.2)",
+    }
+    .export(net.point_layer(), encoding, (a, b), device, dir)?;
 
     let inputs = |n: usize| {
         (
@@ -206,6 +235,78 @@ pub fn export_shadow_net(
     Ok(GraphSpec { file: SHADOW_NET_FILE.into(), encoding: encoding_spec(encoding), inputs, outputs })
 }
 
+/// The motion offsets' network as two graphs, as SkinNet's. `motion_offset_net_points.onnx`:
+/// `encoded_points [P, E]` -> `point_features [P, H]` (once per point set).
+/// `motion_offset_net.onnx`, per frame: `point_features [P, H]`, `pose [1, 3J]` and `motion
+/// [1, M]` with `M = 6J + 8` (the features of `vinecs_kinematics::motion_features`, the scale
+/// of the training frames folded into the graph) -> `offsets [P, 3]` (metres). Returns the two
+/// specs in that order.
+pub fn export_motion_offset_net(
+    net: &MotionOffsetNet,
+    config: &MotionOffsetNetConfig,
+    device: &Device,
+    dir: &Path,
+) -> anyhow::Result<(GraphSpec, GraphSpec)> {
+    let encoding = &config.encoding;
+    let (e, m, p) = (encoding.dims(), config.motion_dims(), config.pose_dims);
+    let h = net.point_layer().weight.dims()[1];
+    let (a, b) = trace_sizes(&[e, h, m, p, 3]);
+    let features = "the motion offsets' first layer on the encoded points: the output of motion_offset_net_points";
+    let feature_spec = || point_features_spec(h, features);
+    let point_graph = PointGraph {
+        file: MOTION_OFFSET_NET_POINTS_FILE,
+        what: "the motion offsets' point features",
+        features,
+        doc: "VINECS motion offsets, point features",
+    }
+    .export(net.point_layer(), encoding, (a, b), device, dir)?;
+
+    let half = net.frame_half(config);
+    let inputs = |n: usize| {
+        (Tensor::<2>::zeros([n, h], device), Tensor::<2>::zeros([1, p], device), Tensor::<2>::zeros([1, m], device))
+    };
+    let fixed = || InputSpec::new([AxisSpec::Static, AxisSpec::Static]);
+    let specs = [dynamic_rows(), fixed(), fixed()];
+    let model = OnnxExporter::new()
+        .export_dynamic(&half, inputs(a), inputs(b), &specs, |half, (f, q, x)| half.forward(f, q, x))
+        .map_err(|e| anyhow::anyhow!("the motion offsets' network cannot be exported: {e}"))?;
+    let inputs = vec![
+        feature_spec(),
+        spec(
+            "pose",
+            vec![Dimension::Fixed(1), Dimension::Fixed(p)],
+            "normalised pose of the frame (see normalized_pose)",
+        ),
+        spec(
+            "motion",
+            vec![Dimension::Fixed(1), Dimension::Fixed(m)],
+            "motion features of the frame (see motion_offsets.motion_features)",
+        ),
+    ];
+    let outputs = vec![spec(
+        "offsets",
+        vec![points(), Dimension::Fixed(3)],
+        "offset of each point in metres, in the frame motion_offsets.space names",
+    )];
+    write_graph(
+        dir,
+        MOTION_OFFSET_NET_FILE,
+        model.into_bytes(),
+        &graph_names(&inputs, &outputs, "VINECS motion offsets"),
+    )?;
+    let graph = GraphSpec { file: MOTION_OFFSET_NET_FILE.into(), encoding: encoding_spec(encoding), inputs, outputs };
+    Ok((point_graph, graph))
+}
+
+/// The manifest's description of the motion offsets' motion input for `joints` joints.
+pub fn motion_features_spec(joints: usize) -> MotionFeaturesSpec {
+    MotionFeaturesSpec {
+        length: vinecs_kinematics::motion_feature_count(joints),
+        layout: "[velocity of the normalised pose n_t - n_(t-1) (3J), its acceleration n_t - 2 n_(t-1) + n_(t-2) (3J), the root's velocity H_t^-1 (p_t - p_(t-1)) (3), its acceleration H_t^-1 (p_t - 2 p_(t-1) + p_(t-2)) (3), the heading's rate of turn about `up` and its change (2)]: n the normalised pose, p the root translation (metres), H_t the root's heading (its twist about `up`) at frame t; per frame, radians and metres".into(),
+        window: "frame t and the two frames before it in the motion's order; a motion's first frames repeat its first ([p0, p0, p0], [p1, p0, p0], [p2, p1, p0], ...); a still pose gives zeros".into(),
+    }
+}
+
 fn graph_names(inputs: &[TensorSpec], outputs: &[TensorSpec], doc: &str) -> GraphNames {
     GraphNames::from_specs(inputs, outputs, doc)
 }
@@ -247,12 +348,6 @@ pub fn export_run(run: &LoadedRun, capture: &Capture, target: &Path) -> anyhow::
             run.dir.display()
         );
     }
-    if run.model.motion_offsets.is_some() {
-        tracing::warn!(
-            "{}: the run's motion offsets are not in the ONNX export (its graphs and the runtime pose with the skinning alone); `export --format gltf --motion CLIP` bakes them into the corrective morph targets",
-            run.dir.display()
-        );
-    }
     // Checked before any work; the files go into a sibling folder, moved into place when all
     // are written. An earlier export (its character.json) is replaced whole.
     let own = |d: &Path| d.join(vinecs_runtime::manifest::MANIFEST_FILE).is_file();
@@ -285,6 +380,25 @@ pub fn export_run(run: &LoadedRun, capture: &Capture, target: &Path) -> anyhow::
             Some(export_shadow_net(net, &spec.shadow_net.encoding, joints, &run.device, dir)?)
         }
         None => None,
+    };
+    let motion_offsets = match (&run.model.motion_offsets, &spec.motion_offset_net) {
+        (Some(net), Some(config)) => {
+            let (point_graph, graph) = export_motion_offset_net(net, config, &run.device, dir)?;
+            files.extend([MOTION_OFFSET_NET_POINTS_FILE.to_string(), MOTION_OFFSET_NET_FILE.to_string()]);
+            let space = match config.space {
+                OffsetSpace::Canonical => manifest::OffsetSpace::Canonical,
+                OffsetSpace::Posed => manifest::OffsetSpace::Posed,
+            };
+            let motion_features = motion_features_spec(joints);
+            Some(MotionOffsetsSpec {
+                point_graph,
+                graph,
+                space,
+                motion_features,
+                zero_when_still: config.zero_when_still,
+            })
+        }
+        _ => None,
     };
     let mut template = run.character.template.clone();
     template.colors = Some(albedo_colours(run));
@@ -320,6 +434,7 @@ pub fn export_run(run: &LoadedRun, capture: &Capture, target: &Path) -> anyhow::
         skinning,
         albedo_net,
         shadow_net,
+        motion_offsets,
     };
     manifest.write(dir)?;
     files.push(vinecs_runtime::manifest::MANIFEST_FILE.to_string());

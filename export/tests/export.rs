@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::trained_run;
+use common::{Case, run_python_check, trained_run, write_case};
 
 use std::path::{Path, PathBuf};
 
@@ -47,43 +47,6 @@ fn values(t: Tensor<2>) -> Vec<f32> {
 fn max_abs(a: &[f32], b: &[f32]) -> f32 {
     assert_eq!(a.len(), b.len());
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
-}
-
-fn write_npy(path: &Path, values: &[f32], shape: &[u64]) {
-    use npyz::WriterBuilder;
-    let mut bytes = Vec::new();
-    let mut writer = npyz::WriteOptions::new().default_dtype().shape(shape).writer(&mut bytes).begin_nd().unwrap();
-    writer.extend(values.iter().copied()).unwrap();
-    writer.finish().unwrap();
-    std::fs::write(path, bytes).unwrap();
-}
-
-struct Case {
-    graph: &'static str,
-    inputs: Vec<(&'static str, Vec<f32>, Vec<usize>)>,
-    expected: (Vec<f32>, Vec<usize>),
-}
-
-fn write_case(dir: &Path, case: &Case) {
-    for (name, values, shape) in &case.inputs {
-        let shape: Vec<u64> = shape.iter().map(|&s| s as u64).collect();
-        write_npy(&dir.join(format!("{}.{name}.npy", case.graph)), values, &shape);
-    }
-    let shape: Vec<u64> = case.expected.1.iter().map(|&s| s as u64).collect();
-    write_npy(&dir.join(format!("{}.expected.npy", case.graph)), &case.expected.0, &shape);
-}
-
-fn python() -> String {
-    std::env::var("VINECS_PYTHON").unwrap_or_else(|_| "python3".to_string())
-}
-
-fn run_python_check(export: &Path, cases: &Path) {
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../scripts/check_onnx.py");
-    let output = std::process::Command::new(python()).arg(script).arg(export).arg(cases).arg("1e-5").output().unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    println!("{stdout}");
-    assert!(output.status.success(), "check_onnx.py failed:\n{stdout}\n{}", String::from_utf8_lossy(&output.stderr));
-    assert_eq!(stdout.matches("checker ok").count(), 4, "every graph is checked: {stdout}");
 }
 
 const POINTS: usize = 1000;
@@ -217,7 +180,7 @@ fn exported_graphs_equal_burn_in_tract_and_onnxruntime() {
     for case in &cases_list {
         write_case(&cases, case);
     }
-    run_python_check(&export, &cases);
+    run_python_check(&export, &cases, 4);
 
     // The runtime and `animate` pose the test frames as eval does.
     let character = Character::open(&export).unwrap();

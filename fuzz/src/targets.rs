@@ -18,7 +18,7 @@ use vinecs_datasets::glb_container::glb_container;
 use vinecs_datasets::gltf_character::Character;
 use vinecs_datasets::skeletool::{Calibration, CharacterFile, SkeletoolMotion, SkeletoolSkeleton, SkeletoolSkin};
 use vinecs_datasets::weights_file::{read_weights, write_weights};
-use vinecs_export::onnx_export::{export_albedo_net, export_skin_net};
+use vinecs_export::onnx_export::{export_albedo_net, export_motion_offset_net, export_skin_net, motion_features_spec};
 use vinecs_models::ComputeDevice;
 use vinecs_reconstruct::ReconstructOptions;
 use vinecs_train::character::TrainingCharacter;
@@ -123,12 +123,14 @@ fn seed_run_files(capture: &Capture) -> Vec<(PathBuf, Vec<u8>)> {
     files
 }
 
-/// An export folder of the seed networks (`character.json`, the SkinNet and AlbedoNet graphs,
-/// `template.ply`, the initial weights) for a skeleton of `spec.joints` joints in a row: what
-/// `animate` reads.
+/// An export folder of the seed networks (`character.json`, the SkinNet, AlbedoNet and motion
+/// offsets' graphs, `template.ply`, the initial weights) for a skeleton of `spec.joints` joints
+/// in a row: what `animate` reads.
 fn seed_export(mesh: &TriMesh, spec: &ModelSpec, points: &QueryPoints) -> Vec<(PathBuf, Vec<u8>)> {
+    use vinecs_models::nets::{MotionOffsetNetConfig, OffsetSpace};
     use vinecs_runtime::manifest::{
-        FORMAT, FORMAT_VERSION, JointEntry, Manifest, NormalizedPoseSpec, PoseEntry, SkinningSpec, TemplateSpec,
+        self, FORMAT, FORMAT_VERSION, JointEntry, Manifest, MotionOffsetsSpec, NormalizedPoseSpec, PoseEntry,
+        SkinningSpec, TemplateSpec,
     };
     let dir = tempfile::tempdir().expect("temporary folder");
     let device = ComputeDevice::default_compiled().burn_device().expect("a compiled-in device");
@@ -138,6 +140,19 @@ fn seed_export(mesh: &TriMesh, spec: &ModelSpec, points: &QueryPoints) -> Vec<(P
         export_skin_net(net, &spec.skin_net.encoding, spec.joints, &device, dir.path()).expect("seed SkinNet graphs");
     let albedo_net =
         export_albedo_net(&model.albedo, &spec.albedo_net.encoding, &device, dir.path()).expect("seed AlbedoNet graph");
+    let offsets = MotionOffsetNetConfig {
+        encoding: spec.skin_net.encoding.clone(),
+        pose_dims: 3 * spec.joints,
+        motion_scale: vec![1.0; vinecs_kinematics::motion_feature_count(spec.joints)],
+        hidden: 16,
+        depth: 2,
+        scale: 0.1,
+        pose_input: true,
+        zero_when_still: true,
+        space: OffsetSpace::Canonical,
+    };
+    let (offsets_point_graph, offsets_graph) =
+        export_motion_offset_net(&offsets.init(&device), &offsets, &device, dir.path()).expect("seed offsets graphs");
     vinecs_runtime::ply::write_ply(
         &dir.path().join("template.ply"),
         &mesh.positions.iter().map(|p| p.to_array()).collect::<Vec<_>>(),
@@ -172,6 +187,13 @@ fn seed_export(mesh: &TriMesh, spec: &ModelSpec, points: &QueryPoints) -> Vec<(P
         skinning: SkinningSpec::SkinNet { point_graph, graph, prior_epsilon: 1e-3 },
         albedo_net,
         shadow_net: None,
+        motion_offsets: Some(MotionOffsetsSpec {
+            point_graph: offsets_point_graph,
+            graph: offsets_graph,
+            space: manifest::OffsetSpace::Canonical,
+            motion_features: motion_features_spec(spec.joints),
+            zero_when_still: true,
+        }),
     };
     manifest.write(dir.path()).expect("seed manifest");
     std::fs::read_dir(dir.path())
@@ -250,8 +272,12 @@ element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0
             base: None,
             read: Box::new(|dir| {
                 let character = vinecs_runtime::Character::open_with_threads(dir, 1).map_err(string_error)?;
-                let pose = character.checked_pose(&vec![[0.1, 0.0, 0.0]; character.joint_count()], [0.0; 3]);
-                character.pose(&pose.map_err(string_error)?).map(drop).map_err(string_error)
+                let pose = |angle: f32, x: f32| {
+                    character.checked_pose(&vec![[angle, 0.0, 0.0]; character.joint_count()], [x, 0.0, 0.0])
+                };
+                let (earlier, now) = (pose(0.1, 0.0).map_err(string_error)?, pose(0.2, 0.01).map_err(string_error)?);
+                // A moving frame, so that the motion offsets' graph sees motion.
+                character.pose_in_motion([&now, &earlier, &earlier]).map(drop).map_err(string_error)
             }),
         },
         Target {

@@ -19,7 +19,8 @@ pub const POSED_MESHES: Existing<'static> = Existing::Replace {
 };
 
 /// Poses the export in `export` on `motion` (a motion.json or a glTF clip) into `out`;
-/// returns the written files. `out` must be absent, empty or an earlier `animate` output
+/// returns the written files. A character with motion offsets follows the motion: each frame
+/// after the two listed before it. `out` must be absent, empty or an earlier `animate` output
 /// (posed meshes only), which is replaced; nothing appears there unless every frame is posed.
 pub fn animate(export: &Path, motion: &Path, out: &Path, progress: bool) -> Result<Vec<PathBuf>, RuntimeError> {
     let staged = StagedDir::begin(out, "--out", POSED_MESHES)?;
@@ -29,10 +30,13 @@ pub fn animate(export: &Path, motion: &Path, out: &Path, progress: bool) -> Resu
     bar.set_style(ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} [{elapsed} < {eta}]").expect("template"));
     bar.set_message("posing");
     let mut names = Vec::with_capacity(frames.len());
-    for frame in &frames {
+    for (k, frame) in frames.iter().enumerate() {
+        // The motion offsets see each frame after the two before it in the motion's order, the
+        // first frames repeating the first.
+        let window = [&frame.pose, &frames[k.saturating_sub(1)].pose, &frames[k.saturating_sub(2)].pose];
         // Finite by construction (poses, template and weights are checked where they are read);
         // `write_ply` refuses anything else.
-        let vertices = character.pose(&frame.pose)?;
+        let vertices = character.pose_in_motion(window)?;
         let name = format!("{:06}.ply", frame.frame);
         write_ply(&staged.path().join(&name), &vertices, &character.template.faces)?;
         names.push(name);

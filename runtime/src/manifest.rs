@@ -44,6 +44,45 @@ pub struct Manifest {
     pub albedo_net: GraphSpec,
     /// Absent for runs trained without ShadowNet.
     pub shadow_net: Option<GraphSpec>,
+    /// Offsets of loose garments that follow the motion; absent for runs trained without them
+    /// (and from earlier exports).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion_offsets: Option<MotionOffsetsSpec>,
+}
+
+/// The motion offsets' network in two graphs, as SkinNet's: `point_graph` maps encoded points
+/// to their first-layer features (once per point set), `graph` maps those, the frame's
+/// normalised pose and its motion features to an offset of every point, in metres.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MotionOffsetsSpec {
+    pub point_graph: GraphSpec,
+    pub graph: GraphSpec,
+    pub space: OffsetSpace,
+    pub motion_features: MotionFeaturesSpec,
+    /// Whether a still motion (every motion feature zero) has no offsets, as the network was
+    /// built (`o = f(x, pose, m) - f(x, pose, 0)`): a runtime may skip the graph then.
+    pub zero_when_still: bool,
+}
+
+/// Where an offset moves a point.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum OffsetSpace {
+    /// Added to the canonical point before skinning: `v = LBS(x + o, W)`.
+    Canonical,
+    /// Rotated by the root's skinning transform and added after skinning: `v = LBS(x, W) + R_root o`.
+    Posed,
+}
+
+/// The motion input of [`MotionOffsetsSpec::graph`].
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MotionFeaturesSpec {
+    /// `6 J + 8`.
+    pub length: usize,
+    pub layout: String,
+    pub window: String,
 }
 
 /// A joint in the capture format's convention (docs/DATASET.md): local transform
@@ -268,6 +307,25 @@ impl Manifest {
                 graphs.push(("skinning.graph", graph));
             }
             SkinningSpec::FixedWeights { file } => files.push(("skinning.file".to_string(), file)),
+        }
+        if let Some(offsets) = &self.motion_offsets {
+            if offsets.point_graph.output_columns().is_none_or(|h| h > MAX_FEATURES) {
+                return Err(format!(
+                    "field `motion_offsets.point_graph.outputs[0].shape`: expected [\"points\", H] with 0 < H <= {MAX_FEATURES}"
+                ));
+            }
+            if offsets.graph.output_columns() != Some(3) {
+                return Err("field `motion_offsets.graph.outputs[0].shape`: expected [\"points\", 3]".into());
+            }
+            let expected = vinecs_kinematics::motion_feature_count(j);
+            if offsets.motion_features.length != expected {
+                return Err(format!(
+                    "field `motion_offsets.motion_features.length`: {} for {j} joints (expected 6 x {j} + 8 = {expected})",
+                    offsets.motion_features.length
+                ));
+            }
+            graphs.push(("motion_offsets.point_graph", &offsets.point_graph));
+            graphs.push(("motion_offsets.graph", &offsets.graph));
         }
         for (field, graph) in &graphs {
             let e = &graph.encoding;

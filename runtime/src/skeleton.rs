@@ -109,6 +109,14 @@ impl Skeleton {
     pub fn normalized_pose(&self, pose: &Pose, up: Vec3) -> Vec<f32> {
         vinecs_kinematics::normalized_pose(self.rest_rotations[0], &pose.rotations, up)
     }
+
+    /// The motion features of frame `window[0]` after `window[1]` and `window[2]`
+    /// (`vinecs_kinematics::motion_features`): what the motion offsets' graph takes.
+    pub fn motion_features(&self, window: [&Pose; 3], up: Vec3) -> Vec<f32> {
+        let frames = window
+            .map(|p| vinecs_kinematics::MotionFrame { rotations: &p.rotations, root_translation: p.root_translation });
+        vinecs_kinematics::motion_features(self.rest_rotations[0], up, frames)
+    }
 }
 
 /// Eq. 1 of the paper, `v' = sum_j w_j G_j v`, with `weights` row-major `[N, J]`.

@@ -124,6 +124,68 @@ impl MotionOffsetNet {
         };
         offsets * self.scale
     }
+
+    /// The point half of the first layer, `[N, H]` for encoded points `[N, E]`: it depends on
+    /// neither pose nor motion, so a runtime computes it once per point set.
+    pub fn point_features(&self, points: Tensor<2>) -> Tensor<2> {
+        self.point_in.forward(points)
+    }
+
+    /// The layer of [`MotionOffsetNet::point_features`].
+    pub fn point_layer(&self) -> &Linear {
+        &self.point_in
+    }
+
+    /// Everything after the point features for one frame, as a module of its own (what the
+    /// per-frame graph of an export holds), with `config`'s motion scale folded into the
+    /// motion layer, so that it takes the motion features as `vinecs_kinematics` computes them.
+    pub fn frame_half(&self, config: &MotionOffsetNetConfig) -> MotionOffsetFrameHalf {
+        let weight = self.motion_in.weight.val();
+        let [m, _] = weight.dims();
+        let scale = Tensor::<2>::from_data(TensorData::new(config.motion_scale.clone(), [m, 1]), &weight.device());
+        MotionOffsetFrameHalf {
+            pose_in: self.pose_in.clone(),
+            motion_in: Linear { weight: burn::module::Param::from_tensor(weight * scale), bias: None },
+            body: self.body.clone(),
+            scale: self.scale,
+            zero_when_still: self.zero_when_still,
+        }
+    }
+}
+
+/// [`MotionOffsetNet`] for one frame from the points' [`MotionOffsetNet::point_features`]
+/// ([`MotionOffsetNet::frame_half`]), in ops ONNX exporters lower (the point axis is never
+/// reshaped, so it stays dynamic).
+#[derive(Module, Debug)]
+pub struct MotionOffsetFrameHalf {
+    pose_in: Option<Linear>,
+    motion_in: Linear,
+    body: Mlp,
+    scale: f32,
+    zero_when_still: bool,
+}
+
+impl MotionOffsetFrameHalf {
+    /// Offsets `[N, 3]` (metres) for point features `[N, H]`, one normalised pose `[1, 3J]` and
+    /// the frame's motion features `[1, 6J + 8]` (unscaled).
+    pub fn forward(&self, features: Tensor<2>, pose: Tensor<2>, motion: Tensor<2>) -> Tensor<2> {
+        let pose = self.pose_in.as_ref().map(|layer| layer.forward(pose));
+        let of_frame = |frame: Option<Tensor<2>>| {
+            let x = match (frame, &pose) {
+                (Some(frame), Some(pose)) => features.clone() + frame + pose.clone(),
+                (Some(frame), None) => features.clone() + frame,
+                (None, Some(pose)) => features.clone() + pose.clone(),
+                (None, None) => features.clone(),
+            };
+            self.body.forward(relu(x))
+        };
+        let moving = of_frame(Some(self.motion_in.forward(motion)));
+        let offsets = match self.zero_when_still {
+            true => moving - of_frame(None),
+            false => moving,
+        };
+        offsets * self.scale
+    }
 }
 
 #[cfg(test)]
@@ -161,5 +223,36 @@ mod tests {
         let offsets = net.forward(points, Tensor::ones([3, 6], &device), Tensor::ones([3, 20], &device));
         assert_eq!(offsets.dims(), [3, 2, 3]);
         assert!(offsets.abs().max().into_scalar::<f32>() == 0.0);
+    }
+
+    #[test]
+    fn the_frame_half_on_point_features_gives_the_network_s_offsets() {
+        let device = crate::ComputeDevice::default_compiled().burn_device().unwrap();
+        for (pose_input, zero_when_still) in [(true, true), (true, false), (false, true), (false, false)] {
+            let config = MotionOffsetNetConfig {
+                encoding: PositionalEncoding::for_bounds([-1.0; 3], [1.0; 3], 2),
+                pose_dims: 6,
+                motion_scale: (0..20).map(|k| 0.5 + 0.1 * k as f32).collect(),
+                hidden: 16,
+                depth: 3,
+                scale: 0.1,
+                pose_input,
+                zero_when_still,
+                space: OffsetSpace::Canonical,
+            };
+            let mut net = config.init(&device);
+            // A last layer away from zero, so that the offsets are not trivially equal.
+            let last = net.body.layers.last_mut().unwrap();
+            last.weight = burn::module::Param::from_tensor(last.weight.val().ones_like() * 0.3);
+            let points = config.encoding.encode(&[[0.1, 0.2, 0.3], [0.5, -0.5, 0.0], [-0.2, 0.9, 0.4]], &device);
+            let pose = Tensor::<2>::from_data(TensorData::new(vec![0.3, -0.1, 0.2, 0.0, 0.4, -0.3], [1, 6]), &device);
+            let motion: Vec<f32> = (0..20).map(|k| (k as f32 * 0.7).sin()).collect();
+            let motion = Tensor::<2>::from_data(TensorData::new(motion, [1, 20]), &device);
+            let whole = net.forward(points.clone(), pose.clone(), config.scaled_motion(motion.clone())).reshape([3, 3]);
+            let half = net.frame_half(&config).forward(net.point_features(points), pose, motion);
+            let difference = (whole.clone() - half).abs().max().into_scalar::<f32>();
+            assert!(whole.abs().max().into_scalar::<f32>() > 1e-3, "{pose_input} {zero_when_still}");
+            assert!(difference < 1e-6, "{pose_input} {zero_when_still}: {difference}");
+        }
     }
 }
