@@ -132,9 +132,21 @@ fn motion_offsets_export_to_onnx_and_the_runtime_follows_the_motion() {
     let offsets = character.motion_offsets([&rest, &rest, &rest]).unwrap().unwrap();
     assert!(offsets.iter().all(|o| *o == Vec3::ZERO));
 
-    // `animate` follows the capture's motion file in its order.
+    // `animate` follows a motion file in its order: the test split's frames as a clip of their
+    // own, as eval sees them.
+    let motion: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(capture.root.join("motion.json")).unwrap()).unwrap();
+    let frames: Vec<serde_json::Value> = motion["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| capture.subject.test.contains(&(f["frame"].as_u64().unwrap() as u32)))
+        .cloned()
+        .collect();
+    let test_motion = dir.path().join("test-motion.json");
+    std::fs::write(&test_motion, serde_json::json!({ "frames": frames }).to_string()).unwrap();
     let posed = dir.path().join("posed");
-    vinecs_runtime::animate::animate(&export, &capture.root.join("motion.json"), &posed, false).unwrap();
+    vinecs_runtime::animate::animate(&export, &test_motion, &posed, false).unwrap();
     let mut animate_error = 0.0f32;
     for pose in &test {
         let mesh = vinecs::mesh_io::read_ply(&posed.join(format!("{:06}.ply", pose.frame))).unwrap();

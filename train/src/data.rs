@@ -63,11 +63,18 @@ pub fn clip_window<'a>(clip: &[&'a Pose], index: usize) -> [&'a Pose; 3] {
 }
 
 /// The poses of `frame` and the two frames before it, as the capture's motion holds them
-/// (`pose` for `frame` itself, which may be a corrected or fitted one); a frame before the
-/// motion's first repeats the one after it, as a clip's first frames do.
+/// (`pose` for `frame` itself, which may be a corrected or fitted one). A split is a clip of its
+/// own: a frame before it that lies in the other split (where a capture's test motion starts
+/// anew, as every generated and imported capture's does) or before the motion's first is not
+/// its past, and the window repeats the earliest frame it holds, as a clip's first frames do.
+/// Frames in no split (a motion's context between the splits) are past like any other.
 pub fn motion_window<'a>(capture: &'a Capture, frame: u32, pose: &'a Pose) -> [&'a Pose; 3] {
-    let earlier = |back: u32| frame.checked_sub(back).and_then(|f| capture.pose(f));
-    let previous = earlier(1).unwrap_or(pose);
+    let splits = &capture.subject;
+    let split_of = |f: u32| (splits.train.contains(&f), splits.test.contains(&f));
+    let own = split_of(frame);
+    let past = |f: u32| split_of(f) == own || split_of(f) == (false, false);
+    let earlier = |back: u32| frame.checked_sub(back).filter(|&f| past(f)).and_then(|f| capture.pose(f));
+    let Some(previous) = earlier(1) else { return [pose, pose, pose] };
     [pose, previous, earlier(2).unwrap_or(previous)]
 }
 

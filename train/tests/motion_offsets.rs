@@ -10,7 +10,7 @@ use vinecs_datasets::default_capture::cesium_man;
 use vinecs_datasets::generator::{Deformation, GeneratorOptions, generate};
 use vinecs_models::ComputeDevice;
 use vinecs_train::config::{LossTerm, StageConfig, TrainConfig};
-use vinecs_train::data::frame_pose;
+use vinecs_train::data::{frame_pose, motion_window};
 use vinecs_train::loaded_run::LoadedRun;
 use vinecs_train::loss_log::{LossRecord, parse_losses_csv};
 use vinecs_train::model::Variant;
@@ -74,7 +74,16 @@ fn the_offsets_stage_lowers_the_silhouette_loss_and_the_run_keeps_it() {
     let capture = Capture::open(&data).unwrap();
     let run = LoadedRun::open(&out, &capture).unwrap();
     let alone = run.without_motion_offsets().expect("the run has motion offsets");
-    let frame = capture.subject.test[0];
+    // Each split is a clip of its own (the generator's test motion starts anew): the test
+    // split's first frame has no past, its second only the first; a training frame has its two.
+    let window = |f: u32| motion_window(&capture, f, capture.pose(f).unwrap()).map(|p| p.clone());
+    let (first, second) = (capture.subject.test[0], capture.subject.test[1]);
+    let pose_of = |f: u32| capture.pose(f).unwrap().clone();
+    assert_eq!(window(first), [pose_of(first), pose_of(first), pose_of(first)]);
+    assert_eq!(window(second), [pose_of(second), pose_of(first), pose_of(first)]);
+    assert_eq!(window(5), [pose_of(5), pose_of(4), pose_of(3)]);
+    // The test split's last frame: its first has no past in the split, so no motion.
+    let frame = *capture.subject.test.last().unwrap();
     let pose = frame_pose(&capture, frame, capture.pose(frame).unwrap());
     let (with, without) = (run.pose(&pose), alone.pose(&pose));
     let moved = with.iter().zip(&without).map(|(a, b)| a.distance(*b)).fold(0.0f32, f32::max);
