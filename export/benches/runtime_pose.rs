@@ -140,7 +140,7 @@ fn without_motion_offsets(from: &Path, to: &Path) {
 /// the median milliseconds of each and the median of the rounds' ratios, for posing alone and
 /// for `animate`'s loop (posing and writing the frame's PLY into `out`).
 fn paired_motion_ms(alone: &Character, with: &Character, poses: &[vinecs_runtime::Pose], out: &Path) -> [Paired; 2] {
-    let window = |k: usize| [&poses[k], &poses[k.saturating_sub(1)], &poses[k.saturating_sub(2)]];
+    let window = |k: usize| vinecs_kinematics::clip_window(poses, k);
     std::fs::create_dir_all(out).unwrap();
     let frames_ms = |character: &Character, write: bool| {
         let start = Instant::now();

@@ -16,4 +16,4 @@ pub use kinematics::{
     axis_angle_to_quat, forward_kinematics, heading, normalized_pose, quat_to_axis_angle, skinning_transforms,
 };
 pub use lbs::blend_point;
-pub use motion::{MotionFrame, motion_feature_count, motion_features, motion_groups};
+pub use motion::{MotionFrame, clip_window, motion_feature_count, motion_features, motion_groups};

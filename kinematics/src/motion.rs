@@ -26,6 +26,12 @@ pub fn motion_feature_count(joints: usize) -> usize {
     motion_groups(joints).iter().sum()
 }
 
+/// The frame `index` of `clip` and the two before it, the window [`motion_features`] takes: a
+/// clip's first frames repeat its first (`[c0, c0, c0]`, `[c1, c0, c0]`, `[c2, c1, c0]`, ...).
+pub fn clip_window<T>(clip: &[T], index: usize) -> [&T; 3] {
+    [&clip[index], &clip[index.saturating_sub(1)], &clip[index.saturating_sub(2)]]
+}
+
 /// The motion at frame `t` from the frames `[t, t - 1, t - 2]` (a clip's first frames repeat
 /// its frame 0): per frame, `6 J + 8` values in the groups of [`motion_groups`]:
 /// 1. the normalised pose's velocity `n_t - n_{t-1}` (per frame, `3 J`),

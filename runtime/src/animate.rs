@@ -33,7 +33,7 @@ pub fn animate(export: &Path, motion: &Path, out: &Path, progress: bool) -> Resu
     for (k, frame) in frames.iter().enumerate() {
         // The motion offsets see each frame after the two before it in the motion's order, the
         // first frames repeating the first.
-        let window = [&frame.pose, &frames[k.saturating_sub(1)].pose, &frames[k.saturating_sub(2)].pose];
+        let window = vinecs_kinematics::clip_window(&frames, k).map(|f| &f.pose);
         // Finite by construction (poses, template and weights are checked where they are read);
         // `write_ply` refuses anything else.
         let vertices = character.pose_in_motion(window)?;

@@ -59,7 +59,7 @@ pub fn motion_tensor(frames: &[&FramePose], device: &Device) -> Tensor<2> {
 /// The clip's `index`-th pose and the two before it in `clip`, its first poses repeating the
 /// first (the window of [`frame_pose_in_motion`]).
 pub fn clip_window<'a>(clip: &[&'a Pose], index: usize) -> [&'a Pose; 3] {
-    [clip[index], clip[index.saturating_sub(1)], clip[index.saturating_sub(2)]]
+    vinecs_kinematics::clip_window(clip, index).map(|p| *p)
 }
 
 /// The poses of `frame` and the two frames before it, as the capture's motion holds them
