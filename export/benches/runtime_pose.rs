@@ -12,7 +12,7 @@
 //!
 //! Then motion offsets: milliseconds per frame of a motion through the runtime with a run's
 //! offsets' graphs and without them (the same export otherwise), posing alone and with
-//! `animate`'s PLY writing, for the shipped offsets' network and smaller ones.
+//! `animate`'s PLY writing, for the shipped offsets' network and other forms and sizes.
 //!
 //! cargo bench --workspace --bench runtime_pose
 
@@ -298,7 +298,7 @@ fn main() {
     }
 
     // Motion offsets: runs that learned them (a few steps: the time does not depend on the
-    // values), the shipped network and smaller ones, posed through the runtime with and without
+    // values), the shipped network and other forms and sizes, posed through the runtime with and without
     // their offsets' graphs, the same character otherwise.
     let motion: Vec<u32> = (capture.subject.test[0]..).take(8).filter(|f| capture.pose(*f).is_some()).collect();
     println!(
@@ -310,19 +310,27 @@ fn main() {
         "| offsets' network | template | vertices | skinning alone (ms/frame) | with offsets (ms/frame) | added | animate, skinning alone (ms/frame) | animate, with offsets (ms/frame) | added |"
     );
     println!("|---|---|---:|---:|---:|---:|---:|---:|---:|");
-    let shipped = TrainConfig::default().motion_offsets.net;
-    let nets = [(shipped.hidden, shipped.depth), (64, 3), (32, 3)];
-    for (k, (hidden, depth)) in nets.into_iter().enumerate() {
+    let shipped = TrainConfig::default().motion_offsets;
+    let shipped = (shipped.net.hidden, shipped.net.depth, shipped.basis_rank);
+    // (hidden, depth, basis rank; 0 is the per-point form): the shipped network first.
+    let others = [(128, 4, 0), (128, 4, 16), (64, 3, 0), (32, 3, 0)].into_iter().filter(|n| *n != shipped);
+    let nets: Vec<(usize, usize, usize)> = std::iter::once(shipped).chain(others).collect();
+    for (k, (hidden, depth, basis_rank)) in nets.into_iter().enumerate() {
         let offsets_dir = dir.path().join(format!("offsets-run-{k}"));
         let mut offsets_config = config.clone();
         offsets_config.motion_offsets.enabled = true;
         offsets_config.motion_offsets.fit = StageConfig::new(2, 1e-3);
         offsets_config.motion_offsets.net.hidden = hidden;
         offsets_config.motion_offsets.net.depth = depth;
+        offsets_config.motion_offsets.basis_rank = basis_rank;
         run_training(&TrainOptions::new(&data, &offsets_dir, offsets_config)).unwrap();
         let offsets_base = LoadedRun::open(&offsets_dir, &capture).unwrap();
         let offsets_large = at_vertices(LoadedRun::open(&offsets_dir, &capture).unwrap(), &mesh);
-        let label = format!("{hidden} x {depth}{}", if k == 0 { " (shipped)" } else { "" });
+        let form = match basis_rank {
+            0 => "per point".to_string(),
+            rank => format!("basis of rank {rank}"),
+        };
+        let label = format!("{hidden} x {depth}, {form}{}", if k == 0 { " (shipped)" } else { "" });
         for (name, run) in [("CesiumMan", &offsets_base), ("subdivided", &offsets_large)] {
             let with_dir = dir.path().join(format!("offsets-export-{k}-{name}"));
             vinecs_export::export_run(run, &capture, &with_dir).unwrap();

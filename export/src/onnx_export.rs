@@ -9,11 +9,13 @@ use anyhow::Context;
 use burn_onnx::export::{AxisSpec, InputSpec, OnnxExporter};
 use vinecs_datasets::Capture;
 use vinecs_datasets::weights_file::write_weights;
+use vinecs_models::burn::module::Module;
 use vinecs_models::burn::nn::Linear;
 use vinecs_models::burn::tensor::{Device, Tensor};
 use vinecs_models::nets::skin_net::PRIOR_EPSILON;
 use vinecs_models::nets::{
-    AlbedoNet, MotionOffsetNet, MotionOffsetNetConfig, OffsetSpace, PositionalEncoding, ShadowNet, SkinNet,
+    AlbedoNet, MotionOffsetNet, MotionOffsetNetConfig, MotionOffsetPointHalf, OffsetSpace, PositionalEncoding,
+    ShadowNet, SkinNet,
 };
 use vinecs_output::{Existing, StagedDir};
 use vinecs_runtime::manifest::{
@@ -77,8 +79,8 @@ fn point_features_spec(h: usize, description: &str) -> TensorSpec {
     spec("point_features", vec![points(), Dimension::Fixed(h)], description)
 }
 
-/// The point half of a network's first layer as a graph of its own, `encoded_points [P, E]` ->
-/// `point_features [P, H]`: it depends on no pose, so a runtime runs it once per point set.
+/// The part of a network that sees the points alone as a graph of its own, `encoded_points [P,
+/// E]` -> `point_features [P, H]`: it depends on no pose, so a runtime runs it once per point set.
 struct PointGraph<'a> {
     file: &'a str,
     /// The graph in an error message.
@@ -89,21 +91,23 @@ struct PointGraph<'a> {
 }
 
 impl PointGraph<'_> {
-    /// Writes the graph of `layer` on points encoded by `encoding`, traced at the two point
-    /// counts `sizes`, into `dir`.
-    fn export(
+    /// Writes the graph of `forward` (`h` features a point) of `module` on points encoded by
+    /// `encoding`, traced at the two point counts `sizes`, into `dir`.
+    #[allow(clippy::too_many_arguments)]
+    fn export<M: Module>(
         &self,
-        layer: &Linear,
+        module: &M,
+        forward: fn(&M, Tensor<2>) -> Tensor<2>,
+        h: usize,
         encoding: &PositionalEncoding,
         sizes: (usize, usize),
         device: &Device,
         dir: &Path,
     ) -> anyhow::Result<GraphSpec> {
         let e = encoding.dims();
-        let h = layer.weight.dims()[1];
         let encoded = |n: usize| Tensor::<2>::zeros([n, e], device);
         let model = OnnxExporter::new()
-            .export_dynamic(layer, encoded(sizes.0), encoded(sizes.1), &[dynamic_rows()], |layer, p| layer.forward(p))
+            .export_dynamic(module, encoded(sizes.0), encoded(sizes.1), &[dynamic_rows()], forward)
             .map_err(|error| anyhow::anyhow!("{} cannot be exported: {error}", self.what))?;
         let inputs = vec![spec(
             "encoded_points",
@@ -138,7 +142,7 @@ pub fn export_skin_net(
         features,
         doc: "VINECS SkinNet, point features (Sec. 3.2)",
     }
-    .export(net.point_layer(), encoding, (a, b), device, dir)?;
+    .export(net.point_layer(), |layer: &Linear, p| layer.forward(p), h, encoding, (a, b), device, dir)?;
 
     let inputs = |n: usize| {
         (
@@ -249,9 +253,15 @@ pub fn export_motion_offset_net(
 ) -> anyhow::Result<(GraphSpec, GraphSpec)> {
     let encoding = &config.encoding;
     let (e, m, p) = (encoding.dims(), config.motion_dims(), config.pose_dims);
-    let h = net.point_layer().weight.dims()[1];
+    let point_half = net.point_half();
+    let h = point_half.width();
     let (a, b) = trace_sizes(&[e, h, m, p, 3]);
-    let features = "the motion offsets' first layer on the encoded points: the output of motion_offset_net_points";
+    let features = match config.basis_rank {
+        0 => "the motion offsets' first layer on the encoded points: the output of motion_offset_net_points",
+        _ => {
+            "the motion offsets' basis, column a K + k axis a's k-th basis offset: the output of motion_offset_net_points"
+        }
+    };
     let feature_spec = || point_features_spec(h, features);
     let point_graph = PointGraph {
         file: MOTION_OFFSET_NET_POINTS_FILE,
@@ -259,7 +269,7 @@ pub fn export_motion_offset_net(
         features,
         doc: "VINECS motion offsets, point features",
     }
-    .export(net.point_layer(), encoding, (a, b), device, dir)?;
+    .export(&point_half, MotionOffsetPointHalf::forward, h, encoding, (a, b), device, dir)?;
 
     let half = net.frame_half(config);
     let inputs = |n: usize| {

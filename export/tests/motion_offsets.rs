@@ -2,18 +2,22 @@
 //! and in onnxruntime; the runtime and `animate` pose the test frames, each after the two
 //! frames before it, as eval does (offsets included, canonical or in the root's posed frame); a
 //! still pose has none; an earlier export without them still opens and poses with the skinning
-//! alone.
+//! alone. Both forms of the offsets' network (the shipped basis and the per-point MLP) export.
 
 mod common;
 
-use common::{Case, run_python_check, trained_run_with_offsets, write_case};
+use std::path::Path;
+
+use common::{Case, run_python_check, trained_run_with_offsets, trained_run_with_offsets_of_rank, write_case};
 
 use glam::Vec3;
+use vinecs_datasets::Capture;
 use vinecs_models::burn::tensor::{Tensor, TensorData};
 use vinecs_models::nets::OffsetSpace;
 use vinecs_runtime::Character;
 use vinecs_runtime::graph::Graph;
 use vinecs_train::data::{frame_poses, motion_window};
+use vinecs_train::loaded_run::LoadedRun;
 
 fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data().try_into_vec::<f32>().unwrap()
@@ -29,20 +33,19 @@ fn max_distance(a: &[[f32; 3]], b: &[Vec3]) -> f32 {
     a.iter().zip(b).map(|(a, b)| (Vec3::from(*a) - *b).length()).fold(0.0, f32::max)
 }
 
-#[test]
-fn motion_offsets_export_to_onnx_and_the_runtime_follows_the_motion() {
-    let dir = tempfile::tempdir().unwrap();
-    let (capture, run) = trained_run_with_offsets(&dir.path().join("run"), [10, 5, 5], 15);
-    let export = dir.path().join("export");
-    vinecs_export::export_run(&run, &capture, &export).unwrap();
+/// The two offsets graphs of `export` (of `run`) in tract and, after `onnx.checker`'s full
+/// check, in onnxruntime against burn's network on the template at the test frames; returns the
+/// point features and the per-frame graph for the checks after it.
+fn check_graphs_against_burn(run: &LoadedRun, capture: &Capture, export: &Path, dir: &Path) -> (Vec<f32>, Graph) {
     let config = run.model.spec.motion_offset_net.as_ref().expect("the run learned motion offsets");
     let net = run.model.motion_offsets.as_ref().expect("the run keeps its motion offsets");
     let device = run.device.clone();
     let tensor =
         |values: &[f32], shape: [usize; 2]| Tensor::<2>::from_data(TensorData::new(values.to_vec(), shape), &device);
-    let test = frame_poses(&capture, &capture.subject.test);
+    let test = frame_poses(capture, &capture.subject.test);
     let (n, j) = (run.character.template.vertex_count(), run.character.joints);
     let (e, m) = (config.encoding.dims(), config.motion_dims());
+    let form = format!("basis rank {}", config.basis_rank);
 
     // The graphs in tract against burn's network on the template, test frame by test frame.
     let positions: Vec<[f32; 3]> = run.character.template.positions.iter().map(|p| p.to_array()).collect();
@@ -52,7 +55,7 @@ fn motion_offsets_export_to_onnx_and_the_runtime_follows_the_motion() {
     let point_graph = Graph::load(&export.join("motion_offset_net_points.onnx"), &[vec![n, e]], &[n, h]).unwrap();
     let features = point_graph.run(&[(&encoded, &[n, e])]).unwrap();
     let features_error = max_abs(&features, &burn_features);
-    println!("motion_offset_net_points: tract max abs error {features_error:.3e}");
+    println!("{form}: motion_offset_net_points: tract max abs error {features_error:.3e}");
     assert!(features_error < 1e-5, "tract's point features differ from burn's by {features_error}");
     let shapes = [vec![n, h], vec![1, 3 * j], vec![1, m]];
     let graph = Graph::load(&export.join("motion_offset_net.onnx"), &shapes, &[n, 3]).unwrap();
@@ -70,12 +73,12 @@ fn motion_offsets_export_to_onnx_and_the_runtime_follows_the_motion() {
     let largest = burn_offsets.iter().fold(0.0f32, |a, b| a.max(b.abs()));
     assert!(largest > 1e-4, "the trained offsets must move the surface (largest {largest} m)");
     let offsets_error = max_abs(&tract_offsets, &burn_offsets);
-    println!("motion_offset_net: tract max abs error {offsets_error:.3e}, largest offset {largest:.3e} m");
+    println!("{form}: motion_offset_net: tract max abs error {offsets_error:.3e}, largest offset {largest:.3e} m");
     assert!(offsets_error < 1e-5, "tract's offsets differ from burn's by {offsets_error}");
 
     // The same in onnxruntime, after onnx.checker's full check, the two graphs in a folder of
     // their own.
-    let (graphs, cases) = (dir.path().join("offset-graphs"), dir.path().join("cases"));
+    let (graphs, cases) = (dir.join("offset-graphs"), dir.join("cases"));
     std::fs::create_dir_all(&graphs).unwrap();
     std::fs::create_dir_all(&cases).unwrap();
     for file in ["motion_offset_net_points.onnx", "motion_offset_net.onnx"] {
@@ -103,6 +106,20 @@ fn motion_offsets_export_to_onnx_and_the_runtime_follows_the_motion() {
         write_case(&cases, &case);
     }
     run_python_check(&graphs, &cases, 2);
+    (features, graph)
+}
+
+#[test]
+fn motion_offsets_export_to_onnx_and_the_runtime_follows_the_motion() {
+    let dir = tempfile::tempdir().unwrap();
+    let (capture, run) = trained_run_with_offsets(&dir.path().join("run"), [10, 5, 5], 15);
+    let export = dir.path().join("export");
+    vinecs_export::export_run(&run, &capture, &export).unwrap();
+    let (features, graph) = check_graphs_against_burn(&run, &capture, &export, dir.path());
+    let config = run.model.spec.motion_offset_net.as_ref().expect("the run learned motion offsets");
+    let test = frame_poses(&capture, &capture.subject.test);
+    let (n, j, m) = (run.character.template.vertex_count(), run.character.joints, config.motion_dims());
+    let h = features.len() / n;
 
     // The runtime poses each test frame after the capture's two frames before it as eval does.
     let character = Character::open(&export).unwrap();
@@ -205,4 +222,25 @@ fn motion_offsets_export_to_onnx_and_the_runtime_follows_the_motion() {
     std::fs::copy(export.join("skin_net.onnx"), export.join("motion_offset_net.onnx")).unwrap();
     let error = Character::open(&export).err().expect("a wrong graph is refused").to_string();
     assert!(error.contains("motion_offset_net.onnx"), "{error}");
+}
+
+#[test]
+fn the_per_point_form_of_the_offsets_exports_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let (capture, run) = trained_run_with_offsets_of_rank(&dir.path().join("run"), [2, 1, 1], 15, 0);
+    assert_eq!(run.model.spec.motion_offset_net.as_ref().unwrap().basis_rank, 0);
+    let export = dir.path().join("export");
+    vinecs_export::export_run(&run, &capture, &export).unwrap();
+    check_graphs_against_burn(&run, &capture, &export, dir.path());
+    let character = Character::open(&export).unwrap();
+    let test = frame_poses(&capture, &capture.subject.test);
+    let pose = &test[test.len() / 2];
+    let runtime_pose = |pose: &vinecs::Pose| {
+        let rotations: Vec<[f32; 3]> = pose.rotations.iter().map(|r| r.to_array()).collect();
+        character.checked_pose(&rotations, pose.root_translation.to_array()).unwrap()
+    };
+    let window = motion_window(&capture, pose.frame, capture.pose(pose.frame).unwrap()).map(runtime_pose);
+    let got = character.pose_in_motion([&window[0], &window[1], &window[2]]).unwrap();
+    let error = max_distance(&got, &run.pose(pose));
+    assert!(error < 1e-5, "the runtime poses test frame {} {error} m from eval", pose.frame);
 }

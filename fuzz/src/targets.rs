@@ -150,6 +150,7 @@ fn seed_export(mesh: &TriMesh, spec: &ModelSpec, points: &QueryPoints) -> Vec<(P
         pose_input: true,
         zero_when_still: true,
         space: OffsetSpace::Canonical,
+        basis_rank: 4,
     };
     let (offsets_point_graph, offsets_graph) =
         export_motion_offset_net(&offsets.init(&device), &offsets, &device, dir.path()).expect("seed offsets graphs");

@@ -13,6 +13,8 @@ use vinecs_models::nets::encoding::MAX_FREQUENCIES;
 /// hold (a width of 1e9 is a 76 GB weight matrix).
 pub const MAX_HIDDEN: usize = 4096;
 pub const MAX_DEPTH: usize = 32;
+/// Largest rank of the motion offsets' basis form (`motion_offsets.basis_rank`).
+pub const MAX_BASIS_RANK: usize = 1024;
 
 /// A loss term of Eq. 10 (and the scan term of `--supervision scans`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -312,6 +314,9 @@ pub struct MotionOffsetsConfig {
     /// Where the offsets apply: `canonical` (before skinning) or `posed` (after it, in the
     /// root's frame).
     pub space: vinecs_models::nets::OffsetSpace,
+    /// 0: one MLP of point and frame at every point; K > 0: K basis offsets per point times
+    /// coefficients of the frame (`vinecs_models::nets::motion_offset_net`), cheaper per frame.
+    pub basis_rank: usize,
 }
 
 impl Default for MotionOffsetsConfig {
@@ -330,6 +335,9 @@ impl Default for MotionOffsetsConfig {
             pose_input: true,
             zero_when_still: true,
             space: vinecs_models::nets::OffsetSpace::Canonical,
+            // As accurate as the per-point form on the skirt and a fraction of its cost per
+            // frame (README, motion offsets).
+            basis_rank: 16,
         }
     }
 }
@@ -505,6 +513,8 @@ impl TrainConfig {
             silhouette_robust_pixels: 0.0,
             // Runs from before the weight smoothness had none.
             losses: LossWeights { weight_smoothness: 0.0, ..LossWeights::default() },
+            // Runs from before the basis form learned the per-point one.
+            motion_offsets: MotionOffsetsConfig { basis_rank: 0, ..MotionOffsetsConfig::default() },
             ..TrainConfig::default()
         };
         TrainConfig::read_over(path, before_pose_fields)
@@ -589,6 +599,7 @@ impl TrainConfig {
             ("motion_offsets.net.hidden", self.motion_offsets.net.hidden, MAX_HIDDEN),
             ("motion_offsets.net.depth", self.motion_offsets.net.depth, MAX_DEPTH),
             ("motion_offsets.net.frequencies", self.motion_offsets.net.frequencies, MAX_FREQUENCIES),
+            ("motion_offsets.basis_rank", self.motion_offsets.basis_rank, MAX_BASIS_RANK),
         ];
         for (field, value, limit) in bounded {
             if value > limit {
@@ -949,6 +960,17 @@ mod tests {
         assert_eq!(resumed.still_joint_degrees, 0.0);
         let fresh = TrainConfig::read(&path).unwrap();
         assert_eq!(fresh.still_joint_degrees, 10.0);
+    }
+
+    #[test]
+    fn a_run_from_before_the_basis_form_resumes_with_per_point_offsets() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("config.toml");
+        write_without(&path, &TrainConfig::default(), &["basis_rank"]);
+        let resumed = TrainConfig::read_resolved(&path).unwrap();
+        assert_eq!(resumed.motion_offsets.basis_rank, 0);
+        assert_eq!(resumed.motion_offsets.skin, MotionOffsetsConfig::default().skin, "the other fields are the file's");
+        assert_eq!(TrainConfig::read(&path).unwrap().motion_offsets.basis_rank, 16, "a new config takes the default");
     }
 
     #[test]

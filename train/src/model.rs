@@ -17,7 +17,7 @@ use vinecs_models::nets::{
 };
 use vinecs_models::ops::lbs;
 
-use crate::config::{MAX_DEPTH, MAX_HIDDEN, TrainConfig};
+use crate::config::{MAX_BASIS_RANK, MAX_DEPTH, MAX_HIDDEN, TrainConfig};
 use crate::data::FramePose;
 use crate::optimizer::step_module;
 use crate::pose_refinement::PoseCorrections;
@@ -159,6 +159,12 @@ impl ModelSpec {
                     offsets.scale
                 ));
             }
+            if offsets.basis_rank > MAX_BASIS_RANK {
+                return Err(format!(
+                    "field `motion_offset_net.basis_rank`: {}, expected 0 (per point) to {MAX_BASIS_RANK}",
+                    offsets.basis_rank
+                ));
+            }
         }
         Ok(())
     }
@@ -184,6 +190,7 @@ impl ModelSpec {
             pose_input: offsets.pose_input,
             zero_when_still: offsets.zero_when_still,
             space: offsets.space,
+            basis_rank: offsets.basis_rank,
         });
         self
     }

@@ -58,6 +58,16 @@ pub fn trained_run(out: &Path, iterations: [usize; 3]) -> (Capture, LoadedRun) {
 /// [`trained_run`], then `offsets` iterations of the motion offsets' stage (none: a run
 /// without motion offsets), with large steps too.
 pub fn trained_run_with_offsets(out: &Path, iterations: [usize; 3], offsets: usize) -> (Capture, LoadedRun) {
+    trained_run_with_offsets_of_rank(out, iterations, offsets, TrainConfig::default().motion_offsets.basis_rank)
+}
+
+/// [`trained_run_with_offsets`] with the offsets' network of `basis_rank` (0: per point).
+pub fn trained_run_with_offsets_of_rank(
+    out: &Path,
+    iterations: [usize; 3],
+    offsets: usize,
+    basis_rank: usize,
+) -> (Capture, LoadedRun) {
     let data = ensure_default_capture(false).unwrap();
     let mut config = TrainConfig {
         skinning: StageConfig::new(iterations[0], 3e-3),
@@ -69,6 +79,7 @@ pub fn trained_run_with_offsets(out: &Path, iterations: [usize; 3], offsets: usi
     if offsets > 0 {
         config.motion_offsets.enabled = true;
         config.motion_offsets.fit = StageConfig::new(offsets, 1e-2);
+        config.motion_offsets.basis_rank = basis_rank;
     }
     run_training(&TrainOptions::new(&data, out, config)).unwrap();
     let capture = Capture::open(&data).unwrap();

@@ -16,7 +16,9 @@ pub mod template_offsets;
 pub use albedo_net::{AlbedoNet, AlbedoNetConfig};
 pub use displacement_net::{DisplacementNet, DisplacementNetConfig};
 pub use encoding::PositionalEncoding;
-pub use motion_offset_net::{MotionOffsetFrameHalf, MotionOffsetNet, MotionOffsetNetConfig, OffsetSpace};
+pub use motion_offset_net::{
+    MotionOffsetFrameHalf, MotionOffsetNet, MotionOffsetNetConfig, MotionOffsetPointHalf, OffsetSpace,
+};
 pub use shadow_net::{ShadowNet, ShadowNetConfig};
 pub use skin_net::{PoseConditioning, SkinNet, SkinNetConfig};
 pub use static_weights::StaticWeights;
