@@ -677,6 +677,16 @@ mod tests {
         assert!(dir.path().join(MOTION_OFFSETS_FILE).is_file());
         let loaded = CharacterModel::new(spec.clone(), &points, &device).load(dir.path()).unwrap();
         assert!(loaded.motion_offsets_at(&points, poses, motion).is_some());
+        // A network of the other form (per point against the shipped basis) is refused, not
+        // loaded in part.
+        let mut other = spec.clone();
+        other.motion_offset_net.as_mut().unwrap().basis_rank = 0;
+        let error = CharacterModel::new(other.clone(), &points, &device).load(dir.path()).err().expect("another form");
+        assert!(error.to_string().contains(MOTION_OFFSETS_FILE), "{error}");
+        let per_point = tempfile::tempdir().unwrap();
+        CharacterModel::new(other, &points, &device).save(per_point.path()).unwrap();
+        let error = CharacterModel::new(spec.clone(), &points, &device).load(per_point.path()).err();
+        assert!(error.expect("another form").to_string().contains(MOTION_OFFSETS_FILE));
         let mut wrong = spec;
         wrong.motion_offset_net.as_mut().unwrap().motion_scale.pop();
         assert!(wrong.check().unwrap_err().contains("motion_offset_net.motion_scale"));
