@@ -162,17 +162,7 @@ impl MotionOffsetNet {
             let basis = self.body.forward(relu(self.point_in.forward(points)));
             let [n, outputs] = basis.dims();
             let pose = self.pose_in.as_ref().map(|layer| layer.forward(poses));
-            let of_frame = |frame: Tensor<2>| {
-                let frame = match &pose {
-                    Some(pose) => frame + pose.clone(),
-                    None => frame,
-                };
-                coefficients.forward(relu(frame))
-            };
-            let mut c = of_frame(self.motion_in.forward(motion.clone()));
-            if self.zero_when_still {
-                c = c - of_frame(self.motion_in.forward(motion.zeros_like()));
-            }
+            let c = basis_coefficients(coefficients, &self.motion_in, pose, motion, self.zero_when_still);
             let k = outputs / 3;
             let products = basis.unsqueeze_dim::<3>(0) * c.reshape([b, 1, outputs]);
             return products.reshape([b, n, 3, k]).sum_dim(3).reshape([b, n, 3]) * self.scale;
@@ -216,8 +206,8 @@ impl MotionOffsetNet {
     pub fn frame_half(&self, config: &MotionOffsetNetConfig) -> MotionOffsetFrameHalf {
         let weight = self.motion_in.weight.val();
         let [m, _] = weight.dims();
-        let scale = Tensor::<2>::from_data(TensorData::new(config.motion_scale.clone(), [m, 1]), &weight.device());
         let device = weight.device();
+        let scale = Tensor::<2>::from_data(TensorData::new(config.motion_scale.clone(), [m, 1]), &device);
         let motion_in =
             Linear { weight: burn::module::Param::from_tensor(weight * scale), bias: self.motion_in.bias.clone() };
         // The basis form's sum over each axis's K products, `[3K, 3]`: a matrix product the
@@ -262,18 +252,7 @@ impl MotionOffsetFrameHalf {
     pub fn forward(&self, features: Tensor<2>, pose: Tensor<2>, motion: Tensor<2>) -> Tensor<2> {
         let pose = self.pose_in.as_ref().map(|layer| layer.forward(pose));
         if let Some(sum) = &self.sum {
-            let of_frame = |frame: Tensor<2>| {
-                let frame = match &pose {
-                    Some(pose) => frame + pose.clone(),
-                    None => frame,
-                };
-                self.body.forward(relu(frame))
-            };
-            let mut c = of_frame(self.motion_in.forward(motion.clone()));
-            if self.zero_when_still {
-                // The motion times zero, not a constant: the graph stays a function of its inputs.
-                c = c - of_frame(self.motion_in.forward(motion.mul_scalar(0.0)));
-            }
+            let c = basis_coefficients(&self.body, &self.motion_in, pose, motion, self.zero_when_still);
             return sum.forward(features * c) * self.scale;
         }
         let of_frame = |frame: Option<Tensor<2>>| {
@@ -294,6 +273,33 @@ impl MotionOffsetFrameHalf {
     }
 }
 
+/// The basis form's coefficients `[B, 3K]`: `coefficients(relu(motion_in(m) + pose))` for the
+/// pose's hidden features `pose` `[B, H]` (none without a pose input), less those of a still
+/// motion with `zero_when_still`. One function for training and the exported frame half.
+fn basis_coefficients(
+    coefficients: &Mlp,
+    motion_in: &Linear,
+    pose: Option<Tensor<2>>,
+    motion: Tensor<2>,
+    zero_when_still: bool,
+) -> Tensor<2> {
+    let of_frame = |motion: Tensor<2>| {
+        let frame = motion_in.forward(motion);
+        let frame = match &pose {
+            Some(pose) => frame + pose.clone(),
+            None => frame,
+        };
+        coefficients.forward(relu(frame))
+    };
+    // The motion times zero, not a constant: an exported graph stays a function of its inputs.
+    let still = zero_when_still.then(|| motion.clone().mul_scalar(0.0));
+    let moving = of_frame(motion);
+    match still {
+        Some(still) => moving - of_frame(still),
+        None => moving,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -310,22 +316,27 @@ mod tests {
         }
     }
 
+    /// A small per-point network for two joints (pose 6 values, motion 20), seeing the pose.
+    fn two_joints() -> MotionOffsetNetConfig {
+        MotionOffsetNetConfig {
+            encoding: PositionalEncoding::for_bounds([-1.0; 3], [1.0; 3], 2),
+            pose_dims: 6,
+            motion_scale: vec![1.0; 20],
+            hidden: 16,
+            depth: 2,
+            scale: 0.1,
+            pose_input: true,
+            zero_when_still: false,
+            space: OffsetSpace::Canonical,
+            basis_rank: 0,
+        }
+    }
+
     #[test]
     fn offsets_start_at_zero_for_any_motion() {
         let device = crate::ComputeDevice::default_compiled().burn_device().unwrap();
         for basis_rank in [0, 4] {
-            let config = MotionOffsetNetConfig {
-                encoding: PositionalEncoding::for_bounds([-1.0; 3], [1.0; 3], 2),
-                pose_dims: 6,
-                motion_scale: vec![1.0; 20],
-                hidden: 16,
-                depth: 2,
-                scale: 0.1,
-                pose_input: true,
-                zero_when_still: false,
-                space: OffsetSpace::Canonical,
-                basis_rank,
-            };
+            let config = MotionOffsetNetConfig { basis_rank, ..two_joints() };
             let net = config.init(&device);
             let points = config.encoding.encode(&[[0.1, 0.2, 0.3], [0.5, -0.5, 0.0]], &device);
             let offsets = net.forward(points, Tensor::ones([3, 6], &device), Tensor::ones([3, 20], &device));
@@ -338,18 +349,7 @@ mod tests {
     fn the_basis_form_sums_each_axis_s_basis_offsets_times_their_coefficients() {
         let device = crate::ComputeDevice::default_compiled().burn_device().unwrap();
         let k = 3;
-        let config = MotionOffsetNetConfig {
-            encoding: PositionalEncoding::for_bounds([-1.0; 3], [1.0; 3], 2),
-            pose_dims: 6,
-            motion_scale: vec![1.0; 20],
-            hidden: 8,
-            depth: 2,
-            scale: 0.5,
-            pose_input: true,
-            zero_when_still: false,
-            space: OffsetSpace::Canonical,
-            basis_rank: k,
-        };
+        let config = MotionOffsetNetConfig { hidden: 8, scale: 0.5, basis_rank: k, ..two_joints() };
         let mut net = config.init(&device);
         let coefficients = net.coefficients.as_mut().unwrap().layers.last_mut().unwrap();
         coefficients.weight = burn::module::Param::from_tensor(coefficients.weight.val().ones_like() * 0.2);
@@ -380,16 +380,12 @@ mod tests {
         let forms = [(true, true), (true, false), (false, true), (false, false)];
         for ((pose_input, zero_when_still), basis_rank) in forms.into_iter().flat_map(|f| [(f, 0), (f, 4)]) {
             let config = MotionOffsetNetConfig {
-                encoding: PositionalEncoding::for_bounds([-1.0; 3], [1.0; 3], 2),
-                pose_dims: 6,
                 motion_scale: (0..20).map(|k| 0.5 + 0.1 * k as f32).collect(),
-                hidden: 16,
                 depth: 3,
-                scale: 0.1,
                 pose_input,
                 zero_when_still,
-                space: OffsetSpace::Canonical,
                 basis_rank,
+                ..two_joints()
             };
             device.seed(7);
             let mut net = config.init(&device);
