@@ -1,6 +1,7 @@
 //! Training pipeline of VINECS: character preparation (Sec. 3.1), the networks' training
 //! (Sec. 3.2-3.4) and the run directory that evaluation reads.
 
+pub mod canonical_pixels;
 pub mod character;
 pub mod character_dir;
 pub mod checkpoint;

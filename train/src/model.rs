@@ -527,13 +527,29 @@ impl CharacterModel {
     /// posed unit normals and view directions `[M, 3]`: AlbedoNet(x) * ShadowNet(x, pose,
     /// normal, direction), or the albedo alone for the `albedo-only` variant.
     pub fn colour(&self, x: Tensor<2>, poses: Tensor<2>, normals: Tensor<2>, directions: Tensor<2>) -> Tensor<2> {
-        let albedo = self.albedo.forward(self.spec.albedo_net.encoding.encode_tensor(x.clone()));
-        match &self.shadow {
-            Some(shadow) => {
-                albedo * shadow.forward(self.spec.shadow_net.encoding.encode_tensor(x), poses, normals, directions)
-            }
+        let albedo = self.albedo_at(x.clone());
+        match self.shading_at(x, poses, normals, directions) {
+            Some(shading) => albedo * shading,
             None => albedo,
         }
+    }
+
+    /// AlbedoNet at canonical points `[M, 3]` -> `[M, 3]`.
+    pub fn albedo_at(&self, x: Tensor<2>) -> Tensor<2> {
+        self.albedo.forward(self.spec.albedo_net.encoding.encode_tensor(x))
+    }
+
+    /// ShadowNet's shading `[M, 1]` (Eq. 4's inputs as [`CharacterModel::colour`]'s); None for
+    /// the variant without it, whose colour is the albedo.
+    pub fn shading_at(
+        &self,
+        x: Tensor<2>,
+        poses: Tensor<2>,
+        normals: Tensor<2>,
+        directions: Tensor<2>,
+    ) -> Option<Tensor<2>> {
+        let shadow = self.shadow.as_ref()?;
+        Some(shadow.forward(self.spec.shadow_net.encoding.encode_tensor(x), poses, normals, directions))
     }
 
     pub fn save(&self, dir: &Path) -> Result<(), burn::store::RecordError> {

@@ -398,6 +398,29 @@ fn prepare_options(options: &TrainOptions) -> PrepareOptions {
     }
 }
 
+/// `f` run with a trainer of `run`'s finished training on `capture` (its configuration,
+/// character and training cameras; views read as needed, `cache_bytes` of them kept; colour
+/// keying with the default tolerance where the capture has no masks) and its trained
+/// networks, on the default compiled device with autodiff, seeded as the run was.
+pub fn with_run_trainer<R>(
+    run: &RunDir,
+    capture: &Capture,
+    cache_bytes: usize,
+    f: impl FnOnce(Trainer<'_>, CharacterModel) -> anyhow::Result<R>,
+) -> anyhow::Result<R> {
+    let config = TrainConfig::read_resolved(&run.config())?;
+    let info: RunInfo = read_json(&run.info())?;
+    let character = read_character(run, capture)?;
+    let cameras = training_cameras(&info, capture)?;
+    let spec = ModelSpec::read(&run.model())?;
+    let device = ComputeDevice::default_compiled().burn_device()?.autodiff();
+    device.seed(config.seed);
+    let views = ViewCache::new(capture, KeyOptions::default(), cache_bytes);
+    let trainer = Trainer::new(&config, device.clone(), &character, capture, cameras, &views, &spec.skin_net.encoding);
+    let model = CharacterModel::new(spec, &trainer.points, &device).load(&run.root)?;
+    f(trainer, model)
+}
+
 /// The prepared character of the run, checked against the capture's skeleton and canonical
 /// frame.
 pub(crate) fn read_character(run: &RunDir, capture: &Capture) -> anyhow::Result<TrainingCharacter> {

@@ -14,15 +14,13 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use vinecs::Pose;
-use vinecs_datasets::{Capture, KeyOptions};
-use vinecs_models::ComputeDevice;
+use vinecs_datasets::Capture;
 
-use crate::config::{LossTerm, TrainConfig};
-use crate::model::{CharacterModel, ModelSpec};
+use crate::config::LossTerm;
 use crate::optimizer::new_optimizer;
-use crate::run_dir::{RunDir, RunInfo};
+use crate::run_dir::RunDir;
 use crate::stage::Stage;
-use crate::trainer::{PosesSkinning, Trainer};
+use crate::trainer::PosesSkinning;
 
 /// The views of test frames kept in memory at once.
 const CACHE_BYTES: usize = 1 << 30;
@@ -38,58 +36,49 @@ pub fn fit_test_poses(
 ) -> anyhow::Result<BTreeMap<u32, Pose>> {
     let frames = capture.subject.test.clone();
     anyhow::ensure!(!frames.is_empty(), "{}: the test split is empty", capture.root.join("subject.json").display());
-    let config = TrainConfig::read_resolved(&run.config())?;
-    let info: RunInfo = vinecs_datasets::error::read_json(&run.info())?;
-    let character = crate::run::read_character(run, capture)?;
-    let cameras = crate::run::training_cameras(&info, capture)?;
-    let spec = ModelSpec::read(&run.model())?;
+    crate::run::with_run_trainer(run, capture, CACHE_BYTES, |trainer, model| {
+        let cameras: Vec<usize> = trainer.cameras.iter().map(|(c, _)| *c).collect();
+        trainer.views.survey(&frames, &cameras)?;
+        let device = trainer.device.clone();
+        let mut trainer = trainer.with_frames(capture, &frames);
+        trainer.poses_skinning = skinning;
+        let mut model = model.with_pose_corrections(frames.len(), &device);
+        let mut optimizer = new_optimizer();
+        let config = trainer.config;
 
-    let device = ComputeDevice::default_compiled().burn_device()?.autodiff();
-    device.seed(config.seed);
-    // Colour keying, where a capture has no masks, uses the default tolerance.
-    let views = crate::data::ViewCache::new(capture, KeyOptions::default(), CACHE_BYTES);
-    views.survey(&frames, &info.cameras)?;
-    let mut trainer =
-        Trainer::new(&config, device.clone(), &character, capture, cameras, &views, &spec.skin_net.encoding)
-            .with_frames(capture, &frames);
-    trainer.poses_skinning = skinning;
-    let mut model = CharacterModel::new(spec, &trainer.points, &device)
-        .load(&run.root)?
-        .with_pose_corrections(frames.len(), &device);
-    let mut optimizer = new_optimizer();
-
-    let iterations = config.pose_refinement.fit.iterations;
-    let bar = if progress { ProgressBar::new(iterations as u64) } else { ProgressBar::hidden() };
-    bar.set_style(
-        ProgressStyle::with_template("{prefix:>18} [{bar:30}] {pos}/{len} ETA {eta} {msg}")?.progress_chars("=> "),
-    );
-    bar.set_prefix(match skinning {
-        PosesSkinning::Model => "test poses (run)",
-        PosesSkinning::Initial => "test poses (init)",
-    });
-    let started = Instant::now();
-    let mut last = None;
-    for iteration in 0..iterations {
-        let record = trainer.step(&mut model, &mut optimizer, Stage::Poses, iteration)?;
-        bar.set_message(format!(
-            "sil {:.2e} correction {:.2} deg",
-            record.term(LossTerm::Silhouette),
-            record.pose_correction
-        ));
-        bar.inc(1);
-        last = Some(record);
-    }
-    bar.finish_and_clear();
-    if let Some(record) = last {
-        tracing::info!(
-            "fitted the {} test frames' poses in {iterations} iterations ({:.1} s): silhouette {:.3e}, mean correction {:.2} deg",
-            frames.len(),
-            started.elapsed().as_secs_f32(),
-            record.term(LossTerm::Silhouette),
-            record.pose_correction
+        let iterations = config.pose_refinement.fit.iterations;
+        let bar = if progress { ProgressBar::new(iterations as u64) } else { ProgressBar::hidden() };
+        bar.set_style(
+            ProgressStyle::with_template("{prefix:>18} [{bar:30}] {pos}/{len} ETA {eta} {msg}")?.progress_chars("=> "),
         );
-    }
-    let corrections = model.pose_corrections.as_ref().expect("the model was given corrections");
-    let (rotations, shifts) = corrections.to_host()?;
-    Ok(crate::pose_refinement::refined_poses(capture, &frames, &rotations, &shifts))
+        bar.set_prefix(match skinning {
+            PosesSkinning::Model => "test poses (run)",
+            PosesSkinning::Initial => "test poses (init)",
+        });
+        let started = Instant::now();
+        let mut last = None;
+        for iteration in 0..iterations {
+            let record = trainer.step(&mut model, &mut optimizer, Stage::Poses, iteration)?;
+            bar.set_message(format!(
+                "sil {:.2e} correction {:.2} deg",
+                record.term(LossTerm::Silhouette),
+                record.pose_correction
+            ));
+            bar.inc(1);
+            last = Some(record);
+        }
+        bar.finish_and_clear();
+        if let Some(record) = last {
+            tracing::info!(
+                "fitted the {} test frames' poses in {iterations} iterations ({:.1} s): silhouette {:.3e}, mean correction {:.2} deg",
+                frames.len(),
+                started.elapsed().as_secs_f32(),
+                record.term(LossTerm::Silhouette),
+                record.pose_correction
+            );
+        }
+        let corrections = model.pose_corrections.as_ref().expect("the model was given corrections");
+        let (rotations, shifts) = corrections.to_host()?;
+        Ok(crate::pose_refinement::refined_poses(capture, &frames, &rotations, &shifts))
+    })
 }

@@ -12,7 +12,7 @@
 //! corrections beside the skinning. With motion offsets an `offsets` stage runs last: their
 //! network alone, SkinNet frozen (`vinecs_models::nets::MotionOffsetNet`).
 
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use burn::optim::ModuleOptimizer;
 use burn::tensor::{Device, Int, Tensor, TensorData};
@@ -23,6 +23,9 @@ use vinecs_models::kinematics::KinematicChain;
 use vinecs_models::ops::{SilhouetteTargets, Topology, interpolate, lbs, rasterize, silhouette_loss};
 use vinecs_models::projection::CameraTensors;
 
+use rand_chacha::ChaCha8Rng;
+
+use crate::canonical_pixels::CanonicalPixels;
 use crate::character::TrainingCharacter;
 use crate::config::LossTerm;
 use crate::config::{AlbedoFrames, LaplacianReference, TrainConfig};
@@ -54,7 +57,7 @@ pub const NEAR: f32 = 0.05;
 pub const FAR: f32 = 100.0;
 
 /// A batch of frames posed with the skinning model.
-struct PosedBatch {
+pub(crate) struct PosedBatch {
     /// `[B, N, 3]`.
     posed: Tensor<3>,
     /// `[B, N, J]`.
@@ -65,7 +68,7 @@ struct PosedBatch {
 
 /// A posed batch projected and rasterised in the sampled views, with what the captures show
 /// there; views are pose-major (`b * K + k`).
-struct ViewedBatch<'a> {
+pub(crate) struct ViewedBatch<'a> {
     /// `[B K, N, 4]`.
     clip: Tensor<3>,
     /// `[B K, H, W, 4]`.
@@ -74,6 +77,28 @@ struct ViewedBatch<'a> {
     cameras: Vec<&'a Camera>,
     /// Silhouette target and image of each of the `B K` views.
     views: Vec<Arc<crate::data::ViewData>>,
+}
+
+/// What one iteration draws before its pixels.
+pub struct IterationDraws<'t> {
+    /// Draws the rendering loss's pixels next.
+    pub rng: ChaCha8Rng,
+    pub frames: Vec<&'t FramePose>,
+    /// Indices into [`Trainer::cameras`].
+    pub views: Vec<usize>,
+}
+
+/// A batch posed for one stage, with what its losses need besides the images.
+pub(crate) struct Posing {
+    /// `[B, J, 3, 4]`, corrected where the run refines the poses.
+    transforms: Tensor<4>,
+    /// The batch's pose corrections `[B, J, 3]` and root shifts `[B, 3]`.
+    corrections: Option<(Tensor<3>, Tensor<2>)>,
+    /// The normalised poses SkinNet sees `[B, 3J]` (with the stage's input noise).
+    network_poses: Tensor<2>,
+    /// `[B, N, 3]` where the stage poses with the motion offsets.
+    motion_offsets: Option<Tensor<3>>,
+    pub(crate) batch: PosedBatch,
 }
 
 /// The skinning that the `poses` stage fits the corrections with.
@@ -118,6 +143,8 @@ pub struct Trainer<'a> {
     /// Per template vertex, what a motion offset there costs in the size term (1, or
     /// `motion_offsets.skin` on skin) `[N]`.
     pub offset_costs: Tensor<1>,
+    /// The albedo stage's pixels of the canonical frame, computed at its first iteration.
+    pub canonical_pixels: OnceLock<CanonicalPixels>,
 }
 
 /// Per vertex of `character`, the cost of a motion offset there: `skin` times more on the
@@ -188,6 +215,7 @@ impl<'a> Trainer<'a> {
             pose_predictable: pose_predictable(config, capture, &frames, &device),
             poses_skinning: PosesSkinning::Initial,
             offset_costs: offset_costs(character, config.motion_offsets.skin, &device),
+            canonical_pixels: OnceLock::new(),
             frames,
             device,
         }
@@ -233,15 +261,7 @@ impl<'a> Trainer<'a> {
         iteration: usize,
     ) -> anyhow::Result<LossRecord> {
         let config = self.config;
-        let mut rng = iteration_rng(config.seed, stage.index(), iteration);
-        let frames = self.iteration_frames(stage, &mut rng);
-        let views: Vec<&(usize, Camera)> = distinct(&mut rng, self.cameras.len(), config.views_per_iteration)
-            .into_iter()
-            .map(|i| &self.cameras[i])
-            .collect();
-        let noise = self.input_noise(model, stage, iteration, frames.len());
-        let (total, mut record) = self.losses(model, stage, &frames, &views, &mut rng, noise.as_ref())?;
-        record.iteration = iteration;
+        let (total, mut record) = self.iteration_losses(model, stage, iteration)?;
         anyhow::ensure!(
             record.total.is_finite(),
             "stage {} iteration {iteration}: the loss is not finite ({record:?})",
@@ -284,6 +304,47 @@ impl<'a> Trainer<'a> {
         record.update_ratio = stats.update_ratio;
         record.pose_correction = model.pose_corrections.as_ref().map_or(0.0, mean_correction_degrees);
         Ok(record)
+    }
+
+    /// What iteration `iteration` of `stage` draws: its frames and views (indices into
+    /// `cameras`), and the generator that draws its pixels next.
+    pub fn draws(&self, stage: Stage, iteration: usize) -> IterationDraws<'_> {
+        let mut rng = iteration_rng(self.config.seed, stage.index(), iteration);
+        let frames = self.iteration_frames(stage, &mut rng);
+        let views = distinct(&mut rng, self.cameras.len(), self.config.views_per_iteration);
+        IterationDraws { rng, frames, views }
+    }
+
+    /// The weighted total and the terms of iteration `iteration` of `stage`. The albedo stage
+    /// on the canonical frame draws its pixels from [`CanonicalPixels`], computed at its first
+    /// iteration from the model it sees then: its geometry and ShadowNet are frozen in that
+    /// stage, so every iteration would pose, rasterise and shade the same frame again.
+    pub fn iteration_losses(
+        &self,
+        model: &CharacterModel,
+        stage: Stage,
+        iteration: usize,
+    ) -> anyhow::Result<(Tensor<1>, LossRecord)> {
+        let IterationDraws { mut rng, frames, views } = self.draws(stage, iteration);
+        let (total, mut record) = if stage == Stage::Albedo && self.config.albedo_frames == AlbedoFrames::Canonical {
+            let pixels = match self.canonical_pixels.get() {
+                Some(pixels) => pixels,
+                None => {
+                    let built = CanonicalPixels::new(self, model)?;
+                    self.canonical_pixels.get_or_init(|| built)
+                }
+            };
+            let l = pixels.rendering_loss(model, &views, &mut rng, self.config.pixels_per_view)?;
+            let mut objective = Objective::new(stage, &self.device);
+            objective.add(LossTerm::Rendering, l, 1.0);
+            objective.finish()
+        } else {
+            let views: Vec<&(usize, Camera)> = views.iter().map(|&i| &self.cameras[i]).collect();
+            let noise = self.input_noise(model, stage, iteration, frames.len());
+            self.losses(model, stage, &frames, &views, &mut rng, noise.as_ref())?
+        };
+        record.iteration = iteration;
+        Ok((total, record))
     }
 
     /// Noise of the trained network's inputs: `pose_noise` radians on SkinNet's pose in a
@@ -330,43 +391,8 @@ impl<'a> Trainer<'a> {
         let weights = &config.losses;
         let device = &self.device;
         let model = &model.training_only(stage.network());
-        let corrections = model.pose_corrections.as_ref().map(|c| c.of_batch(frames));
-        let (transforms, poses) = match &corrections {
-            Some((rotations, shifts)) => self.corrected_pose_tensors(frames, rotations.clone(), shifts.clone()),
-            None => pose_tensors(frames, self.character.joints, device),
-        };
-        let noisy_poses = match noise {
-            Some(noise) => poses.clone() + Tensor::from_data(TensorData::new(noise.pose.clone(), poses.dims()), device),
-            None => poses.clone(),
-        };
-        // The motion offsets start at exactly zero and only their own stage, the last, moves
-        // them: before it they are not evaluated. Test-time fitting poses with them. In their
-        // stage the noise reaches them alone, not the frozen SkinNet.
-        let motion_offsets = match stage == Stage::Offsets || self.poses_skinning == PosesSkinning::Model {
-            true => {
-                let motion = motion_tensor(frames, device);
-                let motion = match noise.and_then(|n| n.motion.clone()) {
-                    Some(n) => motion.clone() + Tensor::from_data(TensorData::new(n, motion.dims()), device),
-                    None => motion,
-                };
-                model.motion_offsets_at(&self.points, noisy_poses.clone(), motion)
-            }
-            false => None,
-        };
-        let network_poses = if stage == Stage::Offsets { poses.clone() } else { noisy_poses };
-        let (posed, skin_weights) = match stage {
-            // In training the corrections are fitted to the initial weights, which SkinNet
-            // starts from; the refit poses with what stage 1 learned.
-            Stage::Poses if self.poses_skinning == PosesSkinning::Initial => {
-                let [n, j] = self.points.initial.dims();
-                let weights = self.points.initial.clone().reshape([1, n, j]).repeat_dim(0, frames.len());
-                (lbs(self.points.positions.clone(), weights.clone(), transforms.clone()), weights)
-            }
-            _ => {
-                model.pose_with_offsets(&self.points, transforms.clone(), network_poses.clone(), motion_offsets.clone())
-            }
-        };
-        let batch = PosedBatch { posed, skin_weights, poses };
+        let Posing { transforms, corrections, network_poses, motion_offsets, batch } =
+            self.posing(model, stage, frames, noise);
         let variant = model.spec.variant;
         let silhouette_weight = match stage.fits_poses_alone() {
             true => weights.silhouette * config.pose_refinement.fit_silhouette,
@@ -495,6 +521,55 @@ impl<'a> Trainer<'a> {
         Ok(objective.finish())
     }
 
+    /// `frames` posed as `stage` poses them, by `model` (the stage's [`CharacterModel::training_only`]).
+    pub(crate) fn posing(
+        &self,
+        model: &CharacterModel,
+        stage: Stage,
+        frames: &[&FramePose],
+        noise: Option<&InputNoise>,
+    ) -> Posing {
+        let device = &self.device;
+        let corrections = model.pose_corrections.as_ref().map(|c| c.of_batch(frames));
+        let (transforms, poses) = match &corrections {
+            Some((rotations, shifts)) => self.corrected_pose_tensors(frames, rotations.clone(), shifts.clone()),
+            None => pose_tensors(frames, self.character.joints, device),
+        };
+        let noisy_poses = match noise {
+            Some(noise) => poses.clone() + Tensor::from_data(TensorData::new(noise.pose.clone(), poses.dims()), device),
+            None => poses.clone(),
+        };
+        // The motion offsets start at exactly zero and only their own stage, the last, moves
+        // them: before it they are not evaluated. Test-time fitting poses with them. In their
+        // stage the noise reaches them alone, not the frozen SkinNet.
+        let motion_offsets = match stage == Stage::Offsets || self.poses_skinning == PosesSkinning::Model {
+            true => {
+                let motion = motion_tensor(frames, device);
+                let motion = match noise.and_then(|n| n.motion.clone()) {
+                    Some(n) => motion.clone() + Tensor::from_data(TensorData::new(n, motion.dims()), device),
+                    None => motion,
+                };
+                model.motion_offsets_at(&self.points, noisy_poses.clone(), motion)
+            }
+            false => None,
+        };
+        let network_poses = if stage == Stage::Offsets { poses.clone() } else { noisy_poses };
+        let (posed, skin_weights) = match stage {
+            // In training the corrections are fitted to the initial weights, which SkinNet
+            // starts from; the refit poses with what stage 1 learned.
+            Stage::Poses if self.poses_skinning == PosesSkinning::Initial => {
+                let [n, j] = self.points.initial.dims();
+                let weights = self.points.initial.clone().reshape([1, n, j]).repeat_dim(0, frames.len());
+                (lbs(self.points.positions.clone(), weights.clone(), transforms.clone()), weights)
+            }
+            _ => {
+                model.pose_with_offsets(&self.points, transforms.clone(), network_poses.clone(), motion_offsets.clone())
+            }
+        };
+        let batch = PosedBatch { posed, skin_weights, poses };
+        Posing { transforms, corrections, network_poses, motion_offsets, batch }
+    }
+
     /// The DDC silhouette loss of a viewed batch.
     fn silhouette(&self, viewed: &ViewedBatch<'_>) -> Tensor<1> {
         let targets = Arc::new(SilhouetteTargets {
@@ -531,7 +606,7 @@ impl<'a> Trainer<'a> {
     }
 
     /// `batch` (of `frames`) projected and rasterised in `views`, with their captured data.
-    fn view<'v>(
+    pub(crate) fn view<'v>(
         &self,
         batch: &PosedBatch,
         frames: &[&FramePose],
@@ -575,6 +650,23 @@ impl<'a> Trainer<'a> {
         viewed: &ViewedBatch<'_>,
         rng: &mut impl rand::Rng,
     ) -> anyhow::Result<Tensor<1>> {
+        let count = self.config.pixels_per_view;
+        let pixels = self.rendered_pixels(batch, viewed, |candidates| distinct(rng, candidates, count))?;
+        Ok(match pixels {
+            Some(p) => losses::rendering_loss(model.colour(p.points, p.poses, p.normals, p.directions), p.captured),
+            None => Tensor::zeros([1], &self.device),
+        })
+    }
+
+    /// Eq. 4's inputs at the foreground pixels of each view of `viewed` that the model
+    /// covers, of which `choose` picks by position in the view's ascending list (given its
+    /// length); None when no view has one.
+    pub(crate) fn rendered_pixels(
+        &self,
+        batch: &PosedBatch,
+        viewed: &ViewedBatch<'_>,
+        mut choose: impl FnMut(usize) -> Vec<usize>,
+    ) -> anyhow::Result<Option<RenderedPixels>> {
         let (h, w, n) = (self.height, self.width, self.character.template.vertex_count());
         let (b, k) = (batch.poses.dims()[0], viewed.cameras.len());
         let v = b * k;
@@ -606,7 +698,7 @@ impl<'a> Trainer<'a> {
             let data = &viewed.views[view];
             let ids = &triangle_ids[view * h * w..][..h * w];
             let candidates: Vec<usize> = (0..h * w).filter(|&p| ids[p] > 0.0 && data.is_foreground(p)).collect();
-            for i in distinct(rng, candidates.len(), self.config.pixels_per_view) {
+            for i in choose(candidates.len()) {
                 let p = candidates[i];
                 pixel_index.push((view * h * w + p) as i64);
                 pose_index.push((view / k) as i64);
@@ -615,7 +707,7 @@ impl<'a> Trainer<'a> {
         }
         let m = pixel_index.len();
         if m == 0 {
-            return Ok(Tensor::zeros([1], device));
+            return Ok(None);
         }
         let canonical = self.points.positions.clone().reshape([1, n, 3]).repeat_dim(0, v);
         let attributes =
@@ -623,18 +715,32 @@ impl<'a> Trainer<'a> {
         let image =
             interpolate(attributes, viewed.clip.clone(), viewed.raster.clone(), &self.topology).reshape([v * h * w, 9]);
         let pixels = image.select(0, int_tensor(pixel_index, device));
-        let x = pixels.clone().narrow(1, 0, 3);
-        let normal = pixels.clone().narrow(1, 3, 3);
-        let normal = normal.clone() / (normal.clone() * normal).sum_dim(1).sqrt().clamp_min(1e-6);
-        let direction = pixels.narrow(1, 6, 3);
-        let pixel_poses = batch.poses.clone().select(0, int_tensor(pose_index, device));
-        let rendered = model.colour(x, pixel_poses, normal, direction);
-        let captured = Tensor::<2>::from_data(TensorData::new(colours, [m, 3]), device);
-        Ok(losses::rendering_loss(rendered, captured))
+        let normals = pixels.clone().narrow(1, 3, 3);
+        Ok(Some(RenderedPixels {
+            points: pixels.clone().narrow(1, 0, 3),
+            normals: normals.clone() / (normals.clone() * normals).sum_dim(1).sqrt().clamp_min(1e-6),
+            directions: pixels.narrow(1, 6, 3),
+            poses: batch.poses.clone().select(0, int_tensor(pose_index, device)),
+            captured: Tensor::from_data(TensorData::new(colours, [m, 3]), device),
+        }))
     }
 }
 
-fn read<const D: usize>(t: Tensor<D>) -> anyhow::Result<Vec<f32>> {
+/// Eq. 4's inputs at `M` pixels, with what the capture shows there.
+pub(crate) struct RenderedPixels {
+    /// Canonical points `[M, 3]`.
+    pub points: Tensor<2>,
+    /// Normalised poses `[M, 3J]`.
+    pub poses: Tensor<2>,
+    /// Unit posed normals `[M, 3]`.
+    pub normals: Tensor<2>,
+    /// Directions from the camera `[M, 3]`.
+    pub directions: Tensor<2>,
+    /// sRGB `[M, 3]`.
+    pub captured: Tensor<2>,
+}
+
+pub(crate) fn read<const D: usize>(t: Tensor<D>) -> anyhow::Result<Vec<f32>> {
     t.into_data().try_into_vec::<f32>().map_err(|e| anyhow::anyhow!("reading a tensor: {e:?}"))
 }
 
