@@ -69,11 +69,58 @@ impl PositionalEncoding {
         let centre = Tensor::<2>::from_data(TensorData::new(self.centre.to_vec(), [1, 3]), &device);
         let x = (points - centre) / self.half_extent;
         let mut parts = vec![x.clone()];
+        let scaled = x * std::f32::consts::PI;
+        let (mut sin, mut cos) = (scaled.clone().sin(), scaled.cos());
         for f in 0..self.frequencies {
-            let scaled = x.clone() * ((1u32 << f) as f32 * std::f32::consts::PI);
-            parts.push(scaled.clone().sin());
-            parts.push(scaled.cos());
+            if f > 0 {
+                // Each octave from the one below (sin 2a = 2 sin a cos a, cos 2a = cos^2 a -
+                // sin^2 a): two sines and cosines per coordinate instead of two per frequency,
+                // forward and backward (they were a tenth of the refinement stage's time). The
+                // error grows as the direct form's does, with the frequency (tested).
+                let doubled = (sin.clone() * cos.clone() * 2.0, cos.clone() * cos - sin.clone() * sin);
+                (sin, cos) = doubled;
+            }
+            parts.push(sin.clone());
+            parts.push(cos.clone());
         }
         Tensor::cat(parts, 1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The tensor form (octaves by doubling) and the host form (each frequency's own sine and
+    /// cosine) agree to f32's resolution of the scaled coordinate, at every frequency.
+    #[test]
+    fn the_tensor_encoding_matches_the_host_encoding() {
+        let device = crate::ComputeDevice::default_compiled().burn_device().unwrap();
+        let encoding = PositionalEncoding::for_bounds([-0.4, 0.0, -0.3], [0.5, 1.8, 0.2], 10);
+        let points: Vec<[f32; 3]> = (0..500)
+            .map(|i| {
+                let t = i as f32 * 0.618_034;
+                [-0.4 + 0.9 * t.fract(), 1.8 * (t * 1.7).fract(), -0.3 + 0.5 * (t * 2.3).fract()]
+            })
+            .collect();
+        let host = encoding.encode(&points, &device).into_data().try_into_vec::<f32>().unwrap();
+        let flat: Vec<f32> = points.iter().flatten().copied().collect();
+        let tensor = encoding
+            .encode_tensor(Tensor::from_data(TensorData::new(flat, [points.len(), 3]), &device))
+            .into_data()
+            .try_into_vec::<f32>()
+            .unwrap();
+        let dims = encoding.dims();
+        for column in 0..dims {
+            // Column 3 + 6 f + (0..6) holds frequency f.
+            let allowed = match column {
+                0..3 => 1e-7,
+                _ => 2.0f32.powi(((column - 3) / 6) as i32) * 2e-6,
+            };
+            let worst = (0..points.len())
+                .map(|p| (host[p * dims + column] - tensor[p * dims + column]).abs())
+                .fold(0.0f32, f32::max);
+            assert!(worst <= allowed, "column {column}: the encodings differ by {worst} (allowed {allowed})");
+        }
     }
 }
