@@ -3,11 +3,11 @@
 //! With `albedo_frames = "canonical"` the albedo stage sees the canonical frame alone, with
 //! its geometry and ShadowNet frozen: every covered foreground pixel's canonical point,
 //! shading and captured colour are the same at every iteration. Posing, rasterising,
-//! interpolating and shading that frame again each iteration was more than half of the
-//! stage's time. They are computed here once per training camera; an iteration draws its
-//! pixels from them exactly as [`Trainer::losses`] draws them (the same positions in the same
-//! ascending lists) and evaluates AlbedoNet alone, so the stage computes the same loss
-//! (tested against the uncached path).
+//! interpolating and shading that frame again each iteration was a third of the stage's time
+//! (`benches/albedo_stage.rs`). They are computed here once per training camera; an iteration
+//! draws its pixels from them exactly as [`Trainer::losses`] draws them (the same positions in
+//! the same ascending lists) and evaluates AlbedoNet alone, so the stage computes the same
+//! loss (tested against the uncached path).
 
 use burn::tensor::{Device, Tensor, TensorData};
 use vinecs_models::burn;
