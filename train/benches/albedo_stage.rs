@@ -1,6 +1,6 @@
 //! The albedo stage's iteration on the default capture with the shipped configuration, the
 //! canonical frame's pixels computed once (`CanonicalPixels`, what training runs) against
-//! posing, rasterising and shading the frame again each iteration (`Trainer::losses`), in
+//! posing, rasterising and shading the frame again each iteration (`Trainer::posed_losses`), in
 //! alternating rounds in one process: medians per iteration and their ratio, and the one-time
 //! cost of the cache. Loss and backward pass, without the optimiser step (the same in both).
 //!
@@ -37,35 +37,31 @@ fn main() -> anyhow::Result<()> {
     rayon::scope(|_| {
         with_run_trainer(&RunDir::new(&out), &capture, 2 << 30, |trainer, model| {
             // Reads every view once, so that neither side pays for the disk.
-            let warm = |stage_iteration: usize| -> anyhow::Result<()> {
-                let mut draws = trainer.draws(Stage::Albedo, stage_iteration);
-                let views: Vec<_> = draws.views.iter().map(|&i| &trainer.cameras[i]).collect();
-                trainer.losses(&model, Stage::Albedo, &draws.frames, &views, &mut draws.rng, None)?;
-                Ok(())
-            };
             for i in 0..4 {
-                warm(i)?;
+                trainer.posed_losses(&model, Stage::Albedo, i)?;
             }
             let started = Instant::now();
             trainer.iteration_losses(&model, Stage::Albedo, 0)?;
             let once = started.elapsed().as_secs_f64();
+            let time = |losses: &dyn Fn(usize) -> anyhow::Result<()>, round: usize| -> anyhow::Result<f64> {
+                let started = Instant::now();
+                for i in 0..ITERATIONS {
+                    losses(round * ITERATIONS + i)?;
+                }
+                Ok(started.elapsed().as_secs_f64() / ITERATIONS as f64)
+            };
+            let posed = |i| {
+                let _ = trainer.posed_losses(&model, Stage::Albedo, i)?.0.backward();
+                Ok(())
+            };
+            let from_cache = |i| {
+                let _ = trainer.iteration_losses(&model, Stage::Albedo, i)?.0.backward();
+                Ok(())
+            };
             let (mut cached, mut uncached) = (Vec::new(), Vec::new());
             for round in 0..ROUNDS {
-                let started = Instant::now();
-                for i in 0..ITERATIONS {
-                    let mut draws = trainer.draws(Stage::Albedo, round * ITERATIONS + i);
-                    let views: Vec<_> = draws.views.iter().map(|&i| &trainer.cameras[i]).collect();
-                    let (total, _) =
-                        trainer.losses(&model, Stage::Albedo, &draws.frames, &views, &mut draws.rng, None)?;
-                    let _ = total.backward();
-                }
-                uncached.push(started.elapsed().as_secs_f64() / ITERATIONS as f64);
-                let started = Instant::now();
-                for i in 0..ITERATIONS {
-                    let (total, _) = trainer.iteration_losses(&model, Stage::Albedo, round * ITERATIONS + i)?;
-                    let _ = total.backward();
-                }
-                cached.push(started.elapsed().as_secs_f64() / ITERATIONS as f64);
+                uncached.push(time(&posed, round)?);
+                cached.push(time(&from_cache, round)?);
             }
             let (c, u) = (median(cached), median(uncached));
             println!(

@@ -7,7 +7,7 @@
 //! (`benches/albedo_stage.rs`). They are computed here once per training camera; an iteration
 //! draws its pixels from them exactly as [`Trainer::losses`] draws them (the same positions in
 //! the same ascending lists) and evaluates AlbedoNet alone, so the stage computes the same
-//! loss (tested against the uncached path).
+//! loss (`train/tests/training.rs` checks it against `Trainer::posed_losses`).
 
 use burn::tensor::{Device, Tensor, TensorData};
 use vinecs_models::burn;
@@ -102,88 +102,5 @@ impl CanonicalPixels {
             false => albedo,
         };
         Ok(crate::losses::rendering_loss(rendered, tensor(colours, 3)))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::Tensor;
-    use vinecs_datasets::Capture;
-    use vinecs_datasets::default_capture::cesium_man;
-    use vinecs_datasets::generator::{GeneratorOptions, generate};
-    use vinecs_models::ComputeDevice;
-
-    use crate::config::{StageConfig, TrainConfig};
-    use crate::model::CharacterModel;
-    use crate::optimizer::{new_optimizer, step_module};
-    use crate::run::{TrainOptions, run_training};
-    use crate::run_dir::RunDir;
-    use crate::stage::Stage;
-    use crate::trainer::Trainer;
-
-    /// The cached albedo stage computes the loss of posing, rasterising and shading the
-    /// canonical frame each iteration, and the same step.
-    #[test]
-    fn the_cached_albedo_stage_computes_the_loss_and_step_of_the_uncached_one() {
-        let dir = tempfile::tempdir().unwrap();
-        let data = dir.path().join("capture");
-        let options = GeneratorOptions {
-            views: 4,
-            resolution: 96,
-            train_frames: 4,
-            test_frames: 1,
-            ..GeneratorOptions::default()
-        };
-        generate(&cesium_man().unwrap(), &options, &data, false).unwrap();
-        let one = || StageConfig::new(1, 1e-3);
-        let config = TrainConfig {
-            vertices: 800,
-            views_per_iteration: 3,
-            pixels_per_view: 300,
-            skinning: one(),
-            albedo: one(),
-            shadow: one(),
-            refinement: StageConfig::new(0, 1e-3),
-            ..TrainConfig::default()
-        };
-        let out = dir.path().join("run");
-        let device = ComputeDevice::default_compiled();
-        run_training(&TrainOptions { device, cache_bytes: 1 << 26, ..TrainOptions::new(&data, &out, config) }).unwrap();
-
-        let capture = Capture::open(&data).unwrap();
-        crate::run::with_run_trainer(&RunDir::new(&out), &capture, 1 << 26, |trainer, model| {
-            agree_cached_and_uncached(&trainer, &model);
-            Ok(())
-        })
-        .unwrap();
-    }
-
-    fn agree_cached_and_uncached(trainer: &Trainer, model: &CharacterModel) {
-        let probe_points = trainer.points.positions.clone();
-        for iteration in 0..3 {
-            let (cached, cached_record) = trainer.iteration_losses(model, Stage::Albedo, iteration).unwrap();
-            let mut draws = trainer.draws(Stage::Albedo, iteration);
-            let views: Vec<_> = draws.views.iter().map(|&i| &trainer.cameras[i]).collect();
-            let (uncached, record) =
-                trainer.losses(model, Stage::Albedo, &draws.frames, &views, &mut draws.rng, None).unwrap();
-            assert!(record.total > 0.0 && cached_record.total.is_finite());
-            assert!(
-                (cached_record.total - record.total).abs() <= 1e-6 * record.total,
-                "iteration {iteration}: cached {} against {}",
-                cached_record.total,
-                record.total
-            );
-            // One step from each loss moves AlbedoNet alike.
-            let stepped = |total: Tensor<1>| {
-                let mut grads = total.backward();
-                let (albedo, stats) = step_module(&mut new_optimizer(), 1e-2, model.albedo.clone(), &mut grads);
-                assert!(stats.update_ratio > 0.0);
-                let moved = CharacterModel { albedo, ..model.clone() };
-                moved.albedo_at(probe_points.clone()).into_data().try_into_vec::<f32>().unwrap()
-            };
-            let (a, b) = (stepped(cached), stepped(uncached));
-            let largest = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
-            assert!(largest < 1e-5, "iteration {iteration}: the stepped albedos differ by {largest}");
-        }
     }
 }

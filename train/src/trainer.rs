@@ -325,26 +325,37 @@ impl<'a> Trainer<'a> {
         stage: Stage,
         iteration: usize,
     ) -> anyhow::Result<(Tensor<1>, LossRecord)> {
-        let IterationDraws { mut rng, frames, views } = self.draws(stage, iteration);
-        let (total, mut record) = if stage == Stage::Albedo && self.config.albedo_frames == AlbedoFrames::Canonical {
-            let pixels = match self.canonical_pixels.get() {
-                Some(pixels) => pixels,
-                None => {
-                    let built = CanonicalPixels::new(self, model)?;
-                    self.canonical_pixels.get_or_init(|| built)
-                }
-            };
-            let l = pixels.rendering_loss(model, &views, &mut rng, self.config.pixels_per_view)?;
-            let mut objective = Objective::new(stage, &self.device);
-            objective.add(LossTerm::Rendering, l, 1.0);
-            objective.finish()
-        } else {
-            let views: Vec<&(usize, Camera)> = views.iter().map(|&i| &self.cameras[i]).collect();
-            let noise = self.input_noise(model, stage, iteration, frames.len());
-            self.losses(model, stage, &frames, &views, &mut rng, noise.as_ref())?
+        if stage != Stage::Albedo || self.config.albedo_frames != AlbedoFrames::Canonical {
+            return self.posed_losses(model, stage, iteration);
+        }
+        let IterationDraws { mut rng, views, .. } = self.draws(stage, iteration);
+        let pixels = match self.canonical_pixels.get() {
+            Some(pixels) => pixels,
+            None => {
+                let built = CanonicalPixels::new(self, model)?;
+                self.canonical_pixels.get_or_init(|| built)
+            }
         };
-        record.iteration = iteration;
-        Ok((total, record))
+        let l = pixels.rendering_loss(model, &views, &mut rng, self.config.pixels_per_view)?;
+        let mut objective = Objective::new(stage, &self.device);
+        objective.add(LossTerm::Rendering, l, 1.0);
+        let (total, record) = objective.finish();
+        Ok((total, LossRecord { iteration, ..record }))
+    }
+
+    /// [`Trainer::iteration_losses`] with the iteration's frames posed, projected and
+    /// rasterised whatever the stage ([`Trainer::losses`] on its draws and input noise).
+    pub fn posed_losses(
+        &self,
+        model: &CharacterModel,
+        stage: Stage,
+        iteration: usize,
+    ) -> anyhow::Result<(Tensor<1>, LossRecord)> {
+        let IterationDraws { mut rng, frames, views } = self.draws(stage, iteration);
+        let views: Vec<&(usize, Camera)> = views.iter().map(|&i| &self.cameras[i]).collect();
+        let noise = self.input_noise(model, stage, iteration, frames.len());
+        let (total, record) = self.losses(model, stage, &frames, &views, &mut rng, noise.as_ref())?;
+        Ok((total, LossRecord { iteration, ..record }))
     }
 
     /// Noise of the trained network's inputs: `pose_noise` radians on SkinNet's pose in a

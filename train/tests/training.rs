@@ -1,6 +1,7 @@
 //! Training runs on a small capture rendered from CesiumMan: every stage on every compiled
-//! device, the run directory contract, iteration-0 equality with the initial weights, and a
-//! SIGKILLed run resumed from its last checkpoint.
+//! device, the run directory contract, iteration-0 equality with the initial weights, a
+//! SIGKILLed run resumed from its last checkpoint, and the albedo stage's cached pixels against
+//! posing the canonical frame each iteration.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -11,12 +12,14 @@ use vinecs_datasets::default_capture::cesium_man;
 use vinecs_datasets::error::read_json;
 use vinecs_datasets::generator::{GeneratorOptions, generate};
 use vinecs_models::ComputeDevice;
+use vinecs_models::burn::tensor::Tensor;
 use vinecs_train::character::TrainingCharacter;
 use vinecs_train::config::{LossTerm, StageConfig, TemplateRefinementConfig, TemplateRefinementMode, TrainConfig};
 use vinecs_train::data::frame_poses;
 use vinecs_train::loss_log::parse_losses_csv;
 use vinecs_train::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
-use vinecs_train::run::{TrainOptions, run_training};
+use vinecs_train::optimizer::{new_optimizer, step_module};
+use vinecs_train::run::{TrainOptions, run_training, with_run_trainer};
 use vinecs_train::run_dir::{RunDir, TrainSummary};
 use vinecs_train::stage::Stage;
 
@@ -399,4 +402,41 @@ fn damaged_checkpoints_and_option_files_are_refused_naming_the_file_and_field() 
     let message = refused(reconstruct, &args);
     assert!(message.contains("--hull-tolerance 100") && message.contains("4 views"), "{message}");
     assert!(!reconstruction.exists());
+}
+
+/// The albedo stage's cached canonical pixels (`CanonicalPixels`, what training runs) give the
+/// loss of posing, rasterising and shading the canonical frame each iteration, and the same
+/// step.
+#[test]
+fn the_cached_albedo_stage_computes_the_loss_and_step_of_the_uncached_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let (data, out) = small_run(dir.path(), quick_config([1, 1, 1, 0], 1));
+    let capture = Capture::open(&data).unwrap();
+    with_run_trainer(&RunDir::new(&out), &capture, 1 << 26, |trainer, model| {
+        let probe_points = trainer.points.positions.clone();
+        for iteration in 0..3 {
+            let (cached, cached_record) = trainer.iteration_losses(&model, Stage::Albedo, iteration)?;
+            let (posed, record) = trainer.posed_losses(&model, Stage::Albedo, iteration)?;
+            assert!(record.total > 0.0 && cached_record.total.is_finite());
+            assert!(
+                (cached_record.total - record.total).abs() <= 1e-6 * record.total,
+                "iteration {iteration}: cached {} against {}",
+                cached_record.total,
+                record.total
+            );
+            // One step from each loss moves AlbedoNet alike.
+            let stepped = |total: Tensor<1>| {
+                let mut grads = total.backward();
+                let (albedo, stats) = step_module(&mut new_optimizer(), 1e-2, model.albedo.clone(), &mut grads);
+                assert!(stats.update_ratio > 0.0);
+                let moved = CharacterModel { albedo, ..model.clone() };
+                moved.albedo_at(probe_points.clone()).into_data().try_into_vec::<f32>().unwrap()
+            };
+            let (a, b) = (stepped(cached), stepped(posed));
+            let largest = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+            assert!(largest < 1e-5, "iteration {iteration}: the stepped albedos differ by {largest}");
+        }
+        Ok(())
+    })
+    .unwrap();
 }

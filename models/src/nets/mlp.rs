@@ -28,6 +28,11 @@ impl Mlp {
         self
     }
 
+    /// The width of the output, the last layer's.
+    pub fn output_width(&self) -> usize {
+        self.layers.last().expect("an MLP has layers").weight.dims()[1]
+    }
+
     pub fn forward<const D: usize>(&self, mut x: Tensor<D>) -> Tensor<D> {
         let last = self.layers.len() - 1;
         for (i, layer) in self.layers.iter().enumerate() {

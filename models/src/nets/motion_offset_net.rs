@@ -84,19 +84,25 @@ pub struct MotionOffsetPointHalf {
 
 impl MotionOffsetPointHalf {
     pub fn forward(&self, points: Tensor<2>) -> Tensor<2> {
-        let features = self.point_in.forward(points);
-        match &self.basis {
-            Some(basis) => basis.forward(relu(features)),
-            None => features,
-        }
+        point_features(&self.point_in, self.basis.as_ref(), points)
     }
 
     /// `H`, the width of the point features.
     pub fn width(&self) -> usize {
         match &self.basis {
-            Some(basis) => basis.layers.last().expect("an MLP has layers").weight.dims()[1],
+            Some(basis) => basis.output_width(),
             None => self.point_in.weight.dims()[1],
         }
+    }
+}
+
+/// The point features of either form: the first layer's point half, and in the basis form the
+/// basis on it.
+fn point_features(point_in: &Linear, basis: Option<&Mlp>, points: Tensor<2>) -> Tensor<2> {
+    let features = point_in.forward(points);
+    match basis {
+        Some(basis) => basis.forward(relu(features)),
+        None => features,
     }
 }
 
@@ -159,7 +165,7 @@ impl MotionOffsetNet {
     pub fn forward(&self, points: Tensor<2>, poses: Tensor<2>, motion: Tensor<2>) -> Tensor<3> {
         let [b, _] = poses.dims();
         if let Some(coefficients) = &self.coefficients {
-            let basis = self.body.forward(relu(self.point_in.forward(points)));
+            let basis = point_features(&self.point_in, Some(&self.body), points);
             let [n, outputs] = basis.dims();
             let pose = self.pose_in.as_ref().map(|layer| layer.forward(poses));
             let c = basis_coefficients(coefficients, &self.motion_in, pose, motion, self.zero_when_still);
@@ -188,7 +194,7 @@ impl MotionOffsetNet {
     /// The point features `[N, H]` for encoded points `[N, E]` ([`MotionOffsetPointHalf`]):
     /// they depend on neither pose nor motion, so a runtime computes them once per point set.
     pub fn point_features(&self, points: Tensor<2>) -> Tensor<2> {
-        self.point_half().forward(points)
+        point_features(&self.point_in, self.coefficients.as_ref().map(|_| &self.body), points)
     }
 
     /// The module of [`MotionOffsetNet::point_features`] (what the point graph of an export
@@ -213,7 +219,7 @@ impl MotionOffsetNet {
         // The basis form's sum over each axis's K products, `[3K, 3]`: a matrix product the
         // exporters lower, where a reshape of the point axis would lose its dynamic size.
         let sum = self.coefficients.as_ref().map(|coefficients| {
-            let outputs = coefficients.layers.last().expect("an MLP has layers").weight.dims()[1];
+            let outputs = coefficients.output_width();
             let k = outputs / 3;
             let values: Vec<f32> = (0..outputs).flat_map(|row| (0..3).map(move |a| f32::from(row / k == a))).collect();
             let weight = Tensor::<2>::from_data(TensorData::new(values, [outputs, 3]), &device);
