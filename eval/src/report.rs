@@ -68,6 +68,17 @@ pub fn metrics_file(evaluation: &Evaluation) -> MetricsFile {
     }
 }
 
+/// `field` as one CSV field (RFC 4180): quoted, its quotes doubled, when it holds a comma, a
+/// quote or a line break (method names such as `LBS, given weights` do). Written here: it is
+/// the only field that needs it, not worth a CSV crate.
+fn csv_field(field: &str) -> String {
+    if field.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", field.replace('"', "\"\""))
+    } else {
+        field.to_string()
+    }
+}
+
 pub fn per_frame_csv(evaluation: &Evaluation) -> String {
     let mut text =
         String::from("frame,method,chamfer,m2s,s2m,hausdorff_m2s,hausdorff_s2m,vertex_error,clothing_vertex_error\n");
@@ -77,7 +88,13 @@ pub fn per_frame_csv(evaluation: &Evaluation) -> String {
         let clothing = r.clothing_vertex_error.map(|e| format!("{e:.5}")).unwrap_or_default();
         text.push_str(&format!(
             "{},{},{:.5},{:.5},{:.5},{:.5},{:.5},{vertex_error},{clothing}\n",
-            r.frame, r.method, m.chamfer, m.m2s, m.s2m, m.hausdorff_m2s, m.hausdorff_s2m
+            r.frame,
+            csv_field(&r.method),
+            m.chamfer,
+            m.m2s,
+            m.s2m,
+            m.hausdorff_m2s,
+            m.hausdorff_s2m
         ));
     }
     text
@@ -219,4 +236,39 @@ pub fn write_report(
     }
     std::fs::write(dir.join("table.md"), text)?;
     Ok(metrics)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::evaluate::FrameResult;
+
+    #[test]
+    fn a_method_name_with_a_comma_stays_one_field_of_per_frame_csv() {
+        let metrics = SurfaceMetrics { chamfer: 0.1, m2s: 0.05, s2m: 0.05, hausdorff_m2s: 1.0, hausdorff_s2m: 1.0 };
+        let row = |method: &str| FrameResult {
+            frame: 7,
+            method: method.to_string(),
+            metrics,
+            vertex_error: Some(0.2),
+            clothing_vertex_error: None,
+        };
+        let evaluation = Evaluation {
+            frames: vec![7],
+            methods: vec!["initial".into(), "LBS, given weights".into(), "a \"quoted\" run".into()],
+            per_frame: vec![row("initial"), row("LBS, given weights"), row("a \"quoted\" run")],
+            surface_distances: Vec::new(),
+            pose_dependence: BTreeMap::new(),
+            edge_stretch: BTreeMap::new(),
+            clothing_edge_stretch: BTreeMap::new(),
+            ground_truth_edge_stretch: None,
+        };
+        let text = per_frame_csv(&evaluation);
+        let lines: Vec<&str> = text.lines().collect();
+        let columns = lines[0].split(',').count();
+        assert_eq!(columns, 9);
+        assert_eq!(lines[1], "7,initial,0.10000,0.05000,0.05000,1.00000,1.00000,0.20000,");
+        assert_eq!(lines[2], "7,\"LBS, given weights\",0.10000,0.05000,0.05000,1.00000,1.00000,0.20000,");
+        assert_eq!(lines[3], "7,\"a \"\"quoted\"\" run\",0.10000,0.05000,0.05000,1.00000,1.00000,0.20000,");
+    }
 }
