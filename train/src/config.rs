@@ -75,7 +75,8 @@ impl LossTerm {
         }
     }
 
-    /// The field of `config.toml` that weighs the term.
+    /// The field of `config.toml` that weighs the term under image supervision
+    /// ([`TrainConfig::weight_field`]: under either).
     pub fn weight_field(self) -> String {
         match self {
             LossTerm::PosePrior => "pose_refinement.prior".to_string(),
@@ -141,6 +142,10 @@ pub struct LossWeights {
     /// Smoothness of the learned change of the weights over the template
     /// (`losses::weight_smoothness_loss`).
     pub weight_smoothness: f32,
+    /// The same under scan supervision, where dense 3D targets fix what the images leave open
+    /// (0: on the twisting Blender capture it cost 15% of Chamfer there, README, Results);
+    /// none: `weight_smoothness` (runs of builds before the field).
+    pub scan_weight_smoothness: Option<f32>,
 }
 
 impl Default for LossWeights {
@@ -154,11 +159,20 @@ impl Default for LossWeights {
             part: 1.0,
             template_smoothness: 1.0,
             weight_smoothness: 100.0,
+            scan_weight_smoothness: Some(0.0),
         }
     }
 }
 
 impl TrainConfig {
+    /// The field of `config.toml` that [`TrainConfig::weight`] reads for `term`.
+    pub fn weight_field(&self, term: LossTerm) -> String {
+        match (term, self.supervision, self.losses.scan_weight_smoothness) {
+            (LossTerm::WeightSmoothness, Supervision::Scans, Some(_)) => "losses.scan_weight_smoothness".to_string(),
+            _ => term.weight_field(),
+        }
+    }
+
     /// The weight of one loss term: `[losses]` for the terms of Eq. 10, `[pose_refinement]`
     /// for the pose terms.
     pub fn weight(&self, term: LossTerm) -> f32 {
@@ -171,7 +185,10 @@ impl TrainConfig {
             LossTerm::Geodesic => w.geodesic,
             LossTerm::Part => w.part,
             LossTerm::TemplateSmoothness => w.template_smoothness,
-            LossTerm::WeightSmoothness => w.weight_smoothness,
+            LossTerm::WeightSmoothness => match (self.supervision, w.scan_weight_smoothness) {
+                (Supervision::Scans, Some(scans)) => scans,
+                _ => w.weight_smoothness,
+            },
             LossTerm::PosePrior => self.pose_refinement.prior,
             LossTerm::PoseSmoothness => self.pose_refinement.smoothness,
             LossTerm::OffsetSmoothness => self.motion_offsets.smoothness,
@@ -511,8 +528,9 @@ impl TrainConfig {
             still_joint_degrees: 0.0,
             // Runs from before the robust silhouette loss squared every residual.
             silhouette_robust_pixels: 0.0,
-            // Runs from before the weight smoothness had none.
-            losses: LossWeights { weight_smoothness: 0.0, ..LossWeights::default() },
+            // Runs from before the weight smoothness had none; those from before its scan
+            // weight used the same one under scans.
+            losses: LossWeights { weight_smoothness: 0.0, scan_weight_smoothness: None, ..LossWeights::default() },
             // Runs from before the basis form learned the per-point one.
             motion_offsets: MotionOffsetsConfig { basis_rank: 0, ..MotionOffsetsConfig::default() },
             ..TrainConfig::default()
@@ -644,8 +662,11 @@ impl TrainConfig {
             // Losses are in natural units of order one; a weight past 1e6 overflows them.
             let value = self.weight(term);
             if !(0.0..=1e6).contains(&value) {
-                return Err(format!("field `{}` must be a number in [0, 1e6], got {value}", term.weight_field()));
+                return Err(format!("field `{}` must be a number in [0, 1e6], got {value}", self.weight_field(term)));
             }
+        }
+        if let Some(value) = self.losses.scan_weight_smoothness.filter(|v| !(0.0..=1e6).contains(v)) {
+            return Err(format!("field `losses.scan_weight_smoothness` must be a number in [0, 1e6], got {value}"));
         }
         let poses = &self.pose_refinement;
         if !(1..=64).contains(&poses.fit_frames_per_iteration) {
@@ -982,6 +1003,32 @@ mod tests {
         assert_eq!(resumed.losses.weight_smoothness, 0.0);
         assert_eq!(resumed.losses.part, LossWeights::default().part, "the other weights are the file's");
         assert_eq!(TrainConfig::read(&path).unwrap().losses.weight_smoothness, 100.0, "a new config takes the default");
+    }
+
+    #[test]
+    fn scans_weigh_the_weight_smoothness_by_their_own_field_and_older_runs_by_the_images_one() {
+        let images = TrainConfig::default();
+        let scans = TrainConfig { supervision: Supervision::Scans, ..TrainConfig::default() };
+        assert_eq!(images.weight(LossTerm::WeightSmoothness), 100.0);
+        assert_eq!(scans.weight(LossTerm::WeightSmoothness), 0.0);
+        // A scan run of a build before the field smoothed its weights as image runs did.
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("config.toml");
+        write_without(&path, &scans, &["scan_weight_smoothness"]);
+        let resumed = TrainConfig::read_resolved(&path).unwrap();
+        assert_eq!(resumed.losses.scan_weight_smoothness, None);
+        assert_eq!(resumed.weight(LossTerm::WeightSmoothness), 100.0);
+        // Such a run's configuration is written again as it was read.
+        std::fs::write(&path, resumed.to_toml()).unwrap();
+        assert_eq!(TrainConfig::read_resolved(&path).unwrap(), resumed);
+        assert_eq!(TrainConfig::read(&path).unwrap().weight(LossTerm::WeightSmoothness), 0.0, "a new config");
+        // A bad value is refused by its own name, under either supervision.
+        let bad = LossWeights { scan_weight_smoothness: Some(-1.0), ..LossWeights::default() };
+        for supervision in [Supervision::Images, Supervision::Scans] {
+            let err =
+                TrainConfig { supervision, losses: bad.clone(), ..TrainConfig::default() }.validate().unwrap_err();
+            assert!(err.contains("losses.scan_weight_smoothness"), "{err}");
+        }
     }
 
     /// A folder for a run's `config.toml`, and today's defaults with pose refinement on.

@@ -512,7 +512,7 @@ impl<'a> Trainer<'a> {
                     self.points.initial.clone(),
                     &self.laplacian,
                 );
-                objective.add(LossTerm::WeightSmoothness, l, weights.weight_smoothness);
+                objective.add(LossTerm::WeightSmoothness, l, config.weight(LossTerm::WeightSmoothness));
             }
             if let (true, Some(rigid)) = (uses(LossTerm::Part), &self.rigid) {
                 let l = losses::part_loss(batch.skin_weights.clone(), rigid);
