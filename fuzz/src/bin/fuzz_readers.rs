@@ -19,9 +19,9 @@ static ALLOCATOR: GuardedAllocator = GuardedAllocator;
 #[command(about = "Fuzz the readers of user files (stable toolchain, seed-based mutation)")]
 struct Args {
     /// Run only this target (obj, ply, capture, export, reconstruct-options, exr, config,
-    /// skeletool, gltf, glb, burnpack, run, weights).
+    /// skeletool, gltf, glb, burnpack, run, weights); repeat it for several.
     #[arg(long)]
-    target: Option<String>,
+    target: Vec<String>,
     /// Seconds per target.
     #[arg(long, default_value_t = 20.0)]
     seconds: f64,
@@ -49,14 +49,12 @@ fn main() -> ExitCode {
     };
     let targets = all_targets(scratch.path());
     let names: Vec<&str> = targets.iter().map(|t| t.name).collect();
-    if let Some(t) = &args.target
-        && !names.contains(&t.as_str())
-    {
+    if let Some(t) = args.target.iter().find(|t| !names.contains(&t.as_str())) {
         eprintln!("error: --target {t}: expected one of {}", names.join(", "));
         return ExitCode::FAILURE;
     }
     let mut reports = Vec::new();
-    for target in targets.iter().filter(|t| args.target.as_deref().is_none_or(|n| n == t.name)) {
+    for target in targets.iter().filter(|t| args.target.is_empty() || args.target.iter().any(|n| n == t.name)) {
         eprintln!("fuzzing {} for {} s", target.name, args.seconds);
         match fuzz(target, args.seconds, args.seed, &args.findings, clock) {
             Ok(report) => {
