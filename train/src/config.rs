@@ -143,7 +143,8 @@ pub struct LossWeights {
     /// (`losses::weight_smoothness_loss`).
     pub weight_smoothness: f32,
     /// The same under scan supervision, where dense 3D targets fix what the images leave open
-    /// (0: on the twisting Blender capture it cost 15% of Chamfer there, README, Results);
+    /// (0: at the images' 100 it held scan-supervised weights 16-20% above what the scans
+    /// support, README, Blender captures);
     /// none: `weight_smoothness` (runs of builds before the field).
     pub scan_weight_smoothness: Option<f32>,
 }
