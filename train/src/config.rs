@@ -75,18 +75,6 @@ impl LossTerm {
         }
     }
 
-    /// The field of `config.toml` that weighs the term under image supervision
-    /// ([`TrainConfig::weight_field`]: under either).
-    pub fn weight_field(self) -> String {
-        match self {
-            LossTerm::PosePrior => "pose_refinement.prior".to_string(),
-            LossTerm::PoseSmoothness => "pose_refinement.smoothness".to_string(),
-            LossTerm::OffsetSmoothness => "motion_offsets.smoothness".to_string(),
-            LossTerm::OffsetMagnitude => "motion_offsets.magnitude".to_string(),
-            term => format!("losses.{}", term.name()),
-        }
-    }
-
     /// The term's place in [`LossTerm::ALL`].
     pub fn index(self) -> usize {
         self as usize
@@ -170,7 +158,11 @@ impl TrainConfig {
     pub fn weight_field(&self, term: LossTerm) -> String {
         match (term, self.supervision, self.losses.scan_weight_smoothness) {
             (LossTerm::WeightSmoothness, Supervision::Scans, Some(_)) => "losses.scan_weight_smoothness".to_string(),
-            _ => term.weight_field(),
+            (LossTerm::PosePrior, ..) => "pose_refinement.prior".to_string(),
+            (LossTerm::PoseSmoothness, ..) => "pose_refinement.smoothness".to_string(),
+            (LossTerm::OffsetSmoothness, ..) => "motion_offsets.smoothness".to_string(),
+            (LossTerm::OffsetMagnitude, ..) => "motion_offsets.magnitude".to_string(),
+            _ => format!("losses.{}", term.name()),
         }
     }
 
