@@ -16,6 +16,7 @@ use vinecs::{Camera, Pose, Skeleton, TriMesh};
 
 use crate::error::{CaptureError, read_json};
 use crate::format::*;
+use crate::masks::KeyOptions;
 
 /// Tolerance on |q| - 1 for rest quaternions and on R^T R - I for camera rotations.
 const UNIT_TOLERANCE: f64 = 1e-3;
@@ -42,6 +43,8 @@ pub struct Capture {
     pub motion: BTreeMap<u32, Pose>,
     pub has_masks: bool,
     pub has_parsing: bool,
+    /// How masks are keyed where the capture has no `masks/` ([`Capture::with_key_options`]).
+    key: KeyOptions,
     /// Whether a cache could not be written already (warned once, not for every view).
     pub(crate) cache_warned: std::sync::atomic::AtomicBool,
 }
@@ -160,6 +163,7 @@ impl Capture {
             motion,
             has_masks,
             has_parsing,
+            key: KeyOptions::default(),
             cache_warned: Default::default(),
         };
         capture.check_camera_folders()?;
@@ -168,6 +172,45 @@ impl Capture {
             tracing::warn!("{warning}");
         }
         Ok(capture)
+    }
+
+    /// The capture with its masks keyed by `key` where it has no `masks/` (the default keying
+    /// otherwise): set once, when the capture is opened, for everything that reads its masks.
+    pub fn with_key_options(self, key: KeyOptions) -> Capture {
+        Capture { key, ..self }
+    }
+
+    /// How the capture's masks are keyed where it has no `masks/`.
+    pub fn key_options(&self) -> &KeyOptions {
+        &self.key
+    }
+
+    /// The capture with `frame` as its canonical frame instead of subject.json's: the frame a
+    /// template reconstructed from the images was made in. Refused where the capture has a
+    /// template (which is in the pose of its declared canonical frame) or no pose for `frame`.
+    pub fn with_canonical_frame(mut self, frame: u32) -> Result<Capture, CaptureError> {
+        let declared = self.subject.canonical_frame;
+        if frame == declared {
+            return Ok(self);
+        }
+        if self.template_path().exists() {
+            return Err(CaptureError::field(
+                &self.root.join("subject.json"),
+                "canonical_frame",
+                format!("frame {declared}, the pose of the capture's template ({})", self.template_path().display()),
+                format!("frame {frame} asked for"),
+            ));
+        }
+        if self.pose(frame).is_none() {
+            return Err(CaptureError::field(
+                &self.root.join("motion.json"),
+                "frames",
+                format!("a pose for frame {frame}, asked for as the canonical frame"),
+                "none",
+            ));
+        }
+        self.subject.canonical_frame = frame;
+        Ok(self)
     }
 
     /// Cameras that are valid but probably wrong: a principal point outside the image (K in

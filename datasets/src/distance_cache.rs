@@ -12,7 +12,6 @@ use vinecs::distance_transform::SilhouetteDistances;
 
 use crate::capture::Capture;
 use crate::error::{CaptureError, temporary_path};
-use crate::masks::KeyOptions;
 use crate::source_key::{is_current, key_path, source_key, store_key};
 
 pub fn write_distances(path: &Path, d: &SilhouetteDistances) -> Result<(), CaptureError> {
@@ -87,10 +86,10 @@ impl Capture {
     /// Distance transforms of a camera's silhouette at a frame, from the cache when it was
     /// made from the same mask bytes and keying, otherwise computed and (if the folder is
     /// writable) cached.
-    pub fn distances(&self, camera: usize, frame: u32, key: &KeyOptions) -> Result<SilhouetteDistances, CaptureError> {
+    pub fn distances(&self, camera: usize, frame: u32) -> Result<SilhouetteDistances, CaptureError> {
         let cache = self.distance_cache_path(camera, frame);
         let source =
-            source_key(&[self.mask_source_path(camera, frame)], &format!("distance v1, {}", self.mask_recipe(key)))?;
+            source_key(&[self.mask_source_path(camera, frame)], &format!("distance v1, {}", self.mask_recipe()))?;
         if is_current(&cache, &source) {
             // A cache is a copy of what the mask gives: one that cannot be read is made again.
             match read_distances(&cache) {
@@ -104,7 +103,7 @@ impl Capture {
                 Err(e) => tracing::warn!("{e}; recomputing it from the mask"),
             }
         }
-        let d = self.mask(camera, frame, key)?.distances();
+        let d = self.mask(camera, frame)?.distances();
         // The old key goes first, so that it never vouches for a half-replaced file.
         let _ = std::fs::remove_file(key_path(&cache));
         if let Err(e) = write_distances(&cache, &d).and_then(|()| store_key(&cache, &source)) {

@@ -95,8 +95,9 @@ pub fn key_mask(image: &image::RgbImage, key: [u8; 3], options: &KeyOptions) -> 
 
 impl Capture {
     /// The foreground mask of a camera and frame: from `masks/` (> 127 is foreground) when
-    /// the capture has it, otherwise keyed against `background`.
-    pub fn mask(&self, camera: usize, frame: u32, key: &KeyOptions) -> Result<Mask, CaptureError> {
+    /// the capture has it, otherwise keyed against `background` with the capture's
+    /// [`KeyOptions`].
+    pub fn mask(&self, camera: usize, frame: u32) -> Result<Mask, CaptureError> {
         let cam = &self.cameras[camera];
         if self.has_masks {
             let gray = read_gray(&self.mask_path(camera, frame), cam)?;
@@ -107,7 +108,7 @@ impl Capture {
             });
         }
         let background = self.subject.background.expect("Capture::open requires a key colour without masks/");
-        Ok(key_mask(&self.image(camera, frame)?, background, key))
+        Ok(key_mask(&self.image(camera, frame)?, background, self.key_options()))
     }
 
     /// The file a mask is derived from: the mask itself, or the image when keying.
@@ -116,8 +117,9 @@ impl Capture {
     }
 
     /// How a mask is made, as text for cache keys: thresholded from `masks/`, or keyed
-    /// with the background colour and `key`.
-    pub fn mask_recipe(&self, key: &KeyOptions) -> String {
+    /// with the background colour and the capture's [`KeyOptions`].
+    pub fn mask_recipe(&self) -> String {
+        let key = self.key_options();
         match (self.has_masks, self.subject.background) {
             (true, _) => "mask > 127".to_string(),
             (false, background) => {

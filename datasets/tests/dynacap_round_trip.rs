@@ -77,7 +77,7 @@ fn rendered_skeletool_character_survives_a_dynacap_round_trip() {
     let source = Capture::open(&rendered).unwrap();
     assert_eq!((source.subject.train.clone(), source.subject.test.clone()), (vec![10, 11, 12], vec![13]));
     assert_eq!(source.subject.up, Vec3::Y);
-    let foreground = source.mask(0, 12, &Default::default()).unwrap().foreground_count();
+    let foreground = source.mask(0, 12).unwrap().foreground_count();
     assert!(foreground > 20, "the character is in view ({foreground} pixels)");
 
     let dynacap = tmp.path().join("dynacap");
@@ -157,8 +157,8 @@ fn rendered_skeletool_character_survives_a_dynacap_round_trip() {
         for f in source.used_frames() {
             let quality = psnr(&source.image(c, f).unwrap(), &video.image(c, f).unwrap());
             assert!(quality > 35.0, "camera {c} frame {f}: PSNR {quality:.1} dB");
-            let a = source.mask(c, f, &Default::default()).unwrap();
-            let b = video.mask(c, f, &Default::default()).unwrap();
+            let a = source.mask(c, f).unwrap();
+            let b = video.mask(c, f).unwrap();
             assert!(a.iou(&b) > 0.95, "camera {c} frame {f}: mask IoU {}", a.iou(&b));
         }
     }

@@ -23,7 +23,7 @@ fn inside_fraction(capture: &Capture) -> (f64, f64) {
     for &frame in &capture.subject.test {
         let gt = capture.gt(frame).unwrap().expect("every test frame has a gt mesh");
         for camera in 0..capture.cameras.len() {
-            let mask = capture.mask(camera, frame, &KeyOptions::default()).unwrap();
+            let mask = capture.mask(camera, frame).unwrap();
             let at = |x: i64, y: i64| {
                 (0..mask.width as i64).contains(&x)
                     && (0..mask.height as i64).contains(&y)
@@ -74,7 +74,7 @@ fn random_capture_gt_projects_into_masks_and_keyed_masks_agree() {
     assert!(near >= 0.99 && exact >= 0.85, "{exact} {near}");
     // Keying the RGB image against the background colour recovers the written mask.
     let frame = capture.subject.train[0];
-    let written = capture.mask(0, frame, &KeyOptions::default()).unwrap();
+    let written = capture.mask(0, frame).unwrap();
     let keyed = vinecs_datasets::masks::key_mask(
         &capture.image(0, frame).unwrap(),
         capture.subject.background.unwrap(),
@@ -113,14 +113,14 @@ fn test_poses_of_random_motion_differ_from_training_poses() {
 fn distance_transforms_are_cached_and_reused() {
     let (_dir, capture) = render(MotionSource::Clip);
     let frame = capture.subject.train[0];
-    let first = capture.distances(2, frame, &KeyOptions::default()).unwrap();
+    let first = capture.distances(2, frame).unwrap();
     let cache = capture.distance_cache_path(2, frame);
     assert!(cache.exists());
     let stamp = std::fs::metadata(&cache).unwrap().modified().unwrap();
-    let second = capture.distances(2, frame, &KeyOptions::default()).unwrap();
+    let second = capture.distances(2, frame).unwrap();
     assert_eq!(std::fs::metadata(&cache).unwrap().modified().unwrap(), stamp, "cache rewritten");
     assert_eq!(first.outside, second.outside);
-    let mask = capture.mask(2, frame, &KeyOptions::default()).unwrap();
+    let mask = capture.mask(2, frame).unwrap();
     for (k, &m) in mask.data.iter().enumerate() {
         assert_eq!(m, first.outside[k] == 0.0);
         assert_eq!(!m, first.inside[k] == 0.0);
@@ -129,7 +129,7 @@ fn distance_transforms_are_cached_and_reused() {
     // A damaged cache (another run's half-written file, a full disk) is made again, not an error.
     let bytes = std::fs::read(&cache).unwrap();
     std::fs::write(&cache, &bytes[..bytes.len() / 2]).unwrap();
-    let third = capture.distances(2, frame, &KeyOptions::default()).unwrap();
+    let third = capture.distances(2, frame).unwrap();
     assert_eq!(first.outside, third.outside);
     let replaced = vinecs_datasets::distance_cache::read_distances(&cache).expect("the damaged cache was not replaced");
     assert_eq!((replaced.outside, replaced.inside), (first.outside, first.inside));
@@ -141,29 +141,30 @@ fn distance_transforms_are_cached_and_reused() {
 fn distance_cache_follows_mask_content_and_keying_not_time_stamps() {
     let (dir, capture) = render(MotionSource::Clip);
     let frame = capture.subject.train[0];
-    let key = KeyOptions::default();
-    let before = capture.distances(2, frame, &key).unwrap();
+    let before = capture.distances(2, frame).unwrap();
     let path = capture.mask_path(2, frame);
     std::fs::copy(capture.mask_path(0, frame), &path).unwrap();
     let old = std::time::SystemTime::UNIX_EPOCH + std::time::Duration::from_secs(1_000_000_000);
     std::fs::File::options().write(true).open(&path).unwrap().set_modified(old).unwrap();
-    let after = capture.distances(2, frame, &key).unwrap();
+    let after = capture.distances(2, frame).unwrap();
     assert!(after.outside != before.outside, "the cache of the replaced mask was reused");
-    assert!(after.outside == capture.mask(2, frame, &key).unwrap().distances().outside);
+    assert!(after.outside == capture.mask(2, frame).unwrap().distances().outside);
 
     // Keyed from the images: the tolerance is part of what the cache was made from.
     std::fs::remove_dir_all(dir.path().join("capture/masks")).unwrap();
-    let keyed = Capture::open(&dir.path().join("capture")).unwrap();
-    assert!(keyed.subject.background.is_some());
-    let tight = KeyOptions { tolerance: 30.0, ..key };
-    let loose = KeyOptions { tolerance: 300.0, ..key };
-    let (tight_mask, loose_mask) = (keyed.mask(2, frame, &tight).unwrap(), keyed.mask(2, frame, &loose).unwrap());
+    let keyed = |tolerance| {
+        let capture = Capture::open(&dir.path().join("capture")).unwrap();
+        assert!(capture.subject.background.is_some());
+        capture.with_key_options(KeyOptions { tolerance, ..KeyOptions::default() })
+    };
+    let (tight, loose) = (keyed(30.0), keyed(300.0));
+    let (tight_mask, loose_mask) = (tight.mask(2, frame).unwrap(), loose.mask(2, frame).unwrap());
     assert!(tight_mask.foreground_count() > loose_mask.foreground_count(), "the two tolerances key alike");
-    let a = keyed.distances(2, frame, &tight).unwrap();
-    let b = keyed.distances(2, frame, &loose).unwrap();
+    let a = tight.distances(2, frame).unwrap();
+    let b = loose.distances(2, frame).unwrap();
     assert!(a.outside == tight_mask.distances().outside, "tight tolerance: wrong distances");
     assert!(b.outside == loose_mask.distances().outside, "the cache of another tolerance was reused");
-    assert!(keyed.distances(2, frame, &tight).unwrap().outside == a.outside);
+    assert!(tight.distances(2, frame).unwrap().outside == a.outside);
 }
 
 #[test]
@@ -240,10 +241,7 @@ fn perturbed_captures_keep_the_truth_of_canonical_and_test_frames() {
     assert!(!record.frames.contains(&canonical) && !record.frames.is_empty());
     for &frame in capture.subject.test.iter().chain([&canonical]) {
         assert_eq!(noisy.pose(frame), capture.pose(frame), "frame {frame} keeps its true pose");
-        assert_eq!(
-            noisy.mask(0, frame, &KeyOptions::default()).unwrap(),
-            capture.mask(0, frame, &KeyOptions::default()).unwrap()
-        );
+        assert_eq!(noisy.mask(0, frame).unwrap(), capture.mask(0, frame).unwrap());
     }
     let errors: Vec<f32> = record
         .frames
@@ -259,10 +257,8 @@ fn perturbed_captures_keep_the_truth_of_canonical_and_test_frames() {
     // Every training mask moved by its recorded radius: an erosion loses pixels, a dilation gains.
     let radii = &record.mask_radii[&capture.cameras[0].name];
     for (&frame, &radius) in record.frames.iter().zip(radii) {
-        let (before, after) = (
-            capture.mask(0, frame, &KeyOptions::default()).unwrap().foreground_count(),
-            noisy.mask(0, frame, &KeyOptions::default()).unwrap().foreground_count(),
-        );
+        let (before, after) =
+            (capture.mask(0, frame).unwrap().foreground_count(), noisy.mask(0, frame).unwrap().foreground_count());
         if radius >= 1.0 {
             assert!(after > before, "frame {frame}: dilated by {radius} but {before} -> {after}");
         } else if radius <= -1.0 {

@@ -34,7 +34,11 @@ pub struct FrameResult {
 
 pub struct Evaluation {
     pub frames: Vec<u32>,
+    /// The rows' names, in order: [`INITIAL`], one per run, then the reference weights' if any.
     pub methods: Vec<String>,
+    /// The name of the first evaluated run's row (of this evaluation; [`Evaluation::append`]
+    /// keeps it).
+    pub first_run: String,
     pub per_frame: Vec<FrameResult>,
     /// Per method and test frame, the per-vertex distances (cm) of its posed template to the
     /// ground truth (the error maps of Fig. 5).
@@ -144,6 +148,96 @@ pub struct FittedTestPoses {
 /// What the rows of the methods scored with fitted test poses are called after the method.
 pub const FITTED_SUFFIX: &str = ", fitted test poses";
 
+/// How a row's skinning poses a template.
+enum Skinning<'r> {
+    /// The first run's template with its initial weights.
+    Initial(&'r LoadedRun),
+    /// A run's own skinning.
+    Run(&'r LoadedRun),
+    /// Fixed weights on the first run's template, in the capture's test poses.
+    Reference(&'r LoadedRun, &'r ReferenceWeights),
+}
+
+/// One row of an evaluation: its name, how it poses its template and in which poses, and
+/// what it is measured by besides the surface distances.
+struct Method<'r> {
+    name: String,
+    skinning: Skinning<'r>,
+    /// The test poses fitted for this method, which it is scored in instead of the capture's.
+    fitted: Option<&'r BTreeMap<u32, Pose>>,
+    scoring: TemplateScoring,
+}
+
+impl Method<'_> {
+    /// The method's template posed at test frame `frame` (`tracked`: the capture's pose).
+    fn posed(&self, capture: &Capture, frame: u32, tracked: &FramePose) -> anyhow::Result<TriMesh> {
+        let pose = match self.fitted {
+            Some(poses) => {
+                let pose = poses.get(&frame).ok_or_else(|| anyhow::anyhow!("test frame {frame}: no fitted pose"))?;
+                frame_pose(capture, frame, pose)
+            }
+            None => tracked.clone(),
+        };
+        Ok(match self.skinning {
+            Skinning::Initial(run) => run.character.template.with_positions(run.pose_initial(&pose)),
+            Skinning::Run(run) => run.character.template.with_positions(run.pose(&pose)),
+            Skinning::Reference(run, reference) => {
+                let template = &run.character.template;
+                template.with_positions(vinecs::lbs::linear_blend_skinning(
+                    &template.positions,
+                    &reference.weights,
+                    &pose.affines,
+                ))
+            }
+        })
+    }
+}
+
+/// The rows of an evaluation of `runs` and `reference`, in order: the initial weights (on the
+/// first run's template), each run, the reference weights; named with [`FITTED_SUFFIX`] when
+/// scored in `fitted` poses (then without the reference row).
+fn methods<'r>(
+    capture_template: Option<&TriMesh>,
+    runs: &'r [LoadedRun],
+    reference: Option<&'r ReferenceWeights>,
+    fitted: Option<&'r FittedTestPoses>,
+) -> anyhow::Result<Vec<Method<'r>>> {
+    if let Some(fitted) = fitted {
+        anyhow::ensure!(
+            fitted.runs.len() == runs.len(),
+            "fitted test poses for {} runs, not {}",
+            fitted.runs.len(),
+            runs.len()
+        );
+    }
+    let suffix = if fitted.is_some() { FITTED_SUFFIX } else { "" };
+    // Initial and reference weights pose the first run's template.
+    let first = TemplateScoring::new(&runs[0], capture_template);
+    let mut methods = vec![Method {
+        name: format!("{INITIAL}{suffix}"),
+        skinning: Skinning::Initial(&runs[0]),
+        fitted: fitted.map(|f| &f.initial),
+        scoring: first.clone(),
+    }];
+    for (k, run) in runs.iter().enumerate() {
+        let mut name = format!("{}{suffix}", run.name);
+        if methods.iter().any(|m| m.name == name) {
+            name = format!("{name} ({})", run.dir.display());
+        }
+        let scoring = if k == 0 { first.clone() } else { TemplateScoring::new(run, capture_template) };
+        methods.push(Method { name, skinning: Skinning::Run(run), fitted: fitted.map(|f| &f.runs[k]), scoring });
+    }
+    if let (Some(reference), None) = (reference, fitted) {
+        methods.push(Method {
+            name: reference.name.clone(),
+            skinning: Skinning::Reference(&runs[0], reference),
+            fitted: None,
+            scoring: first,
+        });
+    }
+    Ok(methods)
+}
+
 /// Evaluates `runs` (the first also gives the `initial` baseline) and the `reference`
 /// weights, if any (last row), on every test frame, in the capture's test poses or, with
 /// `fitted`, each method in the poses fitted to its own skinning (rows named with
@@ -157,47 +251,12 @@ pub fn evaluate(
 ) -> anyhow::Result<Evaluation> {
     let frames = capture.subject.test.clone();
     anyhow::ensure!(!frames.is_empty(), "{}: the test split is empty", capture.root.join("subject.json").display());
-    let suffix = if fitted.is_some() { FITTED_SUFFIX } else { "" };
-    let reference = reference.filter(|_| fitted.is_none());
-    let mut methods = vec![format!("{INITIAL}{suffix}")];
-    for run in runs {
-        let mut name = format!("{}{suffix}", run.name);
-        if methods.contains(&name) {
-            name = format!("{name} ({})", run.dir.display());
-        }
-        methods.push(name);
-    }
-    if let Some(reference) = reference {
-        methods.push(reference.name.clone());
-    }
-    if let Some(fitted) = fitted {
-        anyhow::ensure!(
-            fitted.runs.len() == runs.len(),
-            "fitted test poses for {} runs, not {}",
-            fitted.runs.len(),
-            runs.len()
-        );
-    }
-    // The pose each method is scored in at a test frame.
-    let pose_of = |method: usize, frame: u32, tracked: &FramePose| -> anyhow::Result<FramePose> {
-        let Some(fitted) = fitted else { return Ok(tracked.clone()) };
-        let poses = if method == 0 { &fitted.initial } else { &fitted.runs[method - 1] };
-        let pose = poses.get(&frame).ok_or_else(|| anyhow::anyhow!("test frame {frame}: no fitted pose"))?;
-        Ok(frame_pose(capture, frame, pose))
-    };
+    let capture_template = capture.template()?;
+    let mut methods = methods(capture_template.as_ref(), runs, reference, fitted)?;
     let bar = if progress { ProgressBar::new(frames.len() as u64) } else { ProgressBar::hidden() };
     bar.set_style(
         ProgressStyle::with_template("evaluating [{bar:30}] {pos}/{len} frames, ETA {eta}")?.progress_chars("=> "),
     );
-    // Per method, as `posed` below lists them: initial and reference weights pose the first
-    // run's template.
-    let capture_template = capture.template()?;
-    let first = TemplateScoring::new(&runs[0], capture_template.as_ref());
-    let mut scorings = vec![first.clone(), first.clone()];
-    scorings.extend(runs[1..].iter().map(|run| TemplateScoring::new(run, capture_template.as_ref())));
-    if reference.is_some() {
-        scorings.push(first);
-    }
     let mut ground_truth_stretch = capture_template.as_ref().map(EdgeStretchAccumulator::new);
     let poses: Vec<FramePose> = frames
         .iter()
@@ -213,31 +272,15 @@ pub fn evaluate(
     let mut surface_distances = Vec::new();
     for (&frame, pose) in frames.iter().zip(&poses) {
         let gt = ground_truth(capture, frame)?;
-        let initial_pose = pose_of(0, frame, pose)?;
-        let mut posed: Vec<(String, TriMesh)> =
-            vec![(methods[0].clone(), runs[0].character.template.with_positions(runs[0].pose_initial(&initial_pose)))];
-        for (k, (run, name)) in runs.iter().zip(&methods[1..]).enumerate() {
-            let run_pose = pose_of(k + 1, frame, pose)?;
-            posed.push((name.clone(), run.character.template.with_positions(run.pose(&run_pose))));
-        }
-        if let Some(reference) = reference {
-            let template = &runs[0].character.template;
-            posed.push((
-                reference.name.clone(),
-                template.with_positions(vinecs::lbs::linear_blend_skinning(
-                    &template.positions,
-                    &reference.weights,
-                    &pose.affines,
-                )),
-            ));
-        }
         if let Some(stretch) = ground_truth_stretch.as_mut() {
             match capture_template.as_ref() {
                 Some(template) if template.vertex_count() == gt.mesh.vertex_count() => stretch.add(&gt.mesh.positions),
                 _ => ground_truth_stretch = None,
             }
         }
-        for ((name, mesh), scoring) in posed.iter().zip(&mut scorings) {
+        for method in &mut methods {
+            let mesh = method.posed(capture, frame, pose)?;
+            let name = &method.name;
             // A NaN vertex makes every metric NaN: refused, never reported.
             if let Some(v) = mesh.positions.iter().position(|p| !p.is_finite()) {
                 anyhow::bail!(
@@ -245,9 +288,9 @@ pub fn evaluate(
                     mesh.positions[v]
                 );
             }
-            let samples = sample_surface(mesh, SAMPLES_PER_SQUARE_METRE, 1_000_000 + frame as u64);
-            let metrics = compare(mesh, &samples, &gt.query, &gt.samples)?;
-            let (vertex_error, clothing_vertex_error) = scoring.add(&mesh.positions, &gt.mesh.positions);
+            let samples = sample_surface(&mesh, SAMPLES_PER_SQUARE_METRE, 1_000_000 + frame as u64);
+            let metrics = compare(&mesh, &samples, &gt.query, &gt.samples)?;
+            let (vertex_error, clothing_vertex_error) = method.scoring.add(&mesh.positions, &gt.mesh.positions);
             per_frame.push(FrameResult { frame, method: name.clone(), metrics, vertex_error, clothing_vertex_error });
             surface_distances.push((
                 name.clone(),
@@ -260,21 +303,22 @@ pub fn evaluate(
     bar.finish_and_clear();
     let pose_dependence = match fitted {
         Some(_) => BTreeMap::new(),
-        None => {
-            runs.iter().zip(&methods[1..]).map(|(run, name)| (name.clone(), pose_dependence(run, &poses))).collect()
-        }
+        None => methods
+            .iter()
+            .filter_map(|m| match m.skinning {
+                Skinning::Run(run) => Some((m.name.clone(), pose_dependence(run, &poses))),
+                _ => None,
+            })
+            .collect(),
     };
-    let edge_stretch =
-        methods.iter().zip(&scorings).filter_map(|(name, s)| Some((name.clone(), s.stretch.finish()?))).collect();
-    let clothing_edge_stretch = methods
-        .iter()
-        .zip(&scorings)
-        .filter_map(|(name, s)| Some((name.clone(), s.clothing_stretch.as_ref()?.finish()?)))
-        .collect();
+    let edge_stretch = methods.iter().filter_map(|m| Some((m.name.clone(), m.scoring.stretch.finish()?))).collect();
+    let clothing_edge_stretch =
+        methods.iter().filter_map(|m| Some((m.name.clone(), m.scoring.clothing_stretch.as_ref()?.finish()?))).collect();
     let ground_truth_edge_stretch = ground_truth_stretch.and_then(|stretch| stretch.finish());
     Ok(Evaluation {
         frames,
-        methods,
+        first_run: methods[1].name.clone(),
+        methods: methods.into_iter().map(|m| m.name).collect(),
         per_frame,
         surface_distances,
         pose_dependence,
@@ -299,12 +343,6 @@ impl Evaluation {
         self.pose_dependence.extend(other.pose_dependence);
         self.edge_stretch.extend(other.edge_stretch);
         self.clothing_edge_stretch.extend(other.clothing_edge_stretch);
-    }
-
-    /// The method name of the first evaluated run (`methods` is [`INITIAL`], one name per run,
-    /// then the reference weights' row if any).
-    pub fn first_run(&self) -> &str {
-        &self.methods[1]
     }
 
     /// The mean vertex error (cm) of `method` over the test frames, when every frame has one.

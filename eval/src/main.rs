@@ -77,7 +77,7 @@ fn write_figures(
         .iter()
         .filter(|(name, frame, _)| {
             let alone = skinning_alone.is_some_and(|r| &r.name == name);
-            *frame == worst && (name == INITIAL || name == evaluation.first_run() || alone)
+            *frame == worst && (name == INITIAL || *name == evaluation.first_run || alone)
         })
         .map(|(name, _, errors)| {
             let positions = match skinning_alone {

@@ -228,7 +228,7 @@ pub fn write_report(
     if !resolutions.is_empty() {
         std::fs::write(dir.join("resolutions.json"), serde_json::to_string_pretty(resolutions)?)?;
         text.push_str("\n\n");
-        text.push_str(&resolution_table(&metrics, evaluation.first_run(), trained_vertices, resolutions));
+        text.push_str(&resolution_table(&metrics, &evaluation.first_run, trained_vertices, resolutions));
     } else if let Err(e) = std::fs::remove_file(dir.join("resolutions.json"))
         && e.kind() != std::io::ErrorKind::NotFound
     {
@@ -256,6 +256,7 @@ mod tests {
         let evaluation = Evaluation {
             frames: vec![7],
             methods: vec!["initial".into(), "LBS, given weights".into(), "a \"quoted\" run".into()],
+            first_run: "a \"quoted\" run".into(),
             per_frame: vec![row("initial"), row("LBS, given weights"), row("a \"quoted\" run")],
             surface_distances: Vec::new(),
             pose_dependence: BTreeMap::new(),

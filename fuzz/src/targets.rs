@@ -262,7 +262,7 @@ element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0
             read: Box::new(|dir| {
                 let capture = Capture::open(dir).map_err(string_error)?;
                 let frame = capture.subject.canonical_frame;
-                capture.mask(0, frame, &Default::default()).map_err(string_error)?;
+                capture.mask(0, frame).map_err(string_error)?;
                 capture.template().map_err(string_error)?;
                 Ok(())
             }),

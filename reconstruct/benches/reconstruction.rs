@@ -11,8 +11,7 @@ fn main() {
     let mut totals = Vec::new();
     for run in 1..=3 {
         let started = std::time::Instant::now();
-        let r = vinecs_reconstruct::reconstruct(&capture, &options, &vinecs_datasets::KeyOptions::default(), &progress)
-            .expect("reconstruction");
+        let r = vinecs_reconstruct::reconstruct(&capture, &options, &progress).expect("reconstruction");
         let total = started.elapsed().as_secs_f64();
         let levels: Vec<String> = r
             .report

@@ -8,9 +8,9 @@ use std::time::Instant;
 
 use vinecs::TriMesh;
 use vinecs::mesh_io::{read_mesh, write_mesh};
+use vinecs_datasets::Capture;
 use vinecs_datasets::error::{read_json, write_json};
 use vinecs_datasets::source_key::{is_current, key_path, source_key, store_key};
-use vinecs_datasets::{Capture, KeyOptions};
 
 use crate::{ReconstructError, ReconstructOptions, ReconstructReport, Reconstruction, reconstruct};
 
@@ -40,7 +40,7 @@ pub fn write_reconstruction(dir: &Path, r: &Reconstruction, options: &Reconstruc
 
 /// What a reconstruction of `frame` of `capture` with `options` is made from: the bytes of the frame's
 /// images and masks, the options and the keying.
-fn source(capture: &Capture, frame: u32, options: &ReconstructOptions, key: &KeyOptions) -> Result<String, CacheError> {
+fn source(capture: &Capture, frame: u32, options: &ReconstructOptions) -> Result<String, CacheError> {
     let mut files = Vec::new();
     for c in 0..capture.cameras.len() {
         files.push(capture.image_path(c, frame));
@@ -49,7 +49,7 @@ fn source(capture: &Capture, frame: u32, options: &ReconstructOptions, key: &Key
         }
     }
     let options = serde_json::to_string(options).expect("options serialise");
-    let recipe = format!("template v1, frame {frame}, {}, {options}", capture.mask_recipe(key));
+    let recipe = format!("template v1, frame {frame}, {}, {options}", capture.mask_recipe());
     source_key(&files, &recipe).map_err(|e| CacheError::Write { path: capture.root.clone(), message: e.to_string() })
 }
 
@@ -81,11 +81,10 @@ fn cached(capture: &Capture, source: &str) -> Option<TriMesh> {
 pub fn cached_template(
     capture: &Capture,
     options: &ReconstructOptions,
-    key: &KeyOptions,
     show_progress: bool,
 ) -> Result<TriMesh, CacheError> {
     let frame = options.frame_of(capture);
-    let source = source(capture, frame, options, key)?;
+    let source = source(capture, frame, options)?;
     if let Some(mesh) = cached(capture, &source) {
         tracing::info!("template: reconstructed earlier, from {}", cache_dir(capture).join("mesh.obj").display());
         return Ok(mesh);
@@ -97,7 +96,7 @@ pub fn cached_template(
     );
     let started = Instant::now();
     let progress = progress_bar(show_progress);
-    let reconstruction = reconstruct(capture, options, key, &progress)?;
+    let reconstruction = reconstruct(capture, options, &progress)?;
     progress.finish_and_clear();
     let dir = cache_dir(capture);
     let _ = std::fs::remove_file(key_path(&dir.join("mesh.obj")));

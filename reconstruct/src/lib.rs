@@ -22,7 +22,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 use vinecs::TriMesh;
-use vinecs_datasets::{Capture, KeyOptions};
+use vinecs_datasets::Capture;
 
 pub use cache::cached_template;
 use grid::GridShape;
@@ -148,7 +148,6 @@ pub enum ReconstructError {
 pub fn reconstruct(
     capture: &Capture,
     options: &ReconstructOptions,
-    key: &KeyOptions,
     progress: &indicatif::ProgressBar,
 ) -> Result<Reconstruction, ReconstructError> {
     options.validate().map_err(ReconstructError::Options)?;
@@ -158,7 +157,7 @@ pub fn reconstruct(
     }
     let pose = capture.pose(frame).ok_or(ReconstructError::NoPose(frame))?;
     let started = Instant::now();
-    let views = views::load_views(capture, frame, key)?;
+    let views = views::load_views(capture, frame)?;
     options.check_hull_tolerance(views.len()).map_err(ReconstructError::Options)?;
     let joints = capture.skeleton.joint_positions(pose);
     let (lo, hi) = visual_hull::subject_box(&views, &joints, frame, options.hull_tolerance)?;

@@ -4,7 +4,7 @@
 
 use glam::{Vec2, Vec3};
 use vinecs::camera::Camera;
-use vinecs_datasets::{Capture, KeyOptions};
+use vinecs_datasets::Capture;
 
 pub struct View {
     pub camera: Camera,
@@ -63,13 +63,13 @@ fn bilinear(values: &[f32], width: usize, height: usize, pixel: Vec2) -> Option<
 /// The views of `frame`, without those whose silhouette is empty (the subject not seen, or
 /// a failed mask: it would carve everything) or covers the whole image (it carves nothing
 /// and its colours are not the subject's).
-pub fn load_views(capture: &Capture, frame: u32, key: &KeyOptions) -> Result<Vec<View>, ViewError> {
+pub fn load_views(capture: &Capture, frame: u32) -> Result<Vec<View>, ViewError> {
     let mut views = Vec::new();
     let mut dropped = Vec::new();
     for (i, camera) in capture.cameras.iter().enumerate() {
         // The capture's cached distance transforms (shared with training), the mask being
         // where the distance to the foreground is zero.
-        let distances = capture.distances(i, frame, key)?;
+        let distances = capture.distances(i, frame)?;
         let (width, height) = (distances.width, distances.height);
         let mask: Vec<bool> = distances.outside.iter().map(|&d| d == 0.0).collect();
         let foreground = mask.iter().filter(|&&m| m).count();

@@ -8,9 +8,9 @@ use std::sync::{Arc, Mutex};
 
 use glam::Vec3;
 use vinecs::camera::Camera;
+use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::{cesium_man, ensure_default_capture};
 use vinecs_datasets::generator::{GeneratorOptions, generate};
-use vinecs_datasets::{Capture, KeyOptions};
 use vinecs_reconstruct::{ReconstructError, ReconstructOptions, Reconstruction, chamfer_to_truth, reconstruct};
 
 fn capture(dir: &Path, views: usize, resolution: u32) -> Capture {
@@ -48,7 +48,7 @@ fn logged<T>(f: impl FnOnce() -> T) -> (T, String) {
 
 fn quick(capture: &Capture, resolution: u32, iterations: usize) -> Result<Reconstruction, ReconstructError> {
     let options = ReconstructOptions { resolution, iterations, ..ReconstructOptions::default() };
-    reconstruct(capture, &options, &KeyOptions::default(), &indicatif::ProgressBar::hidden())
+    reconstruct(capture, &options, &indicatif::ProgressBar::hidden())
 }
 
 fn write_mask(capture: &Capture, camera: usize, value: impl Fn(u32, u32, u8) -> u8) {
@@ -71,7 +71,7 @@ fn truth(capture: &Capture) -> vinecs::TriMesh {
 fn refinement_beats_the_visual_hull() {
     let capture = Capture::open(&ensure_default_capture(false).unwrap()).unwrap();
     let options = ReconstructOptions::default();
-    let r = reconstruct(&capture, &options, &KeyOptions::default(), &indicatif::ProgressBar::hidden()).unwrap();
+    let r = reconstruct(&capture, &options, &indicatif::ProgressBar::hidden()).unwrap();
     let (hull, refined) = chamfer_to_truth(&r, &truth(&capture)).unwrap();
     println!("hull {hull:.3} cm, refined {refined:.3} cm");
     assert!(refined < hull, "refined {refined:.3} cm is not better than the hull {hull:.3} cm");

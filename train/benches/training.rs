@@ -4,7 +4,6 @@
 //!
 //! cargo bench --workspace --bench training
 
-use vinecs_datasets::KeyOptions;
 use vinecs_datasets::default_capture::ensure_default_capture;
 use vinecs_models::ComputeDevice;
 use vinecs_train::config::TrainConfig;
@@ -23,7 +22,7 @@ fn main() {
         variant: Variant::Full,
         views: None,
         device: ComputeDevice::default_compiled(),
-        key: KeyOptions::default(),
+        key: None,
         progress: true,
         cache_bytes: 2 << 30,
         initial_weights: None,

@@ -12,10 +12,11 @@
 use burn::tensor::{Device, Tensor, TensorData};
 use vinecs_models::burn;
 
+use crate::batch_losses::read;
 use crate::model::{CharacterModel, Network};
 use crate::sampling::distinct;
 use crate::stage::Stage;
-use crate::trainer::{Trainer, read};
+use crate::trainer::Trainer;
 
 /// Eq. 4's constant inputs at the canonical frame's pixels, per training camera (in the order
 /// of [`Trainer::cameras`]).
@@ -46,10 +47,10 @@ impl CanonicalPixels {
     /// for every pixel of every camera at once would not fit).
     pub fn new(trainer: &Trainer, model: &CharacterModel) -> anyhow::Result<CanonicalPixels> {
         let model = model.training_only(Network::Albedo);
-        let frames = [&trainer.canonical];
+        let frames = [&trainer.sampler.canonical];
         let posing = trainer.posing(&model, Stage::Albedo, &frames, None);
-        let mut cameras = Vec::with_capacity(trainer.cameras.len());
-        for camera in &trainer.cameras {
+        let mut cameras = Vec::with_capacity(trainer.sampler.cameras.len());
+        for camera in &trainer.sampler.cameras {
             let viewed = trainer.view(&posing.batch, &frames, &[camera])?;
             let pixels = trainer.rendered_pixels(&posing.batch, &viewed, |count| (0..count).collect())?;
             cameras.push(match pixels {

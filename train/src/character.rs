@@ -55,19 +55,30 @@ pub fn read_summary(dir: &Path) -> Result<CharacterSummary, CharacterError> {
         .map_err(|e| file_error(&path, format!("invalid: {e}")))
 }
 
-/// Gives `capture` the canonical frame the character in `dir` was prepared in: a capture
-/// without a template may have had another frame chosen for it
-/// ([`crate::prepare::settle_canonical_frame`]), and everything that poses the character
-/// must start from that frame.
-pub fn adopt_character_frame(capture: &mut Capture, dir: &Path) -> Result<(), CharacterError> {
-    let path = CharacterDir::new(dir).summary();
-    let Some(frame) = read_summary(dir)?.canonical_frame else { return Ok(()) };
+/// `capture` as the character in `dir` was prepared from it: in the canonical frame the
+/// character is in (a capture without a template may have had another frame chosen for it,
+/// [`crate::prepare::settle_canonical_frame`], and everything that poses the character must
+/// start from that frame) and with its masks keyed as they were.
+pub fn open_as_prepared(capture: Capture, dir: &Path) -> Result<Capture, CharacterError> {
+    let summary = read_summary(dir)?;
+    let capture = match summary.key {
+        Some(key) => capture.with_key_options(key),
+        None => capture,
+    };
+    match summary.canonical_frame {
+        Some(frame) => character_frame(capture, frame, &CharacterDir::new(dir).summary()),
+        None => Ok(capture),
+    }
+}
+
+/// `capture` in the canonical frame `frame` recorded in the `character.json` at `path`.
+fn character_frame(capture: Capture, frame: u32, path: &Path) -> Result<Capture, CharacterError> {
     if frame == capture.subject.canonical_frame {
-        return Ok(());
+        return Ok(capture);
     }
     if capture.template_path().exists() {
         return Err(file_error(
-            &path,
+            path,
             format!(
                 "canonical_frame: the character is in the pose of frame {frame}, but the capture's template ({}) is in that of its canonical frame {}",
                 capture.template_path().display(),
@@ -77,12 +88,11 @@ pub fn adopt_character_frame(capture: &mut Capture, dir: &Path) -> Result<(), Ch
     }
     if capture.pose(frame).is_none() {
         return Err(file_error(
-            &path,
+            path,
             format!("canonical_frame: frame {frame} is not in {}", capture.root.join("motion.json").display()),
         ));
     }
-    capture.subject.canonical_frame = frame;
-    Ok(())
+    capture.with_canonical_frame(frame).map_err(|e| file_error(path, format!("canonical_frame: {e}")))
 }
 
 /// An error unless the character (its `character.json` at `path`) is in the pose of

@@ -36,6 +36,10 @@ pub struct CheckpointState {
     /// Wall-clock seconds spent so far in the `offsets` stage (absent from earlier builds' states).
     #[serde(default)]
     pub offsets_seconds: f64,
+    /// Steps skipped so far because nothing they saw depended on the network (absent from
+    /// earlier builds' states).
+    #[serde(default)]
+    pub skipped_steps: usize,
 }
 
 impl CheckpointState {
@@ -48,6 +52,7 @@ impl CheckpointState {
             poses_seconds: 0.0,
             refit_seconds: 0.0,
             offsets_seconds: 0.0,
+            skipped_steps: 0,
         }
     }
 

@@ -7,7 +7,7 @@ use std::sync::{Arc, Mutex};
 
 use glam::Affine3A;
 use vinecs::skeleton::Pose;
-use vinecs_datasets::{Capture, CaptureError, KeyOptions};
+use vinecs_datasets::{Capture, CaptureError};
 use vinecs_models::burn::tensor::{Device, Tensor, TensorData};
 use vinecs_models::ops::SilhouetteTarget;
 
@@ -155,7 +155,6 @@ type ViewMap = HashMap<(u32, usize), Arc<ViewData>>;
 /// Lazily loaded views, cached while their total size stays under `budget` bytes.
 pub struct ViewCache<'a> {
     capture: &'a Capture,
-    key: KeyOptions,
     budget: usize,
     /// The cached views by (frame, camera) and their total size in bytes.
     cached: Mutex<(ViewMap, usize)>,
@@ -164,14 +163,8 @@ pub struct ViewCache<'a> {
 }
 
 impl<'a> ViewCache<'a> {
-    pub fn new(capture: &'a Capture, key: KeyOptions, budget: usize) -> ViewCache<'a> {
-        ViewCache {
-            capture,
-            key,
-            budget,
-            cached: Mutex::new((HashMap::new(), 0)),
-            empty: Mutex::new(Default::default()),
-        }
+    pub fn new(capture: &'a Capture, budget: usize) -> ViewCache<'a> {
+        ViewCache { capture, budget, cached: Mutex::new((HashMap::new(), 0)), empty: Mutex::new(Default::default()) }
     }
 
     /// Loads every view of `frames` x `cameras` once before training, so that an unreadable
@@ -236,7 +229,7 @@ impl<'a> ViewCache<'a> {
         if let Some(view) = self.cached.lock().unwrap().0.get(&(frame, camera)) {
             return Ok(view.clone());
         }
-        let distances = self.capture.distances(camera, frame, &self.key)?;
+        let distances = self.capture.distances(camera, frame)?;
         let image = self.capture.image(camera, frame)?;
         let view = Arc::new(ViewData {
             target: Arc::new(SilhouetteTarget::new(&distances)),

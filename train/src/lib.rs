@@ -1,9 +1,12 @@
 //! Training pipeline of VINECS: character preparation (Sec. 3.1), the networks' training
 //! (Sec. 3.2-3.4) and the run directory that evaluation reads.
 
+pub mod batch_losses;
+pub mod batch_sampler;
 pub mod canonical_pixels;
 pub mod character;
 pub mod character_dir;
+pub mod character_tensors;
 pub mod checkpoint;
 pub mod config;
 pub mod data;

@@ -13,7 +13,7 @@ use vinecs_datasets::error::read_json;
 use vinecs_models::ComputeDevice;
 use vinecs_models::burn;
 
-use crate::character::{TrainingCharacter, adopt_character_frame, check_character_frame};
+use crate::character::{TrainingCharacter, check_character_frame, open_as_prepared};
 use crate::config::{Supervision, TrainConfig};
 use crate::data::{FramePose, motion_tensor, pose_tensors};
 use crate::model::{CharacterModel, ModelSpec, QueryPoints, Variant};
@@ -96,15 +96,14 @@ impl LoadedRun {
     }
 
     /// Opens the capture the run was trained on (or `data`, which must be the same capture),
-    /// with the canonical frame of the run's character, and the run.
+    /// as the run's character was prepared from it (its canonical frame and keying), and the run.
     pub fn open_with_capture(dir: &Path, data: Option<&Path>) -> anyhow::Result<(Capture, LoadedRun)> {
         let data = match data {
             Some(d) => d.to_path_buf(),
             None => read_json::<RunInfo>(&RunDir::new(dir).info())?.capture_path(dir),
         };
-        let mut capture = Capture::open(&data)?;
         // A run whose template was reconstructed may be in the pose of another frame.
-        adopt_character_frame(&mut capture, &RunDir::new(dir).character())?;
+        let capture = open_as_prepared(Capture::open(&data)?, &RunDir::new(dir).character())?;
         let run = LoadedRun::open(dir, &capture)?;
         Ok((capture, run))
     }

@@ -100,12 +100,13 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let tolerance = args.key_tolerance.unwrap_or(KeyOptions::default().tolerance);
-    // The largest RGB distance is 255 * sqrt(3): a tolerance above it keys every pixel away.
-    anyhow::ensure!(
-        tolerance.is_finite() && (0.0..=441.0).contains(&tolerance),
-        "--key-tolerance {tolerance}: expected an RGB distance from 0 to 441 (255 * sqrt(3) keys every pixel as background)"
-    );
+    if let Some(tolerance) = args.key_tolerance {
+        // The largest RGB distance is 255 * sqrt(3): a tolerance above it keys every pixel away.
+        anyhow::ensure!(
+            tolerance.is_finite() && (0.0..=441.0).contains(&tolerance),
+            "--key-tolerance {tolerance}: expected an RGB distance from 0 to 441 (255 * sqrt(3) keys every pixel as background)"
+        );
+    }
     let cache_bytes = cache_budget(args.cache_mib)?;
     let out = args.out.clone().unwrap_or_else(|| {
         let variant = args.ablation.unwrap_or(Variant::Full);
@@ -147,7 +148,7 @@ fn run(args: Args) -> anyhow::Result<()> {
         variant,
         views: args.views,
         device: args.device,
-        key: KeyOptions { tolerance, ..KeyOptions::default() },
+        key: args.key_tolerance.map(|tolerance| KeyOptions { tolerance, ..KeyOptions::default() }),
         progress: true,
         cache_bytes,
         initial_weights: args.initial_weights.clone(),

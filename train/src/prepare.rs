@@ -38,9 +38,6 @@ pub struct PrepareOptions {
     /// How the template is reconstructed when the capture has none.
     #[serde(default)]
     pub reconstruct: ReconstructOptions,
-    /// Keying of the masks the reconstruction carves with (captures without `masks/`).
-    #[serde(default)]
-    pub key: KeyOptions,
 }
 
 impl Default for PrepareOptions {
@@ -50,7 +47,6 @@ impl Default for PrepareOptions {
             bone_heat: BoneHeatOptions::default(),
             initial_weights: None,
             reconstruct: ReconstructOptions::default(),
-            key: KeyOptions::default(),
         }
     }
 }
@@ -156,12 +152,19 @@ pub fn check_template_against_skeleton(capture: &Capture, template: &TriMesh) ->
     Ok(None)
 }
 
-/// The canonical frame the character is prepared in, set on `capture`. A capture with a
-/// template keeps its own (the template is in that pose). Without one the template's pose is
-/// ours to choose: `options.reconstruct.frame` when given (a training frame or the canonical
-/// frame; test frames must not shape the template), otherwise the canonical frame unless its
-/// limbs come close ([`choose_frame`]), with a warning when it moves.
-pub fn settle_canonical_frame(capture: &mut Capture, options: &PrepareOptions) -> Result<u32, PrepareError> {
+/// `capture` in the canonical frame its character is prepared in
+/// ([`canonical_frame_to_prepare`]).
+pub fn settle_canonical_frame(capture: Capture, options: &PrepareOptions) -> Result<Capture, PrepareError> {
+    let frame = canonical_frame_to_prepare(&capture, options)?;
+    Ok(capture.with_canonical_frame(frame)?)
+}
+
+/// The canonical frame `capture`'s character is prepared in. A capture with a template keeps
+/// its own (the template is in that pose). Without one the template's pose is ours to choose:
+/// `options.reconstruct.frame` when given (a training frame or the canonical frame; test
+/// frames must not shape the template), otherwise the canonical frame unless its limbs come
+/// close ([`choose_frame`]), with a warning when it moves.
+pub fn canonical_frame_to_prepare(capture: &Capture, options: &PrepareOptions) -> Result<u32, PrepareError> {
     let canonical = capture.subject.canonical_frame;
     let subject = capture.root.join("subject.json");
     if capture.template_path().exists() {
@@ -194,7 +197,6 @@ pub fn settle_canonical_frame(capture: &mut Capture, options: &PrepareOptions) -
             choice.frame
         }
     };
-    capture.subject.canonical_frame = frame;
     Ok(frame)
 }
 
@@ -219,7 +221,7 @@ pub fn prepare(capture: &Capture, options: &PrepareOptions) -> Result<PreparedCh
             }
             let reconstruct =
                 ReconstructOptions { frame: Some(capture.subject.canonical_frame), ..options.reconstruct.clone() };
-            cached_template(capture, &reconstruct, &options.key, true)?
+            cached_template(capture, &reconstruct, true)?
         }
     };
     let welded = weld(&raw).mesh;
@@ -436,6 +438,11 @@ pub struct CharacterSummary {
     /// prepared before it was recorded, which are in the capture's canonical pose.
     #[serde(default)]
     pub canonical_frame: Option<u32>,
+    /// How the capture's masks were keyed from its images, where it has no `masks/` (the
+    /// capture's [`KeyOptions`]); absent where the masks were read, and in characters prepared
+    /// before it was recorded (keyed by the defaults).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub key: Option<KeyOptions>,
 }
 
 impl PreparedCharacter {
@@ -472,6 +479,7 @@ impl PreparedCharacter {
             max_geodesic: self.max_geodesic,
             vertices_seen_by_no_view: self.visible_views.iter().filter(|&&c| c == 0).count(),
             canonical_frame: Some(capture.subject.canonical_frame),
+            key: (!capture.has_masks).then(|| *capture.key_options()),
         };
         let path = files.summary();
         std::fs::write(&path, serde_json::to_string_pretty(&summary).expect("serialisable"))

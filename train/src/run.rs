@@ -12,7 +12,7 @@ use vinecs_models::ComputeDevice;
 use vinecs_models::burn::optim::ModuleOptimizer;
 use vinecs_reconstruct::ReconstructOptions;
 
-use crate::character::{TrainingCharacter, adopt_character_frame, check_character_frame};
+use crate::character::{TrainingCharacter, check_character_frame, open_as_prepared};
 use crate::checkpoint::{self, CheckpointState};
 use crate::config::{Supervision, TrainConfig};
 use crate::data::ViewCache;
@@ -29,7 +29,7 @@ use crate::scans::Scans;
 use crate::stage::{SCHEDULE, Stage};
 use crate::still_joints::joint_groups;
 use crate::template_refinement::{self, RefinementReport};
-use crate::trainer::Trainer;
+use crate::trainer::{StepOutcome, Trainer, warn_skipped};
 
 pub struct TrainOptions {
     pub data: PathBuf,
@@ -42,7 +42,9 @@ pub struct TrainOptions {
     /// Train on this many cameras, evenly spread over the capture's.
     pub views: Option<usize>,
     pub device: ComputeDevice,
-    pub key: KeyOptions,
+    /// How masks are keyed where the capture has no `masks/`: the defaults when None (a
+    /// resumed run: as the run's character was prepared, which a given value must equal).
+    pub key: Option<KeyOptions>,
     pub progress: bool,
     /// Memory for cached views (silhouette targets and images), bytes.
     pub cache_bytes: usize,
@@ -67,7 +69,7 @@ impl TrainOptions {
             variant: Variant::Full,
             views: None,
             device: ComputeDevice::default_compiled(),
-            key: KeyOptions::default(),
+            key: None,
             progress: false,
             cache_bytes: 1 << 30,
             initial_weights: None,
@@ -91,13 +93,15 @@ fn is_empty_dir(path: &Path) -> bool {
 pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
     // `TrainConfig::read` checks a file's configuration; library callers build theirs.
     options.config.validate().map_err(|e| anyhow::anyhow!("configuration: {e}"))?;
-    let mut capture = Capture::open(&options.data)?;
+    let capture = Capture::open(&options.data)?;
     let run = RunDir::new(&options.out);
     if options.resume {
-        if run.character().summary().exists() {
-            adopt_character_frame(&mut capture, &run.character())?;
-        }
-        let views = ViewCache::new(&capture, options.key, options.cache_bytes);
+        let capture = match run.character().summary().exists() {
+            true => open_as_prepared(capture, &run.character())?,
+            false => capture.with_key_options(options.key.unwrap_or_default()),
+        };
+        check_resumed_keying(options, &capture)?;
+        let views = ViewCache::new(&capture, options.cache_bytes);
         let (config, info) = reopen_run(options, &run, &capture)?;
         if run.is_complete() {
             tracing::info!("{}: training is already complete", run.root.display());
@@ -106,8 +110,8 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
         return train_run(options, &run, &capture, &views, config, info, None);
     }
     let prepare_options = prepare_options(options);
-    settle_canonical_frame(&mut capture, &prepare_options)?;
-    let views = ViewCache::new(&capture, options.key, options.cache_bytes);
+    let capture = settle_canonical_frame(capture.with_key_options(options.key.unwrap_or_default()), &prepare_options)?;
+    let views = ViewCache::new(&capture, options.cache_bytes);
     let existed = run.root.exists();
     let (config, info, scans) = start_run(options, &prepare_options, &run, &capture, &views)?;
     let result = train_run(options, &run, &capture, &views, config, info, scans);
@@ -115,6 +119,20 @@ pub fn run_training(options: &TrainOptions) -> anyhow::Result<TrainSummary> {
         discard_unresumable(&run, existed);
     }
     result
+}
+
+/// A resumed run keys its masks as its character was prepared: a `--key-tolerance` given
+/// again must say the same.
+pub fn check_resumed_keying(options: &TrainOptions, capture: &Capture) -> anyhow::Result<()> {
+    match options.key {
+        Some(key) if !capture.has_masks && key != *capture.key_options() => anyhow::bail!(
+            "--key-tolerance {}: the run's masks were keyed with tolerance {} (clean radius {}); resume without the flag or with that value",
+            key.tolerance,
+            capture.key_options().tolerance,
+            capture.key_options().clean_radius
+        ),
+        _ => Ok(()),
+    }
 }
 
 /// After a failure: a run folder without a checkpoint has nothing to resume from, so it is put
@@ -200,21 +218,19 @@ fn train_run(
         tracing::info!("the run learns motion offsets after the skinning (motion_offsets)");
     }
     write_json(&run.model(), &spec)?;
-    let trainer = |character| {
-        Trainer::new(&config, device.clone(), character, capture, cameras.clone(), views, &spec.skin_net.encoding)
+    let scans = match (config.supervision, scans) {
+        (Supervision::Scans, Some(scans)) => Some(scans),
+        (Supervision::Scans, None) => Some(Scans::load(capture, &capture.subject.train)?),
+        (Supervision::Images, _) => None,
     };
-    let mut first_trainer = trainer(&character);
-    if config.supervision == Supervision::Scans {
-        let scans = match scans {
-            Some(scans) => scans,
-            None => Scans::load(capture, &capture.subject.train)?,
-        };
+    if let Some(scans) = &scans {
         tracing::info!("scan supervision: {} training scans", scans.len());
-        first_trainer.scans = Some(scans);
     }
-    let points = first_trainer.points.clone();
+    let encoding = &spec.skin_net.encoding;
+    let mut trainer =
+        Trainer::new(&config, device.clone(), character, capture, cameras, views, encoding).with_scans(scans);
 
-    let mut model = CharacterModel::new(spec.clone(), &points, &device);
+    let mut model = CharacterModel::new(spec.clone(), &trainer.character().points, &device);
     let restore_from = if options.resume { checkpoint::latest(run) } else { None };
     // A checkpoint holds the offsets only until they are baked (after stage 1).
     let learns_offsets = match &restore_from {
@@ -252,39 +268,28 @@ fn train_run(
     }
 
     if progress.state.stage == Stage::Poses {
-        train_stage(&first_trainer, run, options, Stage::Poses, &mut progress)?;
+        train_stage(&trainer, run, options, Stage::Poses, &mut progress)?;
     }
     if progress.state.stage == Stage::Skinning || progress.state.stage == Stage::Poses {
-        train_stage(&first_trainer, run, options, Stage::Skinning, &mut progress)?;
+        train_stage(&trainer, run, options, Stage::Skinning, &mut progress)?;
     }
-    let mut skipped_steps = first_trainer.skipped_steps.load(std::sync::atomic::Ordering::Relaxed);
-    let scans = first_trainer.scans.take();
-    drop(first_trainer);
-    let refined;
-    let character = match progress.model.template_offsets.take() {
-        Some(offsets) => {
-            let report = template_refinement::bake(&run.character(), &offsets)?;
-            tracing::info!(
-                "the template offsets moved the template's vertices by {:.2} mm on average, {:.2} mm at most; baked into {}",
-                report.mean_offset * 1e3,
-                report.max_offset * 1e3,
-                run.character().template().display()
-            );
-            // Stage 1 is complete; its optimiser state (the offsets' included) is not needed.
-            progress.optimizer = new_optimizer();
-            checkpoint::save(run, &progress.model, &progress.optimizer, &progress.state, &progress.losses)?;
-            refined = read_character(run, capture)?;
-            &refined
-        }
-        None => &character,
-    };
-    let mut later_trainer = trainer(character);
-    later_trainer.scans = scans;
+    if let Some(offsets) = progress.model.template_offsets.take() {
+        let report = template_refinement::bake(&run.character(), &offsets)?;
+        tracing::info!(
+            "the template offsets moved the template's vertices by {:.2} mm on average, {:.2} mm at most; baked into {}",
+            report.mean_offset * 1e3,
+            report.max_offset * 1e3,
+            run.character().template().display()
+        );
+        // Stage 1 is complete; its optimiser state (the offsets' included) is not needed.
+        progress.optimizer = new_optimizer();
+        checkpoint::save(run, &progress.model, &progress.optimizer, &progress.state, &progress.losses)?;
+        trainer.replace_character(read_character(run, capture)?, encoding);
+    }
     for stage in SCHEDULE.into_iter().skip(progress.state.stage.position().max(Stage::Refit.position())) {
-        train_stage(&later_trainer, run, options, stage, &mut progress)?;
+        train_stage(&trainer, run, options, stage, &mut progress)?;
     }
-    skipped_steps += later_trainer.skipped_steps.load(std::sync::atomic::Ordering::Relaxed);
-    finish_run(run, options, capture, &config, progress, resumed, skipped_steps)
+    finish_run(run, options, capture, &config, progress, resumed)
 }
 
 /// What training has reached: the networks, their optimiser, where in the schedule, and
@@ -392,15 +397,14 @@ fn prepare_options(options: &TrainOptions) -> PrepareOptions {
     PrepareOptions {
         vertices: options.config.vertices,
         initial_weights: options.initial_weights.clone(),
-        key: options.key,
         reconstruct: ReconstructOptions { frame: options.reconstruct_frame, ..defaults.reconstruct.clone() },
         ..defaults
     }
 }
 
 /// `f` run with a trainer of `run`'s finished training on `capture` (its configuration,
-/// character and training cameras; views read as needed, `cache_bytes` of them kept; colour
-/// keying with the default tolerance where the capture has no masks) and its trained
+/// character and training cameras; views read as needed, `cache_bytes` of them kept, their
+/// masks keyed as `capture` keys them) and its trained
 /// networks, on the default compiled device with autodiff, seeded as the run was.
 pub fn with_run_trainer<R>(
     run: &RunDir,
@@ -415,9 +419,9 @@ pub fn with_run_trainer<R>(
     let spec = ModelSpec::read(&run.model())?;
     let device = ComputeDevice::default_compiled().burn_device()?.autodiff();
     device.seed(config.seed);
-    let views = ViewCache::new(capture, KeyOptions::default(), cache_bytes);
-    let trainer = Trainer::new(&config, device.clone(), &character, capture, cameras, &views, &spec.skin_net.encoding);
-    let model = CharacterModel::new(spec, &trainer.points, &device).load(&run.root)?;
+    let views = ViewCache::new(capture, cache_bytes);
+    let trainer = Trainer::new(&config, device.clone(), character, capture, cameras, &views, &spec.skin_net.encoding);
+    let model = CharacterModel::new(spec, &trainer.character().points, &device).load(&run.root)?;
     f(trainer, model)
 }
 
@@ -510,7 +514,11 @@ fn train_stage(
     bar.reset_eta();
     let mut clock = Instant::now();
     for iteration in first..iterations {
-        let record = trainer.step(&mut progress.model, &mut progress.optimizer, stage, iteration)?;
+        let (record, outcome) = trainer.step(&mut progress.model, &mut progress.optimizer, stage, iteration)?;
+        if outcome == StepOutcome::Skipped {
+            progress.state.skipped_steps += 1;
+            warn_skipped(stage, iteration, progress.state.skipped_steps);
+        }
         let shown: Vec<String> = terms.iter().map(|&t| format!("{} {:.2e}", t.name(), record.term(t))).collect();
         bar.set_message(shown.join(" "));
         bar.inc(1);
@@ -536,7 +544,7 @@ fn train_stage(
 }
 
 /// The final networks, `losses.csv`, `losses.png` and `train_summary.json` (with whether this
-/// process resumed the run and how many steps it skipped).
+/// process resumed the run and how many steps the run skipped).
 fn finish_run(
     run: &RunDir,
     options: &TrainOptions,
@@ -544,7 +552,6 @@ fn finish_run(
     config: &TrainConfig,
     progress: Progress,
     resumed: bool,
-    skipped_steps: usize,
 ) -> anyhow::Result<TrainSummary> {
     let Progress { model, state, losses, .. } = progress;
     model.save(&run.root).with_context(|| format!("{}: cannot write the networks", run.root.display()))?;
@@ -580,7 +587,7 @@ fn finish_run(
         total_iterations: losses.len(),
         stages,
         resumed,
-        skipped_steps,
+        skipped_steps: state.skipped_steps,
     };
     write_json(&run.summary(), &summary)?;
     Ok(summary)

@@ -130,7 +130,7 @@ pub struct TrainSummary {
     pub total_seconds: f64,
     pub total_iterations: usize,
     pub resumed: bool,
-    /// Steps skipped (since the last start or resume) because no loss term they saw depended
+    /// Steps the run skipped (before a resume too, since states record them) because no loss term they saw depended
     /// on the network: empty masks, or no covered foreground pixel in the sampled views.
     #[serde(default)]
     pub skipped_steps: usize,

@@ -20,7 +20,7 @@ use crate::config::LossTerm;
 use crate::optimizer::new_optimizer;
 use crate::run_dir::RunDir;
 use crate::stage::Stage;
-use crate::trainer::PosesSkinning;
+use crate::trainer::{PosesSkinning, StepOutcome, warn_skipped};
 
 /// The views of test frames kept in memory at once.
 const CACHE_BYTES: usize = 1 << 30;
@@ -37,11 +37,10 @@ pub fn fit_test_poses(
     let frames = capture.subject.test.clone();
     anyhow::ensure!(!frames.is_empty(), "{}: the test split is empty", capture.root.join("subject.json").display());
     crate::run::with_run_trainer(run, capture, CACHE_BYTES, |trainer, model| {
-        let cameras: Vec<usize> = trainer.cameras.iter().map(|(c, _)| *c).collect();
+        let cameras: Vec<usize> = trainer.sampler.cameras.iter().map(|(c, _)| *c).collect();
         trainer.views.survey(&frames, &cameras)?;
         let device = trainer.device.clone();
-        let mut trainer = trainer.with_frames(capture, &frames);
-        trainer.poses_skinning = skinning;
+        let trainer = trainer.with_frames(capture, &frames, skinning);
         let mut model = model.with_pose_corrections(frames.len(), &device);
         let mut optimizer = new_optimizer();
         let config = trainer.config;
@@ -57,8 +56,13 @@ pub fn fit_test_poses(
         });
         let started = Instant::now();
         let mut last = None;
+        let mut skipped = 0;
         for iteration in 0..iterations {
-            let record = trainer.step(&mut model, &mut optimizer, Stage::Poses, iteration)?;
+            let (record, outcome) = trainer.step(&mut model, &mut optimizer, Stage::Poses, iteration)?;
+            if outcome == StepOutcome::Skipped {
+                skipped += 1;
+                warn_skipped(Stage::Poses, iteration, skipped);
+            }
             bar.set_message(format!(
                 "sil {:.2e} correction {:.2} deg",
                 record.term(LossTerm::Silhouette),

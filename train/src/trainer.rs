@@ -12,31 +12,29 @@
 //! corrections beside the skinning. With motion offsets an `offsets` stage runs last: their
 //! network alone, SkinNet frozen (`vinecs_models::nets::MotionOffsetNet`).
 
-use std::sync::{Arc, OnceLock};
+use std::sync::OnceLock;
 
 use burn::optim::ModuleOptimizer;
-use burn::tensor::{Device, Int, Tensor, TensorData};
-use glam::Vec3;
+use burn::tensor::{Device, Tensor};
 use vinecs::Camera;
 use vinecs_models::burn;
 use vinecs_models::kinematics::KinematicChain;
-use vinecs_models::ops::{SilhouetteTargets, Topology, interpolate, lbs, rasterize, silhouette_loss};
-use vinecs_models::projection::CameraTensors;
+use vinecs_models::nets::PositionalEncoding;
 
-use rand_chacha::ChaCha8Rng;
-
+use crate::batch_sampler::{BatchSampler, IterationDraws};
 use crate::canonical_pixels::CanonicalPixels;
 use crate::character::TrainingCharacter;
+use crate::character_tensors::CharacterTensors;
 use crate::config::LossTerm;
-use crate::config::{AlbedoFrames, LaplacianReference, TrainConfig};
-use crate::data::{FramePose, ViewCache, motion_tensor, normalized_poses, pose_tensors};
+use crate::config::{AlbedoFrames, TrainConfig};
+use crate::data::{FramePose, ViewCache};
 use crate::loss_log::LossRecord;
-use crate::losses::{self, RigidSet, UniformLaplacian};
-use crate::model::{CharacterModel, Network, QueryPoints, Skinning};
+use crate::model::{CharacterModel, Network, Skinning};
 use crate::objective::Objective;
 use crate::optimizer::{step_module, step_present};
-use crate::pose_refinement::{self, PosePredictable, TrackedMotion, mean_correction_degrees};
-use crate::sampling::{distinct, iteration_rng, pose_noise};
+use crate::pose_refinement::{PosePredictable, TrackedMotion, mean_correction_degrees};
+use crate::sampling::pose_noise;
+use crate::scans::Scans;
 use crate::stage::Stage;
 
 /// Noise added to a trained network's inputs (not to the pose that drives LBS): its output
@@ -56,51 +54,6 @@ const MOTION_NOISE_STREAM: u64 = 0x6d6f_7469_6f6e;
 pub const NEAR: f32 = 0.05;
 pub const FAR: f32 = 100.0;
 
-/// A batch of frames posed with the skinning model.
-pub(crate) struct PosedBatch {
-    /// `[B, N, 3]`.
-    posed: Tensor<3>,
-    /// `[B, N, J]`.
-    skin_weights: Tensor<3>,
-    /// Normalised poses `[B, 3J]`.
-    poses: Tensor<2>,
-}
-
-/// A posed batch projected and rasterised in the sampled views, with what the captures show
-/// there; views are pose-major (`b * K + k`).
-pub(crate) struct ViewedBatch<'a> {
-    /// `[B K, N, 4]`.
-    clip: Tensor<3>,
-    /// `[B K, H, W, 4]`.
-    raster: Tensor<4>,
-    /// The `K` cameras.
-    cameras: Vec<&'a Camera>,
-    /// Silhouette target and image of each of the `B K` views.
-    views: Vec<Arc<crate::data::ViewData>>,
-}
-
-/// What one iteration draws before its pixels.
-pub struct IterationDraws<'t> {
-    /// Draws the rendering loss's pixels next.
-    pub rng: ChaCha8Rng,
-    pub frames: Vec<&'t FramePose>,
-    /// Indices into [`Trainer::cameras`].
-    pub views: Vec<usize>,
-}
-
-/// A batch posed for one stage, with what its losses need besides the images.
-pub(crate) struct Posing {
-    /// `[B, J, 3, 4]`, corrected where the run refines the poses.
-    transforms: Tensor<4>,
-    /// The batch's pose corrections `[B, J, 3]` and root shifts `[B, 3]`.
-    corrections: Option<(Tensor<3>, Tensor<2>)>,
-    /// The normalised poses SkinNet sees `[B, 3J]` (with the stage's input noise).
-    network_poses: Tensor<2>,
-    /// `[B, N, 3]` where the stage poses with the motion offsets.
-    motion_offsets: Option<Tensor<3>>,
-    pub(crate) batch: PosedBatch,
-}
-
 /// The skinning that the `poses` stage fits the corrections with.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum PosesSkinning {
@@ -111,51 +64,49 @@ pub enum PosesSkinning {
     Model,
 }
 
-/// Constants of a training run on one device.
+/// What a run trains with on one device: the character's tensors, the frames and cameras its
+/// iterations draw from, the captured views, and the constants of pose refinement. The loss
+/// terms of a batch are in `crate::batch_losses`.
 pub struct Trainer<'a> {
-    pub config: &'a TrainConfig,
-    pub device: Device,
-    pub character: &'a TrainingCharacter,
-    pub points: QueryPoints,
-    pub topology: Arc<Topology>,
-    pub laplacian: UniformLaplacian,
-    pub geodesic_penalty: Tensor<2>,
-    pub rigid: Option<RigidSet>,
-    pub frames: Vec<FramePose>,
-    /// The canonical frame (for [`AlbedoFrames::Canonical`]).
-    pub canonical: FramePose,
-    pub cameras: Vec<(usize, Camera)>,
-    pub views: &'a ViewCache<'a>,
+    pub(crate) config: &'a TrainConfig,
+    pub(crate) device: Device,
+    pub(crate) character: CharacterTensors,
+    pub(crate) sampler: BatchSampler<'a>,
+    pub(crate) views: &'a ViewCache<'a>,
     /// Scans of the training frames, when they supervise instead of the images.
-    pub scans: Option<crate::scans::Scans>,
-    pub height: usize,
-    pub width: usize,
-    /// Steps skipped because nothing they saw depended on the network (warned at 1, 2, 4, ...).
-    pub skipped_steps: std::sync::atomic::AtomicUsize,
+    pub(crate) scans: Option<Scans>,
+    /// The size of every training camera's image.
+    pub(crate) height: usize,
+    pub(crate) width: usize,
     /// The skeleton's kinematics, for poses with corrections.
-    pub chain: KinematicChain,
-    /// The training frames' tracked motion, for the smoothness of the corrected motion.
-    pub tracked: TrackedMotion,
+    pub(crate) chain: KinematicChain,
+    /// The frames' tracked motion, for the smoothness of the corrected motion.
+    pub(crate) tracked: TrackedMotion,
     /// What the tracked poses predict of the corrections, for the prior.
-    pub pose_predictable: Option<PosePredictable>,
+    pub(crate) pose_predictable: Option<PosePredictable>,
     /// What the `poses` stage poses the template with.
-    pub poses_skinning: PosesSkinning,
-    /// Per template vertex, what a motion offset there costs in the size term (1, or
-    /// `motion_offsets.skin` on skin) `[N]`.
-    pub offset_costs: Tensor<1>,
+    pub(crate) poses_skinning: PosesSkinning,
     /// The albedo stage's pixels of the canonical frame, computed at its first iteration.
-    pub canonical_pixels: OnceLock<CanonicalPixels>,
+    canonical_pixels: OnceLock<CanonicalPixels>,
 }
 
-/// Per vertex of `character`, the cost of a motion offset there: `skin` times more on the
-/// vertices labelled `skin`.
-fn offset_costs(character: &TrainingCharacter, skin: f32, device: &Device) -> Tensor<1> {
-    let n = character.template.vertex_count();
-    let costs: Vec<f32> = match character.vertices_labelled("skin") {
-        Some(labelled) => labelled.iter().map(|&s| if s { skin.max(1.0) } else { 1.0 }).collect(),
-        None => vec![1.0; n],
-    };
-    Tensor::from_data(TensorData::new(costs, [n]), device)
+/// Says that a step was skipped, at the 1st, 2nd, 4th, ... of a run (`skipped` so far).
+pub fn warn_skipped(stage: Stage, iteration: usize, skipped: usize) {
+    if skipped.is_power_of_two() {
+        tracing::warn!(
+            "stage {} iteration {iteration}: no loss term depends on the network (empty masks, or no covered pixels in the sampled views?); step skipped ({skipped} so far)",
+            stage.name()
+        );
+    }
+}
+
+/// Whether a step changed the stage's network.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepOutcome {
+    Stepped,
+    /// Nothing the step saw depended on the network (every sampled pixel background, or
+    /// empty masks): no step was taken.
+    Skipped,
 }
 
 /// The prior's pose-predictable part, when pose refinement asks for it.
@@ -182,84 +133,101 @@ fn pose_predictable(
 }
 
 impl<'a> Trainer<'a> {
-    /// The constants of training `character` on `capture` with `cameras` (all of one size).
+    /// The constants of training `character` on `capture`'s training frames with `cameras`
+    /// (all of one size), its views read from `views`; supervised by the images (see
+    /// [`Trainer::with_scans`]).
     pub fn new(
         config: &'a TrainConfig,
         device: Device,
-        character: &'a TrainingCharacter,
+        character: TrainingCharacter,
         capture: &vinecs_datasets::Capture,
         cameras: Vec<(usize, Camera)>,
         views: &'a ViewCache<'a>,
-        encoding: &vinecs_models::nets::PositionalEncoding,
+        encoding: &PositionalEncoding,
     ) -> Trainer<'a> {
-        let j = character.joints;
         let (width, height) = (cameras[0].1.width as usize, cameras[0].1.height as usize);
         let frames = crate::data::frame_poses(capture, &capture.subject.train);
+        let canonical = crate::data::frame_pose(capture, capture.subject.canonical_frame, capture.canonical_pose());
         Trainer {
             config,
-            points: QueryPoints::new(&character.template.positions, &character.weights, j, encoding, &device),
-            topology: Topology::new(character.template.faces.clone()),
-            laplacian: UniformLaplacian::new(&character.template, &device),
-            geodesic_penalty: losses::geodesic_penalty(&character.geodesic, character.max_geodesic, &device),
-            rigid: RigidSet::new(&character.rigid, &character.weights, j, &device),
-            canonical: crate::data::frame_pose(capture, capture.subject.canonical_frame, capture.canonical_pose()),
-            character,
-            cameras,
+            character: CharacterTensors::new(character, config, encoding, &device),
             views,
             scans: None,
-            skipped_steps: std::sync::atomic::AtomicUsize::new(0),
             height,
             width,
             chain: KinematicChain::of_skeleton(&capture.skeleton, capture.canonical_pose(), &device),
             tracked: TrackedMotion::new(&frames, &device),
             pose_predictable: pose_predictable(config, capture, &frames, &device),
             poses_skinning: PosesSkinning::Initial,
-            offset_costs: offset_costs(character, config.motion_offsets.skin, &device),
             canonical_pixels: OnceLock::new(),
-            frames,
+            sampler: BatchSampler::new(config, frames, canonical, cameras),
             device,
         }
     }
 
+    /// The same, supervised by `scans` of the training frames instead of the images.
+    pub fn with_scans(self, scans: Option<Scans>) -> Trainer<'a> {
+        Trainer { scans, ..self }
+    }
+
     /// The same constants for other `frames` of the capture (the test frames, for test-time
-    /// fitting): each frame in the slot of its index, the canonical frame without one. The
-    /// prior weighs every correction alike: which part of a correction the pose predicts is
-    /// learned from many training frames, not from a few test frames.
-    pub fn with_frames(mut self, capture: &vinecs_datasets::Capture, frames: &[u32]) -> Trainer<'a> {
-        self.frames = crate::data::frame_poses(capture, frames);
-        self.tracked = TrackedMotion::new(&self.frames, &self.device);
+    /// fitting), their poses fitted with `skinning`: each frame in the slot of its index, the
+    /// canonical frame without one. The prior weighs every correction alike: which part of a
+    /// correction the pose predicts is learned from many training frames, not from a few test
+    /// frames.
+    pub fn with_frames(
+        mut self,
+        capture: &vinecs_datasets::Capture,
+        frames: &[u32],
+        skinning: PosesSkinning,
+    ) -> Trainer<'a> {
+        self.sampler.frames = crate::data::frame_poses(capture, frames);
+        self.tracked = TrackedMotion::new(&self.sampler.frames, &self.device);
         self.pose_predictable = None;
+        self.poses_skinning = skinning;
         self
     }
 
-    /// The frames `stage` sees in one iteration: `frames_per_iteration` training frames drawn
-    /// from `rng`, or the canonical frame alone in the albedo stage with
-    /// `albedo_frames = "canonical"`.
-    pub fn iteration_frames(&self, stage: Stage, rng: &mut impl rand::Rng) -> Vec<&FramePose> {
-        let count = match stage.fits_poses_alone() {
-            true => self.config.pose_refinement.fit_frames_per_iteration,
-            false => self.config.frames_per_iteration,
-        };
-        let drawn: Vec<&FramePose> =
-            distinct(rng, self.frames.len(), count).into_iter().map(|i| &self.frames[i]).collect();
-        // Training frames are drawn anyway, so that the views and pixels drawn next are those
-        // `albedo_frames = "training"` would draw.
-        if stage == Stage::Albedo && self.config.albedo_frames == AlbedoFrames::Canonical {
-            return vec![&self.canonical];
-        }
-        drawn
+    /// Trains `character` from here on: the template baked after stage 1 has new vertices,
+    /// so its tensors are built again.
+    pub fn replace_character(&mut self, character: TrainingCharacter, encoding: &PositionalEncoding) {
+        self.character = CharacterTensors::new(character, self.config, encoding, &self.device);
+        self.canonical_pixels = OnceLock::new();
+    }
+
+    pub fn config(&self) -> &'a TrainConfig {
+        self.config
+    }
+
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// The character and its tensors.
+    pub fn character(&self) -> &CharacterTensors {
+        &self.character
+    }
+
+    /// The frames and cameras the iterations draw from.
+    pub fn sampler(&self) -> &BatchSampler<'a> {
+        &self.sampler
+    }
+
+    /// The scans supervising the run, if any.
+    pub fn scans(&self) -> Option<&Scans> {
+        self.scans.as_ref()
     }
 
     /// One iteration of `stage`: draws frames, views and pixels, evaluates the stage's losses,
     /// steps the stage's network and returns the loss terms with the step's gradient norm and
-    /// relative update size.
+    /// relative update size, and whether it stepped.
     pub fn step(
         &self,
         model: &mut CharacterModel,
         optimizer: &mut ModuleOptimizer,
         stage: Stage,
         iteration: usize,
-    ) -> anyhow::Result<LossRecord> {
+    ) -> anyhow::Result<(LossRecord, StepOutcome)> {
         let config = self.config;
         let (total, mut record) = self.iteration_losses(model, stage, iteration)?;
         anyhow::ensure!(
@@ -269,15 +237,8 @@ impl<'a> Trainer<'a> {
         );
         if !total.is_tracked() {
             // Nothing this step sees depends on the stage's network (for example every
-            // sampled pixel is background, or the masks are empty): no step, and say so.
-            let skipped = self.skipped_steps.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            if skipped.is_power_of_two() {
-                tracing::warn!(
-                    "stage {} iteration {iteration}: no loss term depends on the network (empty masks, or no covered pixels in the sampled views?); step skipped ({skipped} so far)",
-                    stage.name()
-                );
-            }
-            return Ok(record);
+            // sampled pixel is background, or the masks are empty): no step.
+            return Ok((record, StepOutcome::Skipped));
         }
         let mut grads = total.backward();
         let schedule = stage.config(config);
@@ -303,16 +264,12 @@ impl<'a> Trainer<'a> {
         record.gradient_norm = stats.gradient_norm;
         record.update_ratio = stats.update_ratio;
         record.pose_correction = model.pose_corrections.as_ref().map_or(0.0, mean_correction_degrees);
-        Ok(record)
+        Ok((record, StepOutcome::Stepped))
     }
 
-    /// What iteration `iteration` of `stage` draws: its frames and views (indices into
-    /// `cameras`), and the generator that draws its pixels next.
+    /// What iteration `iteration` of `stage` draws ([`BatchSampler::draws`]).
     pub fn draws(&self, stage: Stage, iteration: usize) -> IterationDraws<'_> {
-        let mut rng = iteration_rng(self.config.seed, stage.index(), iteration);
-        let frames = self.iteration_frames(stage, &mut rng);
-        let views = distinct(&mut rng, self.cameras.len(), self.config.views_per_iteration);
-        IterationDraws { rng, frames, views }
+        self.sampler.draws(stage, iteration)
     }
 
     /// The weighted total and the terms of iteration `iteration` of `stage`. The albedo stage
@@ -352,7 +309,7 @@ impl<'a> Trainer<'a> {
         iteration: usize,
     ) -> anyhow::Result<(Tensor<1>, LossRecord)> {
         let IterationDraws { mut rng, frames, views } = self.draws(stage, iteration);
-        let views: Vec<&(usize, Camera)> = views.iter().map(|&i| &self.cameras[i]).collect();
+        let views: Vec<&(usize, Camera)> = views.iter().map(|&i| &self.sampler.cameras[i]).collect();
         let noise = self.input_noise(model, stage, iteration, frames.len());
         let (total, record) = self.losses(model, stage, &frames, &views, &mut rng, noise.as_ref())?;
         Ok((total, LossRecord { iteration, ..record }))
@@ -363,7 +320,7 @@ impl<'a> Trainer<'a> {
     /// pose and `motion_offsets.motion_noise` on their motion. None in the other stages or when
     /// the noise is off.
     fn input_noise(&self, model: &CharacterModel, stage: Stage, iteration: usize, frames: usize) -> Option<InputNoise> {
-        let len = frames * 3 * self.character.joints;
+        let len = frames * 3 * self.character.joints();
         let seed = self.config.seed;
         if stage.trains_skinning() {
             let pose = pose_noise(self.config.pose_noise, seed, stage.index(), iteration, len)?;
@@ -384,378 +341,4 @@ impl<'a> Trainer<'a> {
         .map(|noise| noise.iter().zip(scale.iter().cycle()).map(|(n, s)| n / s).collect());
         Some(InputNoise { pose, motion })
     }
-
-    /// The loss terms of `stage` on `frames` seen from `views` (pixels for the rendering loss
-    /// drawn from `rng`): the weighted total to differentiate and the unweighted terms.
-    /// `pose_noise` (`[B * 3J]`) is added to the pose SkinNet sees, not to the one that poses
-    /// the template.
-    pub fn losses(
-        &self,
-        model: &CharacterModel,
-        stage: Stage,
-        frames: &[&FramePose],
-        views: &[&(usize, Camera)],
-        rng: &mut impl rand::Rng,
-        noise: Option<&InputNoise>,
-    ) -> anyhow::Result<(Tensor<1>, LossRecord)> {
-        let config = self.config;
-        let weights = &config.losses;
-        let device = &self.device;
-        let model = &model.training_only(stage.network());
-        let Posing { transforms, corrections, network_poses, motion_offsets, batch } =
-            self.posing(model, stage, frames, noise);
-        let variant = model.spec.variant;
-        let silhouette_weight = match stage.fits_poses_alone() {
-            true => weights.silhouette * config.pose_refinement.fit_silhouette,
-            false => weights.silhouette,
-        };
-        // Which of the terms of Eq. 10 this stage optimises is the stage's rule; the pose
-        // and template terms below also need the model to carry what they regularise.
-        let active = stage.active_terms(config, variant);
-        let uses = |term: LossTerm| active.contains(&term);
-        let silhouette = uses(LossTerm::Silhouette);
-        let rendering = uses(LossTerm::Rendering);
-        // Scan supervision and the regularisers look at no image: project and rasterise only
-        // for the terms that do.
-        let viewed = if silhouette || rendering { Some(self.view(&batch, frames, views)?) } else { None };
-
-        let mut objective = Objective::new(stage, device);
-        // The corrections learn from the images only (never from scans).
-        let images = self.scans.is_none();
-        if let (Some((rotations, shifts)), true) = (corrections, stage.refines_poses() && images) {
-            let poses = &config.pose_refinement;
-            if poses.prior > 0.0 {
-                let mut prior = pose_refinement::prior_loss(rotations, shifts, poses);
-                if let (Some(predictable), Some(c)) = (&self.pose_predictable, &model.pose_corrections) {
-                    let part = pose_refinement::pose_predictable_loss(c, predictable, poses);
-                    prior = prior + part * poses.prior_pose_predictable;
-                }
-                objective.add(LossTerm::PosePrior, prior, poses.prior);
-            }
-            let smoothness = model.pose_corrections.as_ref().and_then(|c| {
-                pose_refinement::smoothness_loss(c, &self.tracked, poses).filter(|_| poses.smoothness > 0.0)
-            });
-            if let Some(l) = smoothness {
-                objective.add(LossTerm::PoseSmoothness, l, poses.smoothness);
-            }
-        }
-        if stage.fits_poses_alone() {
-            if let (true, Some(viewed)) = (silhouette, &viewed) {
-                let l = self.silhouette(viewed);
-                objective.add(LossTerm::Silhouette, l, silhouette_weight);
-            }
-            return Ok(objective.finish());
-        }
-        if let (Stage::Offsets, Some(offsets)) = (stage, &motion_offsets) {
-            if let (true, Some(viewed)) = (silhouette, &viewed) {
-                objective.add(LossTerm::Silhouette, self.silhouette(viewed), weights.silhouette);
-            }
-            let settings = &config.motion_offsets;
-            if uses(LossTerm::OffsetSmoothness) {
-                let l = losses::offset_smoothness_loss(offsets.clone(), &self.laplacian);
-                objective.add(LossTerm::OffsetSmoothness, l, settings.smoothness);
-            }
-            if uses(LossTerm::OffsetMagnitude) {
-                let l = losses::offset_magnitude_loss(
-                    offsets.clone(),
-                    self.offset_costs.clone(),
-                    settings.magnitude_scale_meters,
-                );
-                objective.add(LossTerm::OffsetMagnitude, l, settings.magnitude);
-            }
-        }
-        if stage.trains_skinning() {
-            if let (true, Some(scans)) = (uses(LossTerm::Scan), &self.scans) {
-                let frame_ids: Vec<u32> = frames.iter().map(|f| f.frame).collect();
-                let l =
-                    crate::scans::scan_loss(batch.posed.clone(), &frame_ids, scans, &self.character.template, device)?;
-                objective.add(LossTerm::Scan, l, weights.scan);
-            }
-            if let (true, Some(viewed)) = (silhouette, &viewed) {
-                let l = self.silhouette(viewed);
-                objective.add(LossTerm::Silhouette, l, weights.silhouette);
-            }
-            if uses(LossTerm::Laplacian) {
-                let reference = match config.laplacian_reference {
-                    LaplacianReference::Initial => Some(self.reference_deltas(frames)),
-                    LaplacianReference::None => None,
-                };
-                // Eq. 6 regularises the weights, so it sees the template as prepared (the
-                // template offsets have a smoothness term of their own) and the poses as they
-                // are (a smoother mesh must not pull the corrections).
-                let posed = match (&model.template_offsets, &model.pose_corrections) {
-                    (None, None) => batch.posed.clone(),
-                    _ => model.skin(
-                        &self.points,
-                        self.points.positions.clone(),
-                        batch.skin_weights.clone(),
-                        transforms.clone().detach(),
-                        network_poses.clone(),
-                        None,
-                    ),
-                };
-                let l = losses::laplacian_loss(posed, reference, &self.laplacian);
-                objective.add(LossTerm::Laplacian, l, weights.laplacian);
-            }
-            if let (true, Some(offsets)) = (weights.template_smoothness > 0.0, &model.template_offsets) {
-                let n = offsets.offsets.dims()[0];
-                let l = losses::offset_smoothness_loss(offsets.offsets.val().reshape([1, n, 3]), &self.laplacian);
-                objective.add(LossTerm::TemplateSmoothness, l, weights.template_smoothness);
-            }
-            if uses(LossTerm::Geodesic) {
-                let l = losses::geodesic_loss(batch.skin_weights.clone(), self.geodesic_penalty.clone());
-                objective.add(LossTerm::Geodesic, l, weights.geodesic);
-            }
-            if uses(LossTerm::WeightSmoothness) {
-                let l = losses::weight_smoothness_loss(
-                    batch.skin_weights.clone(),
-                    self.points.initial.clone(),
-                    &self.laplacian,
-                );
-                objective.add(LossTerm::WeightSmoothness, l, config.weight(LossTerm::WeightSmoothness));
-            }
-            if let (true, Some(rigid)) = (uses(LossTerm::Part), &self.rigid) {
-                let l = losses::part_loss(batch.skin_weights.clone(), rigid);
-                objective.add(LossTerm::Part, l, weights.part);
-            }
-        }
-        if let (true, Some(viewed)) = (rendering, &viewed) {
-            let l = self.rendering(model, &batch, viewed, rng)?;
-            // The appearance stages optimise the rendering loss alone, at unit weight; the
-            // stages that move geometry weigh it against the silhouettes.
-            let weight = match stage.trains_skinning() || stage == Stage::Offsets {
-                true => weights.rendering,
-                false => 1.0,
-            };
-            objective.add(LossTerm::Rendering, l, weight);
-        }
-        Ok(objective.finish())
-    }
-
-    /// `frames` posed as `stage` poses them, by `model` (the stage's [`CharacterModel::training_only`]).
-    pub(crate) fn posing(
-        &self,
-        model: &CharacterModel,
-        stage: Stage,
-        frames: &[&FramePose],
-        noise: Option<&InputNoise>,
-    ) -> Posing {
-        let device = &self.device;
-        let corrections = model.pose_corrections.as_ref().map(|c| c.of_batch(frames));
-        let (transforms, poses) = match &corrections {
-            Some((rotations, shifts)) => self.corrected_pose_tensors(frames, rotations.clone(), shifts.clone()),
-            None => pose_tensors(frames, self.character.joints, device),
-        };
-        let noisy_poses = match noise {
-            Some(noise) => poses.clone() + Tensor::from_data(TensorData::new(noise.pose.clone(), poses.dims()), device),
-            None => poses.clone(),
-        };
-        // The motion offsets start at exactly zero and only their own stage, the last, moves
-        // them: before it they are not evaluated. Test-time fitting poses with them. In their
-        // stage the noise reaches them alone, not the frozen SkinNet.
-        let motion_offsets = match stage == Stage::Offsets || self.poses_skinning == PosesSkinning::Model {
-            true => {
-                let motion = motion_tensor(frames, device);
-                let motion = match noise.and_then(|n| n.motion.clone()) {
-                    Some(n) => motion.clone() + Tensor::from_data(TensorData::new(n, motion.dims()), device),
-                    None => motion,
-                };
-                model.motion_offsets_at(&self.points, noisy_poses.clone(), motion)
-            }
-            false => None,
-        };
-        let network_poses = if stage == Stage::Offsets { poses.clone() } else { noisy_poses };
-        let (posed, skin_weights) = match stage {
-            // In training the corrections are fitted to the initial weights, which SkinNet
-            // starts from; the refit poses with what stage 1 learned.
-            Stage::Poses if self.poses_skinning == PosesSkinning::Initial => {
-                let [n, j] = self.points.initial.dims();
-                let weights = self.points.initial.clone().reshape([1, n, j]).repeat_dim(0, frames.len());
-                (lbs(self.points.positions.clone(), weights.clone(), transforms.clone()), weights)
-            }
-            _ => {
-                model.pose_with_offsets(&self.points, transforms.clone(), network_poses.clone(), motion_offsets.clone())
-            }
-        };
-        let batch = PosedBatch { posed, skin_weights, poses };
-        Posing { transforms, corrections, network_poses, motion_offsets, batch }
-    }
-
-    /// The DDC silhouette loss of a viewed batch.
-    fn silhouette(&self, viewed: &ViewedBatch<'_>) -> Tensor<1> {
-        let targets = Arc::new(SilhouetteTargets {
-            views: viewed.views.iter().map(|v| v.target.clone()).collect(),
-            radius: self.config.silhouette_radius * self.height as f32,
-            data_to_model_weight: self.config.silhouette_data_to_model,
-            robust: self.config.silhouette_robust_pixels,
-        });
-        silhouette_loss(viewed.clip.clone(), viewed.raster.clone(), &self.topology, &targets)
-    }
-
-    /// Skinning transforms `[B, J, 3, 4]` of `frames` corrected by `rotations` `[B, J, 3]` and
-    /// root `shifts` `[B, 3]` (metres), and the normalised poses `[B, 3J]` SkinNet sees: the
-    /// tracked ones plus the corrections, detached (to first order; a correction must be
-    /// learned from the images, not from what moves the weights).
-    fn corrected_pose_tensors(
-        &self,
-        frames: &[&FramePose],
-        rotations: Tensor<3>,
-        shifts: Tensor<2>,
-    ) -> (Tensor<4>, Tensor<2>) {
-        let (b, j) = (frames.len(), self.character.joints);
-        let device = &self.device;
-        let local_rotations: Vec<f32> = frames.iter().flat_map(|f| f.local_rotations.iter().copied()).collect();
-        let local_translations: Vec<f32> = frames.iter().flat_map(|f| f.local_translations.iter().copied()).collect();
-        let transforms = self.chain.skinning_transforms(
-            Tensor::from_data(TensorData::new(local_rotations, [b, j, 3, 3]), device),
-            Tensor::from_data(TensorData::new(local_translations, [b, j, 3]), device),
-            rotations.clone(),
-            shifts,
-        );
-        let tracked = normalized_poses(frames, j, device);
-        (transforms, tracked + rotations.detach().reshape([b, 3 * j]))
-    }
-
-    /// `batch` (of `frames`) projected and rasterised in `views`, with their captured data.
-    pub(crate) fn view<'v>(
-        &self,
-        batch: &PosedBatch,
-        frames: &[&FramePose],
-        views: &[&'v (usize, Camera)],
-    ) -> anyhow::Result<ViewedBatch<'v>> {
-        let cameras: Vec<&Camera> = views.iter().map(|(_, c)| c).collect();
-        let clip = CameraTensors::new(&cameras, NEAR, FAR, &self.device).clip(batch.posed.clone());
-        let raster = rasterize(clip.clone(), &self.topology, self.height, self.width);
-        let views = frames
-            .iter()
-            .flat_map(|f| views.iter().map(move |(c, _)| (f.frame, *c)))
-            .map(|(f, c)| self.views.get(f, c))
-            .collect::<Result<_, _>>()?;
-        Ok(ViewedBatch { clip, raster, cameras, views })
-    }
-
-    /// Laplacian coordinates `[B, N, 3]` of the frames skinned with the initial weights.
-    pub fn reference_deltas(&self, frames: &[&FramePose]) -> Tensor<3> {
-        let n = self.character.template.vertex_count();
-        let values: Vec<f32> = frames
-            .iter()
-            .flat_map(|f| {
-                let posed = vinecs::lbs::linear_blend_skinning(
-                    &self.character.template.positions,
-                    &self.character.weights,
-                    &f.affines,
-                );
-                self.laplacian.apply_host(&posed).into_iter().flat_map(|d| d.to_array())
-            })
-            .collect();
-        Tensor::from_data(TensorData::new(values, [frames.len(), n, 3]), &self.device)
-    }
-
-    /// Eq. 5 at sampled foreground pixels covered by the model: the pixels' canonical points
-    /// (interpolated, so differentiable in the posed geometry) coloured by Eq. 4 against the
-    /// captured colours.
-    fn rendering(
-        &self,
-        model: &CharacterModel,
-        batch: &PosedBatch,
-        viewed: &ViewedBatch<'_>,
-        rng: &mut impl rand::Rng,
-    ) -> anyhow::Result<Tensor<1>> {
-        let count = self.config.pixels_per_view;
-        let pixels = self.rendered_pixels(batch, viewed, |candidates| distinct(rng, candidates, count))?;
-        Ok(match pixels {
-            Some(p) => losses::rendering_loss(model.colour(p.points, p.poses, p.normals, p.directions), p.captured),
-            None => Tensor::zeros([1], &self.device),
-        })
-    }
-
-    /// Eq. 4's inputs at the foreground pixels of each view of `viewed` that the model
-    /// covers, of which `choose` picks by position in the view's ascending list (given its
-    /// length); None when no view has one.
-    pub(crate) fn rendered_pixels(
-        &self,
-        batch: &PosedBatch,
-        viewed: &ViewedBatch<'_>,
-        mut choose: impl FnMut(usize) -> Vec<usize>,
-    ) -> anyhow::Result<Option<RenderedPixels>> {
-        let (h, w, n) = (self.height, self.width, self.character.template.vertex_count());
-        let (b, k) = (batch.poses.dims()[0], viewed.cameras.len());
-        let v = b * k;
-        let device = &self.device;
-        // Only the triangle ids come back to the host: the whole raster is four times the data,
-        // and its copy was a fifth of an appearance stage's time.
-        let [_, _, _, channels] = viewed.raster.dims();
-        let triangle_ids = read(viewed.raster.clone().narrow(3, channels - 1, 1))?;
-        let posed_values = read(batch.posed.clone().detach())?;
-        // Host constants per view: posed normals and unit directions from the camera.
-        let mut constants = Vec::with_capacity(v * n * 6);
-        for pose in 0..b {
-            let points: Vec<Vec3> =
-                posed_values[pose * n * 3..][..n * 3].chunks(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
-            let normals = self.character.template.vertex_normals_of(&points);
-            for cam in &viewed.cameras {
-                let centre = cam.centre();
-                for (p, normal) in points.iter().zip(&normals) {
-                    constants.extend_from_slice(&normal.to_array());
-                    constants.extend_from_slice(&(*p - centre).normalize_or_zero().to_array());
-                }
-            }
-        }
-        // Pixels: foreground in the capture and covered by the model.
-        let mut pixel_index = Vec::new();
-        let mut pose_index = Vec::new();
-        let mut colours = Vec::new();
-        for view in 0..v {
-            let data = &viewed.views[view];
-            let ids = &triangle_ids[view * h * w..][..h * w];
-            let candidates: Vec<usize> = (0..h * w).filter(|&p| ids[p] > 0.0 && data.is_foreground(p)).collect();
-            for i in choose(candidates.len()) {
-                let p = candidates[i];
-                pixel_index.push((view * h * w + p) as i64);
-                pose_index.push((view / k) as i64);
-                colours.extend_from_slice(&data.rgb[p * 3..][..3]);
-            }
-        }
-        let m = pixel_index.len();
-        if m == 0 {
-            return Ok(None);
-        }
-        let canonical = self.points.positions.clone().reshape([1, n, 3]).repeat_dim(0, v);
-        let attributes =
-            Tensor::cat(vec![canonical, Tensor::from_data(TensorData::new(constants, [v, n, 6]), device)], 2);
-        let image =
-            interpolate(attributes, viewed.clip.clone(), viewed.raster.clone(), &self.topology).reshape([v * h * w, 9]);
-        let pixels = image.select(0, int_tensor(pixel_index, device));
-        let normals = pixels.clone().narrow(1, 3, 3);
-        Ok(Some(RenderedPixels {
-            points: pixels.clone().narrow(1, 0, 3),
-            normals: normals.clone() / (normals.clone() * normals).sum_dim(1).sqrt().clamp_min(1e-6),
-            directions: pixels.narrow(1, 6, 3),
-            poses: batch.poses.clone().select(0, int_tensor(pose_index, device)),
-            captured: Tensor::from_data(TensorData::new(colours, [m, 3]), device),
-        }))
-    }
-}
-
-/// Eq. 4's inputs at `M` pixels, with what the capture shows there.
-pub(crate) struct RenderedPixels {
-    /// Canonical points `[M, 3]`.
-    pub points: Tensor<2>,
-    /// Normalised poses `[M, 3J]`.
-    pub poses: Tensor<2>,
-    /// Unit posed normals `[M, 3]`.
-    pub normals: Tensor<2>,
-    /// Directions from the camera `[M, 3]`.
-    pub directions: Tensor<2>,
-    /// sRGB `[M, 3]`.
-    pub captured: Tensor<2>,
-}
-
-pub(crate) fn read<const D: usize>(t: Tensor<D>) -> anyhow::Result<Vec<f32>> {
-    t.into_data().try_into_vec::<f32>().map_err(|e| anyhow::anyhow!("reading a tensor: {e:?}"))
-}
-
-fn int_tensor(values: Vec<i64>, device: &Device) -> Tensor<1, Int> {
-    let n = values.len();
-    Tensor::from_data(TensorData::new(values, [n]), device)
 }

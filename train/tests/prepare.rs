@@ -213,8 +213,8 @@ fn limbs_together(capture: &Capture) -> vinecs::Pose {
 #[test]
 fn a_canonical_frame_with_limbs_together_is_not_reconstructed() {
     use vinecs_reconstruct::frame_choice::{MIN_CANONICAL_CLEARANCE, choose_frame};
-    use vinecs_train::character::{adopt_character_frame, check_character_frame, read_summary};
-    use vinecs_train::prepare::settle_canonical_frame;
+    use vinecs_train::character::{check_character_frame, open_as_prepared, read_summary};
+    use vinecs_train::prepare::{canonical_frame_to_prepare, settle_canonical_frame};
     let dir = tempfile::tempdir().unwrap();
     let root = dir.path().join("capture");
     let mut with_template = capture(&root);
@@ -228,13 +228,13 @@ fn a_canonical_frame_with_limbs_together_is_not_reconstructed() {
 
     // With a template the canonical frame is the template's pose and stays.
     let options = PrepareOptions { vertices: 600, ..PrepareOptions::default() };
-    assert_eq!(settle_canonical_frame(&mut with_template, &options).unwrap(), declared);
+    assert_eq!(canonical_frame_to_prepare(&with_template, &options).unwrap(), declared);
     let test_frame = with_template.subject.test[0];
     let chosen = PrepareOptions {
         reconstruct: ReconstructOptions { frame: Some(choice.frame), ..options.reconstruct.clone() },
         ..options.clone()
     };
-    let err = settle_canonical_frame(&mut with_template, &chosen).unwrap_err().to_string();
+    let err = canonical_frame_to_prepare(&with_template, &chosen).unwrap_err().to_string();
     assert!(err.contains("--reconstruct-frame") && err.contains("has a template"), "{err}");
     // A character prepared there, and told later it is in another frame's pose.
     let prepared = dir.path().join("prepared");
@@ -245,8 +245,11 @@ fn a_canonical_frame_with_limbs_together_is_not_reconstructed() {
     let mut json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     json["canonical_frame"] = choice.frame.into();
     std::fs::write(&path, json.to_string()).unwrap();
-    let err = adopt_character_frame(&mut with_template, &prepared).unwrap_err().to_string();
+    let err = open_as_prepared(with_template, &prepared).err().unwrap().to_string();
     assert!(err.contains("character.json") && err.contains("canonical_frame"), "{err}");
+    // Nor can a capture with a template be given another canonical frame any other way.
+    let err = Capture::open(&root).unwrap().with_canonical_frame(choice.frame).err().unwrap().to_string();
+    assert!(err.contains("subject.json") && err.contains("canonical_frame") && err.contains("template"), "{err}");
 
     // Without a template: the chosen frame, unless one is named; never a test frame.
     std::fs::remove_file(root.join("template/mesh.obj")).unwrap();
@@ -257,28 +260,63 @@ fn a_canonical_frame_with_limbs_together_is_not_reconstructed() {
         reopened.motion = capture.motion.clone();
         reopened
     };
-    let mut settled = reopened(&without);
-    assert_eq!(settle_canonical_frame(&mut settled, &options).unwrap(), choice.frame);
+    let settled = settle_canonical_frame(reopened(&without), &options).unwrap();
     assert_eq!(settled.subject.canonical_frame, choice.frame);
-    let mut named = reopened(&without);
+    let named = reopened(&without);
     let keep = PrepareOptions {
         reconstruct: ReconstructOptions { frame: Some(declared), ..options.reconstruct.clone() },
         ..options.clone()
     };
-    assert_eq!(settle_canonical_frame(&mut named, &keep).unwrap(), declared);
+    assert_eq!(canonical_frame_to_prepare(&named, &keep).unwrap(), declared);
     let test = PrepareOptions {
         reconstruct: ReconstructOptions { frame: Some(test_frame), ..options.reconstruct.clone() },
         ..options.clone()
     };
-    let err = settle_canonical_frame(&mut reopened(&without), &test).unwrap_err().to_string();
+    let err = canonical_frame_to_prepare(&reopened(&without), &test).unwrap_err().to_string();
     assert!(err.contains(&format!("--reconstruct-frame {test_frame}")) && err.contains("test frame"), "{err}");
 
     // Whatever opens the character later adopts its frame, and a capture opened in another is refused.
-    let mut later = reopened(&without);
-    adopt_character_frame(&mut later, &prepared).unwrap();
+    let later = open_as_prepared(reopened(&without), &prepared).unwrap();
     assert_eq!(later.subject.canonical_frame, choice.frame);
     let recorded = read_summary(&prepared).unwrap();
     check_character_frame(&later, &recorded, &path).unwrap();
     let err = check_character_frame(&reopened(&without), &recorded, &path).unwrap_err().to_string();
     assert!(err.contains("character.json") && err.contains(&format!("frame {}", choice.frame)), "{err}");
+}
+
+/// A capture keyed from its images is opened again as its character was prepared from it:
+/// with the same keying (recorded in `character.json`), so that resuming or evaluating a run
+/// reads the masks it was trained on; a resume told another tolerance is refused.
+#[test]
+fn a_keyed_capture_is_reopened_with_the_keying_of_its_character() {
+    use vinecs_datasets::KeyOptions;
+    use vinecs_train::character::{open_as_prepared, read_summary};
+    use vinecs_train::config::TrainConfig;
+    use vinecs_train::run::{TrainOptions, check_resumed_keying};
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("capture");
+    let with_masks = capture(&root);
+    let options = PrepareOptions { vertices: 600, ..PrepareOptions::default() };
+    let masked = dir.path().join("masked");
+    prepare(&with_masks, &options).unwrap().write(&masked, &with_masks, &options).unwrap();
+    assert_eq!(read_summary(&masked).unwrap().key, None, "masks read from masks/ are not keyed");
+
+    std::fs::remove_dir_all(root.join("masks")).unwrap();
+    let key = KeyOptions { tolerance: 40.0, ..KeyOptions::default() };
+    let keyed = Capture::open(&root).unwrap().with_key_options(key);
+    let prepared = dir.path().join("keyed");
+    let summary = prepare(&keyed, &options).unwrap().write(&prepared, &keyed, &options).unwrap();
+    assert_eq!(summary.key, Some(key));
+    let reopened = open_as_prepared(Capture::open(&root).unwrap(), &prepared).unwrap();
+    assert_eq!(*reopened.key_options(), key);
+    assert_eq!(reopened.mask_recipe(), keyed.mask_recipe());
+    assert_ne!(Capture::open(&root).unwrap().mask_recipe(), keyed.mask_recipe());
+
+    let resume =
+        |key| TrainOptions { key, ..TrainOptions::new(&root, &dir.path().join("run"), TrainConfig::default()) };
+    check_resumed_keying(&resume(None), &reopened).unwrap();
+    check_resumed_keying(&resume(Some(key)), &reopened).unwrap();
+    let other = KeyOptions { tolerance: 60.0, ..key };
+    let err = check_resumed_keying(&resume(Some(other)), &reopened).unwrap_err().to_string();
+    assert!(err.contains("--key-tolerance 60") && err.contains("tolerance 40"), "{err}");
 }

@@ -4,9 +4,9 @@
 
 use std::path::Path;
 
+use vinecs_datasets::Capture;
 use vinecs_datasets::default_capture::cesium_man;
 use vinecs_datasets::generator::{Deformation, GeneratorOptions, GroundTruthFrames, TEMPLATE_WEIGHTS, generate};
-use vinecs_datasets::{Capture, KeyOptions};
 use vinecs_models::ComputeDevice;
 use vinecs_train::character::TrainingCharacter;
 use vinecs_train::config::{AlbedoFrames, LossTerm, StageConfig, Supervision, TrainConfig};
@@ -55,10 +55,11 @@ fn the_true_weights_score_better_on_the_data_term() {
         )
         .unwrap();
         let device = ComputeDevice::default_compiled().burn_device().unwrap();
-        let views = ViewCache::new(&capture, KeyOptions::default(), 1 << 28);
+        let views = ViewCache::new(&capture, 1 << 28);
         let cameras: Vec<(usize, vinecs::Camera)> = capture.cameras.iter().cloned().enumerate().collect();
         let spec = ModelSpec::new(&config, Variant::Static, &character.template, j);
-        let trainer = Trainer::new(&config, device, &character, &capture, cameras, &views, &spec.skin_net.encoding);
+        let trainer =
+            Trainer::new(&config, device, character.clone(), &capture, cameras, &views, &spec.skin_net.encoding);
         let at_initial = probe_losses(&trainer, &spec, &character.weights).unwrap();
         let at_truth = probe_losses(&trainer, &spec, &truth).unwrap();
         println!("{deform:?}: initial {at_initial:?}\n{deform:?}: truth   {at_truth:?}");
@@ -145,7 +146,7 @@ fn the_albedo_stage_fits_the_canonical_frame_unless_told_otherwise() {
     prepare(&capture, &options).unwrap().write(&prepared_dir, &capture, &options).unwrap();
     let character = TrainingCharacter::read(&prepared_dir, capture.skeleton.len()).unwrap();
     let device = ComputeDevice::default_compiled().burn_device().unwrap();
-    let views = ViewCache::new(&capture, KeyOptions::default(), 1 << 26);
+    let views = ViewCache::new(&capture, 1 << 26);
     let cameras: Vec<(usize, vinecs::Camera)> = capture.cameras.iter().cloned().enumerate().collect();
     for albedo_frames in [AlbedoFrames::Canonical, AlbedoFrames::Training] {
         let config = TrainConfig { vertices: 800, albedo_frames, ..TrainConfig::default() };
@@ -153,7 +154,7 @@ fn the_albedo_stage_fits_the_canonical_frame_unless_told_otherwise() {
         let trainer = Trainer::new(
             &config,
             device.clone(),
-            &character,
+            character.clone(),
             &capture,
             cameras.clone(),
             &views,
@@ -162,6 +163,7 @@ fn the_albedo_stage_fits_the_canonical_frame_unless_told_otherwise() {
         for stage in [Stage::Skinning, Stage::Albedo, Stage::Shadow, Stage::Refinement] {
             for iteration in 0..5 {
                 let frames: Vec<u32> = trainer
+                    .sampler()
                     .iteration_frames(stage, &mut iteration_rng(config.seed, stage.index(), iteration))
                     .iter()
                     .map(|f| f.frame)

@@ -413,7 +413,7 @@ fn the_cached_albedo_stage_computes_the_loss_and_step_of_the_uncached_one() {
     let (data, out) = small_run(dir.path(), quick_config([1, 1, 1, 0], 1));
     let capture = Capture::open(&data).unwrap();
     with_run_trainer(&RunDir::new(&out), &capture, 1 << 26, |trainer, model| {
-        let probe_points = trainer.points.positions.clone();
+        let probe_points = trainer.character().points.positions.clone();
         for iteration in 0..3 {
             let (cached, cached_record) = trainer.iteration_losses(&model, Stage::Albedo, iteration)?;
             let (posed, record) = trainer.posed_losses(&model, Stage::Albedo, iteration)?;

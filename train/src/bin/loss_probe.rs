@@ -10,7 +10,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use vinecs_datasets::weights_file::read_weights_onto;
-use vinecs_datasets::{Capture, KeyOptions, default_capture};
+use vinecs_datasets::{Capture, default_capture};
 use vinecs_models::ComputeDevice;
 use vinecs_train::character::TrainingCharacter;
 use vinecs_train::config::TrainConfig;
@@ -64,17 +64,17 @@ fn run(args: Args) -> anyhow::Result<()> {
 
     let device = ComputeDevice::default_compiled().burn_device()?;
     let cameras: Vec<(usize, vinecs::Camera)> = capture.cameras.iter().cloned().enumerate().collect();
-    let views = ViewCache::new(&capture, KeyOptions::default(), 2 << 30);
+    let views = ViewCache::new(&capture, 2 << 30);
     let spec = ModelSpec::new(&config, Variant::Static, &character.template, character.joints);
-    let trainer = Trainer::new(&config, device, &character, &capture, cameras, &views, &spec.skin_net.encoding);
+    let trainer = Trainer::new(&config, device, character.clone(), &capture, cameras, &views, &spec.skin_net.encoding);
     let rows: Vec<(String, ProbedLosses)> = vec![
         ("initial (bone heat)".to_string(), probe_losses(&trainer, &spec, &character.weights)?),
         (format!("given ({})", weights_path.display()), probe_losses(&trainer, &spec, &given)?),
     ];
     println!(
         "{} training frames x {} cameras, {} vertices",
-        trainer.frames.len(),
-        trainer.cameras.len(),
+        trainer.sampler().frames.len(),
+        trainer.sampler().cameras.len(),
         character.template.vertex_count()
     );
     println!(

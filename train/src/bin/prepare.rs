@@ -42,7 +42,7 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> anyhow::Result<()> {
     let data = default_capture::data_or_default(args.data.as_deref(), true)?;
-    let mut capture = Capture::open(&data)?;
+    let capture = Capture::open(&data)?;
     let mut options = PrepareOptions {
         vertices: args.vertices,
         initial_weights: args.initial_weights.clone(),
@@ -50,7 +50,7 @@ fn run(args: Args) -> anyhow::Result<()> {
     };
     options.bone_heat.leaf_bones = !args.no_leaf_bones;
     options.reconstruct.frame = args.reconstruct_frame;
-    settle_canonical_frame(&mut capture, &options)?;
+    let capture = settle_canonical_frame(capture, &options)?;
     let character = prepare(&capture, &options)?;
     let summary = character.write(&args.out, &capture, &options)?;
     let figure = args.out.join("initial_weights.png");

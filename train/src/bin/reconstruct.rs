@@ -76,10 +76,10 @@ fn run(args: Args) -> anyhow::Result<()> {
     let existing = Existing::Replace { what: "an earlier reconstruction (report.json, options.json)", is_own: &own };
     let staged = StagedDir::begin(&args.out, "--out", existing)?;
     let data = default_capture::data_or_default(args.data.as_deref(), true)?;
-    let capture = Capture::open(&data)?;
     let key = KeyOptions { tolerance: args.key_tolerance, ..KeyOptions::default() };
+    let capture = Capture::open(&data)?.with_key_options(key);
     let progress = progress_bar(true);
-    let reconstruction = reconstruct(&capture, &options, &key, &progress)?;
+    let reconstruction = reconstruct(&capture, &options, &progress)?;
     progress.finish_and_clear();
     write_reconstruction(staged.path(), &reconstruction, &options)?;
     // The truth of the frame reconstructed: the template in the canonical frame, else the
