@@ -32,7 +32,9 @@ for backend in ndarray wgpu; do
   echo "cargo clippy: $backend alone"
   cargo clippy --workspace --all-targets --quiet --no-default-features --features "$backend" -- -D warnings
 done
-cargo test --release --workspace 2>&1
+# Every test binary in the release profile, two at a time (`cargo test --release --workspace`
+# runs the same one at a time; the long ones use one core): scripts/run-tests.py.
+VINECS_TEST_PATH="$PATH" python3 scripts/run-tests.py
 # Bad input through every command: the probes (about a minute; README, "Tests").
 cargo build --release --workspace --bins --quiet
 python3 scripts/probe_bad_input.py --out target/probe-report

@@ -48,9 +48,25 @@ pub fn data_or_default(data: Option<&Path>, show_progress: bool) -> Result<PathB
 
 /// The default capture's folder, rendering it first if it is not there yet. Rendering goes
 /// to a temporary sibling folder that is renamed when complete, so an interrupted run never
-/// leaves a half-written capture behind.
+/// leaves a half-written capture behind; a lock file beside it makes a second process (two
+/// commands, or test binaries run side by side) wait for the first one's render.
 pub fn ensure_default_capture(show_progress: bool) -> Result<PathBuf, CaptureError> {
     let dir = default_capture_dir();
+    if dir.join(COMPLETE_MARKER).exists() {
+        return Ok(dir);
+    }
+    let lock_path = dir.with_extension("lock");
+    if let Some(parent) = lock_path.parent() {
+        std::fs::create_dir_all(parent).map_err(|e| CaptureError::io(parent, e))?;
+    }
+    let lock = std::fs::File::options()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&lock_path)
+        .map_err(|e| CaptureError::io(&lock_path, e))?;
+    // Released when `lock` is dropped, also when rendering fails.
+    lock.lock().map_err(|e| CaptureError::io(&lock_path, e))?;
     if dir.join(COMPLETE_MARKER).exists() {
         return Ok(dir);
     }
