@@ -6,10 +6,10 @@ use glam::Vec3;
 use image::{Rgb, RgbImage};
 use vinecs::{Camera, TriMesh};
 use vinecs_datasets::Capture;
+use vinecs_figures::meshes::{colour_bar, colour_map, paint_weights, render_colors};
 use vinecs_train::data::frame_pose;
-use vinecs_train::figures::{colour_bar, colour_map, paint_weights, render_colors};
 
-use vinecs_train::labels::{caption, grid};
+use vinecs_figures::labels::{caption, grid};
 use vinecs_train::loaded_run::LoadedRun;
 
 /// Alpha-blends a shaded render of `mesh` over `image` where the mesh covers it.

@@ -9,6 +9,7 @@
 //! [`reconstruct`] runs the three; [`cached_template`] is what `prepare` calls.
 
 pub mod cache;
+pub mod figure;
 pub mod frame_choice;
 pub mod grid;
 pub mod neus;

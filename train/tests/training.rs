@@ -301,7 +301,8 @@ fn refused(binary: &str, args: &[&std::ffi::OsStr]) -> String {
 }
 
 /// A damaged checkpoint is named by `--resume` before any iteration; option files with
-/// unknown keys or values out of range are refused naming the field, before any work.
+/// unknown keys or values out of range are refused naming the field, before any work
+/// (`reconstruct`'s in `reconstruct/tests/cli.rs`).
 #[test]
 fn damaged_checkpoints_and_option_files_are_refused_naming_the_file_and_field() {
     let dir = tempfile::tempdir().unwrap();
@@ -357,51 +358,6 @@ fn damaged_checkpoints_and_option_files_are_refused_naming_the_file_and_field() 
     assert!(info.capture.is_absolute() && info.capture.ends_with("capture"), "{}", info.capture.display());
     // And relative to the run, so that the two copied elsewhere together still find each other.
     assert_eq!(info.capture_from_run.as_deref(), Some(Path::new("../capture")));
-
-    // Reconstruction options: unknown keys and values out of range, refused before any work.
-    let reconstruct = env!("CARGO_BIN_EXE_reconstruct");
-    let defaults = serde_json::to_value(vinecs_reconstruct::ReconstructOptions::default()).unwrap();
-    let reconstruction = dir.path().join("reconstruction");
-    let with = |name: &str, change: &dyn Fn(&mut serde_json::Value)| -> String {
-        let mut options = defaults.clone();
-        change(&mut options);
-        let path = dir.path().join(name);
-        std::fs::write(&path, options.to_string()).unwrap();
-        let args = [
-            std::ffi::OsStr::new("--data"),
-            data.as_os_str(),
-            "--out".as_ref(),
-            reconstruction.as_os_str(),
-            "--options".as_ref(),
-            path.as_os_str(),
-        ];
-        let message = refused(reconstruct, &args);
-        assert!(!reconstruction.exists(), "{name}: {} was written", reconstruction.display());
-        message
-    };
-    let message = with("typo.json", &|o| o["refine"]["rays_per_iteraton"] = 10.into());
-    assert!(message.contains("rays_per_iteraton"), "{message}");
-    let message = with("rebuild.json", &|o| o["refine"]["rebuild_every"] = 0.into());
-    assert!(message.contains("refine.rebuild_every"), "{message}");
-    let message = with("step.json", &|o| o["refine"]["sdf_step"] = (-1e30).into());
-    assert!(message.contains("refine.sdf_step"), "{message}");
-    let message = with("samples.json", &|o| o["refine"]["samples_per_ray"] = 1_000_000_000.into());
-    assert!(message.contains("refine.samples_per_ray"), "{message}");
-    let args = [
-        std::ffi::OsStr::new("--data"),
-        data.as_os_str(),
-        "--out".as_ref(),
-        reconstruction.as_os_str(),
-        "--hull-tolerance".as_ref(),
-        "100".as_ref(),
-        "--resolution".as_ref(),
-        "16".as_ref(),
-        "--iterations".as_ref(),
-        "1".as_ref(),
-    ];
-    let message = refused(reconstruct, &args);
-    assert!(message.contains("--hull-tolerance 100") && message.contains("4 views"), "{message}");
-    assert!(!reconstruction.exists());
 }
 
 /// The albedo stage's cached canonical pixels (`CanonicalPixels`, what training runs) give the

@@ -8,7 +8,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use vinecs_datasets::{Capture, default_capture};
-use vinecs_train::figures::{paint_weights, turntable};
+use vinecs_figures::meshes::{paint_weights, turntable};
 use vinecs_train::prepare::{PrepareOptions, prepare, settle_canonical_frame};
 
 #[derive(Parser, Debug)]

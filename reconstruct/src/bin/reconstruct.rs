@@ -11,8 +11,8 @@ use clap::Parser;
 use vinecs_datasets::{Capture, KeyOptions, default_capture};
 use vinecs_output::{Existing, StagedDir};
 use vinecs_reconstruct::cache::{progress_bar, write_reconstruction};
+use vinecs_reconstruct::figure::{reconstruction_figure, three_cameras};
 use vinecs_reconstruct::{ReconstructOptions, reconstruct};
-use vinecs_train::reconstruction_figure::{reconstruction_figure, three_cameras};
 
 #[derive(Parser, Debug)]
 #[command(about = "Reconstruct a frame's surface from the capture's images and masks")]

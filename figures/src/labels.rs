@@ -1,6 +1,6 @@
 //! Text on figures: captions above panels, grids of panels, and the font for both (DejaVu
 //! Sans, embedded so that figures look the same on every machine; licence in
-//! `train/assets/DejaVuSans-LICENSE.txt`).
+//! `figures/assets/DejaVuSans-LICENSE.txt`).
 
 use image::{Rgb, RgbImage};
 use plotters::prelude::*;

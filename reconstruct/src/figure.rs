@@ -7,8 +7,8 @@ use image::{Rgb, RgbImage};
 use vinecs::closest_point::SurfaceQuery;
 use vinecs::{Camera, TriMesh};
 
-use crate::figures::{colour_bar, colour_map, render_colors};
-use crate::labels::{caption, grid};
+use vinecs_figures::labels::{caption, grid};
+use vinecs_figures::meshes::{colour_bar, colour_map, render_colors};
 
 /// Distance (cm) above which the colour map saturates.
 const MAX_CM: f32 = 2.0;
