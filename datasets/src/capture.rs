@@ -16,7 +16,7 @@ use vinecs::{Camera, Pose, Skeleton, TriMesh};
 
 use crate::error::{CaptureError, read_json};
 use crate::format::*;
-use crate::masks::KeyOptions;
+use crate::key_options::KeyOptions;
 
 /// Tolerance on |q| - 1 for rest quaternions and on R^T R - I for camera rotations.
 const UNIT_TOLERANCE: f64 = 1e-3;

@@ -173,8 +173,8 @@ const FITTED_TEST_MOTION: &str = "fitted_test_motion.json";
 
 /// The test frames' poses fitted with the initial weights and with each run's skinning.
 fn fit_test_poses(capture: &Capture, runs: &[LoadedRun]) -> anyhow::Result<FittedTestPoses> {
+    use vinecs_train::batch_losses::PosesSkinning;
     use vinecs_train::test_pose_fitting::fit_test_poses;
-    use vinecs_train::trainer::PosesSkinning;
     let initial = fit_test_poses(&RunDir::new(&runs[0].dir), capture, PosesSkinning::Initial, true)?;
     let runs = runs
         .iter()

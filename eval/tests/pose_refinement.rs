@@ -9,13 +9,13 @@ use vinecs_datasets::default_capture::cesium_man;
 use vinecs_datasets::generator::{GeneratorOptions, MotionSource, generate};
 use vinecs_datasets::perturb::{PerturbOptions, perturb_capture, read_perturbation};
 use vinecs_eval::pose_error::{pose_error_report, pose_errors};
+use vinecs_train::batch_losses::PosesSkinning;
 use vinecs_train::config::{PoseRefinementConfig, StageConfig, TrainConfig};
 use vinecs_train::loss_log::parse_losses_csv;
 use vinecs_train::run::{TrainOptions, run_training};
 use vinecs_train::run_dir::RunDir;
 use vinecs_train::stage::Stage;
 use vinecs_train::test_pose_fitting::fit_test_poses;
-use vinecs_train::trainer::PosesSkinning;
 
 #[test]
 fn the_poses_stage_brings_perturbed_training_poses_closer_to_the_truth() {

@@ -15,6 +15,7 @@ pub mod character;
 pub mod encoding;
 pub mod error;
 pub mod graph;
+pub mod limits;
 pub mod manifest;
 pub mod motion;
 pub mod ply;

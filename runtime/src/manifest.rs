@@ -8,7 +8,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::RuntimeError;
-use crate::skeleton::MAX_COORDINATE;
+use crate::limits::MAX_COORDINATE;
 
 /// Most encoding frequencies a graph may take: 2^19 pi is already far below f32's resolution
 /// of a template coordinate, so more are a damaged file (the trainer caps them at 20 too).

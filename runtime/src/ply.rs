@@ -7,7 +7,7 @@ use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use crate::error::RuntimeError;
-use crate::skeleton::MAX_COORDINATE;
+use crate::limits::MAX_COORDINATE;
 
 /// A triangle mesh with optional per-vertex normals and colours in `[0, 1]`.
 #[derive(Clone, Debug, PartialEq)]

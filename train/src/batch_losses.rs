@@ -10,16 +10,23 @@ use vinecs_models::burn;
 use vinecs_models::ops::{SilhouetteTargets, interpolate, lbs, rasterize, silhouette_loss};
 use vinecs_models::projection::CameraTensors;
 
+use crate::character::TrainingCharacter;
+use crate::character_tensors::CharacterTensors;
+use crate::config::TrainConfig;
 use crate::config::{LaplacianReference, LossTerm};
+use crate::data::ViewCache;
 use crate::data::{FramePose, motion_tensor, normalized_poses, pose_tensors};
 use crate::loss_log::LossRecord;
 use crate::losses;
 use crate::model::CharacterModel;
 use crate::objective::Objective;
 use crate::pose_refinement;
+use crate::pose_refinement::{PosePredictable, TrackedMotion};
 use crate::sampling::distinct;
+use crate::scans::Scans;
 use crate::stage::Stage;
-use crate::trainer::{FAR, InputNoise, NEAR, PosesSkinning, Trainer};
+use vinecs_models::kinematics::KinematicChain;
+use vinecs_models::nets::PositionalEncoding;
 
 /// A batch of frames posed with the skinning model.
 pub(crate) struct PosedBatch {
@@ -57,7 +64,106 @@ pub(crate) struct Posing {
     pub(crate) batch: PosedBatch,
 }
 
-impl Trainer<'_> {
+/// Noise added to a trained network's inputs (not to the pose that drives LBS): its output
+/// must then hold for every input near a training frame's, which keeps a network fitted on a
+/// few hundred frames from memorising each.
+pub struct InputNoise {
+    /// `[B * 3J]`, radians, on the normalised pose.
+    pub pose: Vec<f32>,
+    /// `[B * (6J + 8)]` on the motion features (the offsets stage's).
+    pub motion: Option<Vec<f32>>,
+}
+
+/// Near and far planes of the rasteriser's depth.
+pub const NEAR: f32 = 0.05;
+pub const FAR: f32 = 100.0;
+
+/// The skinning that the `poses` stage fits the corrections with.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PosesSkinning {
+    /// The initial weights, which SkinNet starts from (training: nothing is learned yet).
+    #[default]
+    Initial,
+    /// The model's own skinning, frozen (test-time fitting of a trained run).
+    Model,
+}
+
+/// The loss terms of a batch, and what they need of the run on one device: the character's
+/// tensors, the captured views (or the scans), and the constants of pose refinement.
+pub struct BatchLosses<'a> {
+    pub(crate) config: &'a TrainConfig,
+    pub(crate) device: Device,
+    pub(crate) character: CharacterTensors,
+    pub(crate) views: &'a ViewCache<'a>,
+    /// Scans of the training frames, when they supervise instead of the images.
+    pub(crate) scans: Option<Scans>,
+    /// The size of every training camera's image.
+    pub(crate) height: usize,
+    pub(crate) width: usize,
+    /// The skeleton's kinematics, for poses with corrections.
+    pub(crate) chain: KinematicChain,
+    /// The frames' tracked motion, for the smoothness of the corrected motion.
+    pub(crate) tracked: TrackedMotion,
+    /// What the tracked poses predict of the corrections, for the prior.
+    pub(crate) pose_predictable: Option<PosePredictable>,
+    /// What the `poses` stage poses the template with.
+    pub(crate) poses_skinning: PosesSkinning,
+}
+
+/// The prior's pose-predictable part, when pose refinement asks for it.
+fn pose_predictable(
+    config: &TrainConfig,
+    capture: &vinecs_datasets::Capture,
+    frames: &[FramePose],
+    device: &Device,
+) -> Option<PosePredictable> {
+    let poses = &config.pose_refinement;
+    if !poses.enabled || poses.prior_pose_predictable == 0.0 || poses.prior == 0.0 {
+        return None;
+    }
+    let parents: Vec<Option<usize>> = capture.skeleton.joints.iter().map(|joint| joint.parent).collect();
+    let predictable = PosePredictable::new(frames, &parents, device);
+    if predictable.is_none() {
+        tracing::warn!(
+            "pose_refinement.prior_pose_predictable: {} training frames are too few to tell a tracker's errors from \
+             pose-dependent ones at any joint (4 per feature); the prior weighs every correction alike",
+            frames.len()
+        );
+    }
+    predictable
+}
+
+impl<'a> BatchLosses<'a> {
+    /// The losses of training `character` on `capture`'s `frames`, seen in images of `size`
+    /// (width, height) read from `views`; supervised by the images until given scans.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        config: &'a TrainConfig,
+        device: Device,
+        character: TrainingCharacter,
+        capture: &vinecs_datasets::Capture,
+        frames: &[FramePose],
+        (width, height): (usize, usize),
+        views: &'a ViewCache<'a>,
+        encoding: &PositionalEncoding,
+    ) -> BatchLosses<'a> {
+        BatchLosses {
+            config,
+            character: CharacterTensors::new(character, config, encoding, &device),
+            views,
+            scans: None,
+            height,
+            width,
+            chain: KinematicChain::of_skeleton(&capture.skeleton, capture.canonical_pose(), &device),
+            tracked: TrackedMotion::new(frames, &device),
+            pose_predictable: pose_predictable(config, capture, frames, &device),
+            poses_skinning: PosesSkinning::Initial,
+            device,
+        }
+    }
+}
+
+impl BatchLosses<'_> {
     /// The loss terms of `stage` on `frames` seen from `views` (pixels for the rendering loss
     /// drawn from `rng`): the weighted total to differentiate and the unweighted terms.
     /// `pose_noise` (`[B * 3J]`) is added to the pose SkinNet sees, not to the one that poses

@@ -5,21 +5,21 @@
 //! shading and captured colour are the same at every iteration. Posing, rasterising,
 //! interpolating and shading that frame again each iteration was a third of the stage's time
 //! (`benches/albedo_stage.rs`). They are computed here once per training camera; an iteration
-//! draws its pixels from them exactly as [`Trainer::losses`] draws them (the same positions in
+//! draws its pixels from them exactly as [`BatchLosses::losses`] draws them (the same positions in
 //! the same ascending lists) and evaluates AlbedoNet alone, so the stage computes the same
-//! loss (`train/tests/training.rs` checks it against `Trainer::posed_losses`).
+//! loss (`train/tests/training.rs` checks it against `crate::trainer::Trainer::posed_losses`).
 
 use burn::tensor::{Device, Tensor, TensorData};
 use vinecs_models::burn;
 
-use crate::batch_losses::read;
+use crate::batch_losses::{BatchLosses, read};
+use crate::batch_sampler::BatchSampler;
 use crate::model::{CharacterModel, Network};
 use crate::sampling::distinct;
 use crate::stage::Stage;
-use crate::trainer::Trainer;
 
 /// Eq. 4's constant inputs at the canonical frame's pixels, per training camera (in the order
-/// of [`Trainer::cameras`]).
+/// of [`BatchSampler::cameras`]).
 pub struct CanonicalPixels {
     cameras: Vec<CameraPixels>,
     device: Device,
@@ -45,14 +45,14 @@ impl CanonicalPixels {
     /// The canonical frame posed by `model` with the albedo stage's frozen networks, in every
     /// training camera of `trainer`, one camera at a time (a large capture's shading inputs
     /// for every pixel of every camera at once would not fit).
-    pub fn new(trainer: &Trainer, model: &CharacterModel) -> anyhow::Result<CanonicalPixels> {
+    pub fn new(batch: &BatchLosses, sampler: &BatchSampler, model: &CharacterModel) -> anyhow::Result<CanonicalPixels> {
         let model = model.training_only(Network::Albedo);
-        let frames = [&trainer.sampler.canonical];
-        let posing = trainer.posing(&model, Stage::Albedo, &frames, None);
-        let mut cameras = Vec::with_capacity(trainer.sampler.cameras.len());
-        for camera in &trainer.sampler.cameras {
-            let viewed = trainer.view(&posing.batch, &frames, &[camera])?;
-            let pixels = trainer.rendered_pixels(&posing.batch, &viewed, |count| (0..count).collect())?;
+        let frames = [&sampler.canonical];
+        let posing = batch.posing(&model, Stage::Albedo, &frames, None);
+        let mut cameras = Vec::with_capacity(sampler.cameras.len());
+        for camera in &sampler.cameras {
+            let viewed = batch.view(&posing.batch, &frames, &[camera])?;
+            let pixels = batch.rendered_pixels(&posing.batch, &viewed, |count| (0..count).collect())?;
             cameras.push(match pixels {
                 Some(p) => {
                     let shading = model.shading_at(p.points.clone(), p.poses, p.normals, p.directions);
@@ -65,7 +65,7 @@ impl CanonicalPixels {
                 None => CameraPixels { points: Vec::new(), shading: None, colours: Vec::new() },
             });
         }
-        Ok(CanonicalPixels { cameras, device: trainer.device.clone() })
+        Ok(CanonicalPixels { cameras, device: batch.device.clone() })
     }
 
     /// Eq. 5 at `count` pixels drawn from `rng` in each of `views` (indices into the training

@@ -340,33 +340,6 @@ pub fn mean_correction_per_joint(rotations: &[Vec<Vec3>]) -> Vec<f32> {
     sums.into_iter().map(|s| s / rotations.len().max(1) as f32).collect()
 }
 
-/// Writes the run's `refined_motion.json` (the training frames' refined poses, in the format
-/// of a capture's `motion.json`) and `pose_corrections.png` (the mean correction per joint).
-pub fn write_refined_motion(
-    run: &crate::run_dir::RunDir,
-    capture: &vinecs_datasets::Capture,
-    corrections: &PoseCorrections,
-) -> anyhow::Result<()> {
-    let train = &capture.subject.train;
-    anyhow::ensure!(
-        corrections.frames() == train.len(),
-        "the pose corrections hold {} frames, the train split {}",
-        corrections.frames(),
-        train.len()
-    );
-    let (rotations, shifts) = corrections.to_host()?;
-    vinecs_datasets::writer::write_motion(&run.refined_motion(), &refined_poses(capture, train, &rotations, &shifts))?;
-    let names: Vec<&str> = capture.skeleton.joints.iter().map(|j| j.name.as_str()).collect();
-    crate::figures::plot_pose_corrections(&names, &mean_correction_per_joint(&rotations), &run.pose_corrections_png())?;
-    tracing::info!(
-        "refined poses in {} (mean correction {:.2} deg; per joint in {})",
-        run.refined_motion().display(),
-        mean_correction_degrees(corrections),
-        run.pose_corrections_png().display()
-    );
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -29,15 +29,15 @@ pub struct ProbedLosses {
 
 /// A model whose weights are `weights` `[N, J]` in every pose.
 pub fn fixed_weights_model(trainer: &Trainer, spec: &ModelSpec, weights: &[f32]) -> CharacterModel {
-    let [n, j] = [trainer.character.template().vertex_count(), trainer.character.joints()];
+    let [n, j] = [trainer.character().template().vertex_count(), trainer.character().joints()];
     let mut model = CharacterModel::new(
         ModelSpec { variant: Variant::Static, ..spec.clone() },
-        &trainer.character.points,
-        &trainer.device,
+        &trainer.character().points,
+        trainer.device(),
     );
     model.skinning = Skinning::Static(StaticWeights::new(Tensor::from_data(
         TensorData::new(weights.to_vec(), [n, j]),
-        &trainer.device,
+        trainer.device(),
     )));
     model
 }
@@ -46,18 +46,21 @@ pub fn fixed_weights_model(trainer: &Trainer, spec: &ModelSpec, weights: &[f32])
 /// iteration) and all of the trainer's cameras.
 pub fn probe_losses(trainer: &Trainer, spec: &ModelSpec, weights: &[f32]) -> anyhow::Result<ProbedLosses> {
     let model = fixed_weights_model(trainer, spec, weights);
-    let views: Vec<&(usize, vinecs::Camera)> = trainer.sampler.cameras.iter().collect();
-    let frames: Vec<&crate::data::FramePose> = trainer.sampler.frames.iter().collect();
+    let views: Vec<&(usize, vinecs::Camera)> = trainer.sampler().cameras.iter().collect();
+    let frames: Vec<&crate::data::FramePose> = trainer.sampler().frames.iter().collect();
     let mut sum = ProbedLosses::default();
     let mut batches = 0usize;
     let mut rng = crate::sampling::iteration_rng(0, 0, 0);
-    for batch in frames.chunks(trainer.config.frames_per_iteration.max(1)) {
-        let (_, record) = trainer.losses(&model, Stage::Skinning, batch, &views, &mut rng, None)?;
-        let (transforms, poses) = crate::data::pose_tensors(batch, trainer.character.joints(), &trainer.device);
-        let (posed, _) = model.pose_with_offsets(&trainer.character.points, transforms, poses, None);
-        let plain = scalar(&losses::laplacian_loss(posed.clone(), None, &trainer.character.laplacian));
-        let relative =
-            scalar(&losses::laplacian_loss(posed, Some(trainer.reference_deltas(batch)), &trainer.character.laplacian));
+    for batch in frames.chunks(trainer.config().frames_per_iteration.max(1)) {
+        let (_, record) = trainer.batch_losses().losses(&model, Stage::Skinning, batch, &views, &mut rng, None)?;
+        let (transforms, poses) = crate::data::pose_tensors(batch, trainer.character().joints(), trainer.device());
+        let (posed, _) = model.pose_with_offsets(&trainer.character().points, transforms, poses, None);
+        let plain = scalar(&losses::laplacian_loss(posed.clone(), None, &trainer.character().laplacian));
+        let relative = scalar(&losses::laplacian_loss(
+            posed,
+            Some(trainer.batch_losses().reference_deltas(batch)),
+            &trainer.character().laplacian,
+        ));
         sum.silhouette += record.term(LossTerm::Silhouette) as f64;
         sum.laplacian_plain += plain as f64;
         sum.laplacian_vs_initial += relative as f64;

@@ -21,6 +21,7 @@ use crate::model::{
     CharacterModel, ModelSpec, POSE_CORRECTIONS_FILE, TEMPLATE_OFFSETS_FILE, Variant, skinning_support,
 };
 use crate::optimizer::new_optimizer;
+use crate::pose_refinement;
 use crate::prepare::{PrepareOptions, prepare, settle_canonical_frame};
 use crate::run_dir::{
     RunDir, RunInfo, StageSummary, TrainSummary, capture_fingerprint, check_same_capture, relative_path,
@@ -482,7 +483,7 @@ fn train_stage(
     stage: Stage,
     progress: &mut Progress,
 ) -> anyhow::Result<()> {
-    let config = trainer.config;
+    let config = trainer.config();
     let iterations = stage.config(config).iterations;
     let first = if stage == progress.state.stage { progress.state.next_iteration } else { 0 };
     if stage != progress.state.stage {
@@ -558,7 +559,7 @@ fn finish_run(
     write_atomically(&run.losses_csv(), losses_csv(&losses).as_bytes())?;
     crate::figures::plot_losses(&losses, &run.losses_png())?;
     if let Some(corrections) = &model.pose_corrections {
-        crate::pose_refinement::write_refined_motion(run, capture, corrections)?;
+        write_refined_motion(run, capture, corrections)?;
     }
     let refined_poses = model.pose_corrections.is_some();
     let stages: Vec<StageSummary> = SCHEDULE
@@ -591,6 +592,40 @@ fn finish_run(
     };
     write_json(&run.summary(), &summary)?;
     Ok(summary)
+}
+
+/// Writes the run's `refined_motion.json` (the training frames' refined poses, in the format
+/// of a capture's `motion.json`) and `pose_corrections.png` (the mean correction per joint).
+fn write_refined_motion(
+    run: &RunDir,
+    capture: &vinecs_datasets::Capture,
+    corrections: &pose_refinement::PoseCorrections,
+) -> anyhow::Result<()> {
+    let train = &capture.subject.train;
+    anyhow::ensure!(
+        corrections.frames() == train.len(),
+        "the pose corrections hold {} frames, the train split {}",
+        corrections.frames(),
+        train.len()
+    );
+    let (rotations, shifts) = corrections.to_host()?;
+    vinecs_datasets::writer::write_motion(
+        &run.refined_motion(),
+        &pose_refinement::refined_poses(capture, train, &rotations, &shifts),
+    )?;
+    let names: Vec<&str> = capture.skeleton.joints.iter().map(|j| j.name.as_str()).collect();
+    crate::figures::plot_pose_corrections(
+        &names,
+        &pose_refinement::mean_correction_per_joint(&rotations),
+        &run.pose_corrections_png(),
+    )?;
+    tracing::info!(
+        "refined poses in {} (mean correction {:.2} deg; per joint in {})",
+        run.refined_motion().display(),
+        pose_refinement::mean_correction_degrees(corrections),
+        run.pose_corrections_png().display()
+    );
+    Ok(())
 }
 
 #[cfg(test)]

@@ -16,11 +16,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 use vinecs::Pose;
 use vinecs_datasets::Capture;
 
+use crate::batch_losses::PosesSkinning;
 use crate::config::LossTerm;
 use crate::optimizer::new_optimizer;
 use crate::run_dir::RunDir;
 use crate::stage::Stage;
-use crate::trainer::{PosesSkinning, StepOutcome, warn_skipped};
+use crate::trainer::{StepOutcome, warn_skipped};
 
 /// The views of test frames kept in memory at once.
 const CACHE_BYTES: usize = 1 << 30;
@@ -37,13 +38,13 @@ pub fn fit_test_poses(
     let frames = capture.subject.test.clone();
     anyhow::ensure!(!frames.is_empty(), "{}: the test split is empty", capture.root.join("subject.json").display());
     crate::run::with_run_trainer(run, capture, CACHE_BYTES, |trainer, model| {
-        let cameras: Vec<usize> = trainer.sampler.cameras.iter().map(|(c, _)| *c).collect();
-        trainer.views.survey(&frames, &cameras)?;
-        let device = trainer.device.clone();
+        let cameras: Vec<usize> = trainer.sampler().cameras.iter().map(|(c, _)| *c).collect();
+        trainer.views().survey(&frames, &cameras)?;
+        let device = trainer.device().clone();
         let trainer = trainer.with_frames(capture, &frames, skinning);
         let mut model = model.with_pose_corrections(frames.len(), &device);
         let mut optimizer = new_optimizer();
-        let config = trainer.config;
+        let config = trainer.config();
 
         let iterations = config.pose_refinement.fit.iterations;
         let bar = if progress { ProgressBar::new(iterations as u64) } else { ProgressBar::hidden() };

@@ -18,77 +18,37 @@ use burn::optim::ModuleOptimizer;
 use burn::tensor::{Device, Tensor};
 use vinecs::Camera;
 use vinecs_models::burn;
-use vinecs_models::kinematics::KinematicChain;
 use vinecs_models::nets::PositionalEncoding;
 
+use crate::batch_losses::{BatchLosses, InputNoise, PosesSkinning};
 use crate::batch_sampler::{BatchSampler, IterationDraws};
 use crate::canonical_pixels::CanonicalPixels;
 use crate::character::TrainingCharacter;
 use crate::character_tensors::CharacterTensors;
 use crate::config::LossTerm;
 use crate::config::{AlbedoFrames, TrainConfig};
-use crate::data::{FramePose, ViewCache};
+use crate::data::ViewCache;
 use crate::loss_log::LossRecord;
 use crate::model::{CharacterModel, Network, Skinning};
 use crate::objective::Objective;
 use crate::optimizer::{step_module, step_present};
-use crate::pose_refinement::{PosePredictable, TrackedMotion, mean_correction_degrees};
+use crate::pose_refinement::{TrackedMotion, mean_correction_degrees};
 use crate::sampling::pose_noise;
 use crate::scans::Scans;
 use crate::stage::Stage;
 
-/// Noise added to a trained network's inputs (not to the pose that drives LBS): its output
-/// must then hold for every input near a training frame's, which keeps a network fitted on a
-/// few hundred frames from memorising each.
-pub struct InputNoise {
-    /// `[B * 3J]`, radians, on the normalised pose.
-    pub pose: Vec<f32>,
-    /// `[B * (6J + 8)]` on the motion features (the offsets stage's).
-    pub motion: Option<Vec<f32>>,
+/// What a run trains with on one device: the loss evaluation of a batch (the character's
+/// tensors, the captured views, the constants of pose refinement), the frames and cameras its
+/// iterations draw from, and the albedo stage's cached pixels.
+pub struct Trainer<'a> {
+    batch: BatchLosses<'a>,
+    sampler: BatchSampler<'a>,
+    /// The albedo stage's pixels of the canonical frame, computed at its first iteration.
+    canonical_pixels: OnceLock<CanonicalPixels>,
 }
 
 /// Seeds the motion noise apart from the pose noise of the same iteration.
 const MOTION_NOISE_STREAM: u64 = 0x6d6f_7469_6f6e;
-
-/// Near and far planes of the rasteriser's depth.
-pub const NEAR: f32 = 0.05;
-pub const FAR: f32 = 100.0;
-
-/// The skinning that the `poses` stage fits the corrections with.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum PosesSkinning {
-    /// The initial weights, which SkinNet starts from (training: nothing is learned yet).
-    #[default]
-    Initial,
-    /// The model's own skinning, frozen (test-time fitting of a trained run).
-    Model,
-}
-
-/// What a run trains with on one device: the character's tensors, the frames and cameras its
-/// iterations draw from, the captured views, and the constants of pose refinement. The loss
-/// terms of a batch are in `crate::batch_losses`.
-pub struct Trainer<'a> {
-    pub(crate) config: &'a TrainConfig,
-    pub(crate) device: Device,
-    pub(crate) character: CharacterTensors,
-    pub(crate) sampler: BatchSampler<'a>,
-    pub(crate) views: &'a ViewCache<'a>,
-    /// Scans of the training frames, when they supervise instead of the images.
-    pub(crate) scans: Option<Scans>,
-    /// The size of every training camera's image.
-    pub(crate) height: usize,
-    pub(crate) width: usize,
-    /// The skeleton's kinematics, for poses with corrections.
-    pub(crate) chain: KinematicChain,
-    /// The frames' tracked motion, for the smoothness of the corrected motion.
-    pub(crate) tracked: TrackedMotion,
-    /// What the tracked poses predict of the corrections, for the prior.
-    pub(crate) pose_predictable: Option<PosePredictable>,
-    /// What the `poses` stage poses the template with.
-    pub(crate) poses_skinning: PosesSkinning,
-    /// The albedo stage's pixels of the canonical frame, computed at its first iteration.
-    canonical_pixels: OnceLock<CanonicalPixels>,
-}
 
 /// Says that a step was skipped, at the 1st, 2nd, 4th, ... of a run (`skipped` so far).
 pub fn warn_skipped(stage: Stage, iteration: usize, skipped: usize) {
@@ -109,29 +69,6 @@ pub enum StepOutcome {
     Skipped,
 }
 
-/// The prior's pose-predictable part, when pose refinement asks for it.
-fn pose_predictable(
-    config: &TrainConfig,
-    capture: &vinecs_datasets::Capture,
-    frames: &[FramePose],
-    device: &Device,
-) -> Option<PosePredictable> {
-    let poses = &config.pose_refinement;
-    if !poses.enabled || poses.prior_pose_predictable == 0.0 || poses.prior == 0.0 {
-        return None;
-    }
-    let parents: Vec<Option<usize>> = capture.skeleton.joints.iter().map(|joint| joint.parent).collect();
-    let predictable = PosePredictable::new(frames, &parents, device);
-    if predictable.is_none() {
-        tracing::warn!(
-            "pose_refinement.prior_pose_predictable: {} training frames are too few to tell a tracker's errors from \
-             pose-dependent ones at any joint (4 per feature); the prior weighs every correction alike",
-            frames.len()
-        );
-    }
-    predictable
-}
-
 impl<'a> Trainer<'a> {
     /// The constants of training `character` on `capture`'s training frames with `cameras`
     /// (all of one size), its views read from `views`; supervised by the images (see
@@ -145,29 +82,20 @@ impl<'a> Trainer<'a> {
         views: &'a ViewCache<'a>,
         encoding: &PositionalEncoding,
     ) -> Trainer<'a> {
-        let (width, height) = (cameras[0].1.width as usize, cameras[0].1.height as usize);
         let frames = crate::data::frame_poses(capture, &capture.subject.train);
         let canonical = crate::data::frame_pose(capture, capture.subject.canonical_frame, capture.canonical_pose());
+        let size = (cameras[0].1.width as usize, cameras[0].1.height as usize);
         Trainer {
-            config,
-            character: CharacterTensors::new(character, config, encoding, &device),
-            views,
-            scans: None,
-            height,
-            width,
-            chain: KinematicChain::of_skeleton(&capture.skeleton, capture.canonical_pose(), &device),
-            tracked: TrackedMotion::new(&frames, &device),
-            pose_predictable: pose_predictable(config, capture, &frames, &device),
-            poses_skinning: PosesSkinning::Initial,
-            canonical_pixels: OnceLock::new(),
+            batch: BatchLosses::new(config, device, character, capture, &frames, size, views, encoding),
             sampler: BatchSampler::new(config, frames, canonical, cameras),
-            device,
+            canonical_pixels: OnceLock::new(),
         }
     }
 
     /// The same, supervised by `scans` of the training frames instead of the images.
-    pub fn with_scans(self, scans: Option<Scans>) -> Trainer<'a> {
-        Trainer { scans, ..self }
+    pub fn with_scans(mut self, scans: Option<Scans>) -> Trainer<'a> {
+        self.batch.scans = scans;
+        self
     }
 
     /// The same constants for other `frames` of the capture (the test frames, for test-time
@@ -182,30 +110,40 @@ impl<'a> Trainer<'a> {
         skinning: PosesSkinning,
     ) -> Trainer<'a> {
         self.sampler.frames = crate::data::frame_poses(capture, frames);
-        self.tracked = TrackedMotion::new(&self.sampler.frames, &self.device);
-        self.pose_predictable = None;
-        self.poses_skinning = skinning;
+        self.batch.tracked = TrackedMotion::new(&self.sampler.frames, &self.batch.device);
+        self.batch.pose_predictable = None;
+        self.batch.poses_skinning = skinning;
         self
     }
 
     /// Trains `character` from here on: the template baked after stage 1 has new vertices,
     /// so its tensors are built again.
     pub fn replace_character(&mut self, character: TrainingCharacter, encoding: &PositionalEncoding) {
-        self.character = CharacterTensors::new(character, self.config, encoding, &self.device);
+        self.batch.character = CharacterTensors::new(character, self.batch.config, encoding, &self.batch.device);
         self.canonical_pixels = OnceLock::new();
     }
 
     pub fn config(&self) -> &'a TrainConfig {
-        self.config
+        self.batch.config
     }
 
     pub fn device(&self) -> &Device {
-        &self.device
+        &self.batch.device
     }
 
     /// The character and its tensors.
     pub fn character(&self) -> &CharacterTensors {
-        &self.character
+        &self.batch.character
+    }
+
+    /// The views the losses read.
+    pub fn views(&self) -> &'a ViewCache<'a> {
+        self.batch.views
+    }
+
+    /// The loss evaluation of a batch.
+    pub fn batch_losses(&self) -> &BatchLosses<'a> {
+        &self.batch
     }
 
     /// The frames and cameras the iterations draw from.
@@ -215,7 +153,7 @@ impl<'a> Trainer<'a> {
 
     /// The scans supervising the run, if any.
     pub fn scans(&self) -> Option<&Scans> {
-        self.scans.as_ref()
+        self.batch.scans.as_ref()
     }
 
     /// One iteration of `stage`: draws frames, views and pixels, evaluates the stage's losses,
@@ -228,7 +166,7 @@ impl<'a> Trainer<'a> {
         stage: Stage,
         iteration: usize,
     ) -> anyhow::Result<(LossRecord, StepOutcome)> {
-        let config = self.config;
+        let config = self.batch.config;
         let (total, mut record) = self.iteration_losses(model, stage, iteration)?;
         anyhow::ensure!(
             record.total.is_finite(),
@@ -282,19 +220,19 @@ impl<'a> Trainer<'a> {
         stage: Stage,
         iteration: usize,
     ) -> anyhow::Result<(Tensor<1>, LossRecord)> {
-        if stage != Stage::Albedo || self.config.albedo_frames != AlbedoFrames::Canonical {
+        if stage != Stage::Albedo || self.batch.config.albedo_frames != AlbedoFrames::Canonical {
             return self.posed_losses(model, stage, iteration);
         }
         let IterationDraws { mut rng, views, .. } = self.draws(stage, iteration);
         let pixels = match self.canonical_pixels.get() {
             Some(pixels) => pixels,
             None => {
-                let built = CanonicalPixels::new(self, model)?;
+                let built = CanonicalPixels::new(&self.batch, &self.sampler, model)?;
                 self.canonical_pixels.get_or_init(|| built)
             }
         };
-        let l = pixels.rendering_loss(model, &views, &mut rng, self.config.pixels_per_view)?;
-        let mut objective = Objective::new(stage, &self.device);
+        let l = pixels.rendering_loss(model, &views, &mut rng, self.batch.config.pixels_per_view)?;
+        let mut objective = Objective::new(stage, &self.batch.device);
         objective.add(LossTerm::Rendering, l, 1.0);
         let (total, record) = objective.finish();
         Ok((total, LossRecord { iteration, ..record }))
@@ -311,7 +249,7 @@ impl<'a> Trainer<'a> {
         let IterationDraws { mut rng, frames, views } = self.draws(stage, iteration);
         let views: Vec<&(usize, Camera)> = views.iter().map(|&i| &self.sampler.cameras[i]).collect();
         let noise = self.input_noise(model, stage, iteration, frames.len());
-        let (total, record) = self.losses(model, stage, &frames, &views, &mut rng, noise.as_ref())?;
+        let (total, record) = self.batch.losses(model, stage, &frames, &views, &mut rng, noise.as_ref())?;
         Ok((total, LossRecord { iteration, ..record }))
     }
 
@@ -320,13 +258,13 @@ impl<'a> Trainer<'a> {
     /// pose and `motion_offsets.motion_noise` on their motion. None in the other stages or when
     /// the noise is off.
     fn input_noise(&self, model: &CharacterModel, stage: Stage, iteration: usize, frames: usize) -> Option<InputNoise> {
-        let len = frames * 3 * self.character.joints();
-        let seed = self.config.seed;
+        let len = frames * 3 * self.batch.character.joints();
+        let seed = self.batch.config.seed;
         if stage.trains_skinning() {
-            let pose = pose_noise(self.config.pose_noise, seed, stage.index(), iteration, len)?;
+            let pose = pose_noise(self.batch.config.pose_noise, seed, stage.index(), iteration, len)?;
             return Some(InputNoise { pose, motion: None });
         }
-        let offsets = &self.config.motion_offsets;
+        let offsets = &self.batch.config.motion_offsets;
         let scale = &model.spec.motion_offset_net.as_ref().filter(|_| stage == Stage::Offsets)?.motion_scale;
         let pose =
             pose_noise(offsets.pose_noise, seed, stage.index(), iteration, len).unwrap_or_else(|| vec![0.0; len]);

@@ -13,8 +13,8 @@ use super::error::SkeletoolError;
 use super::motion::SkeletoolMotion;
 use super::skeleton::SkeletoolSkeleton;
 use super::skin::{BoneRule, RuleDifference, SkeletoolSkin, SkinRepairs, rule_differences};
+use super::textured_obj::TexturedObj;
 use crate::gltf_character::Character;
-use crate::textured_obj::TexturedObj;
 
 #[derive(Clone, Debug)]
 pub struct SkeletoolCharacter {

@@ -15,6 +15,7 @@ pub mod motion;
 pub mod skeleton;
 pub mod skin;
 mod text;
+pub mod textured_obj;
 
 pub use actor::SkeletoolCharacter;
 pub use calibration::Calibration;

@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 
 use glam::{Vec2, Vec3};
 
+use super::SkeletoolError;
 use crate::gltf_character::Material;
-use crate::skeletool::SkeletoolError;
 
 #[derive(Clone, Debug)]
 pub struct TexturedObj {
