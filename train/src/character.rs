@@ -61,9 +61,10 @@ pub fn read_summary(dir: &Path) -> Result<CharacterSummary, CharacterError> {
 /// start from that frame) and with its masks keyed as they were.
 pub fn open_as_prepared(capture: Capture, dir: &Path) -> Result<Capture, CharacterError> {
     let summary = read_summary(dir)?;
-    let capture = match summary.key {
-        Some(key) => capture.with_key_options(key),
-        None => capture,
+    // Characters of earlier builds recorded the keying among their options.
+    let capture = match summary.key.or(summary.options.recorded_key) {
+        Some(key) if !capture.has_masks => capture.with_key_options(key),
+        _ => capture,
     };
     match summary.canonical_frame {
         Some(frame) => character_frame(capture, frame, &CharacterDir::new(dir).summary()),

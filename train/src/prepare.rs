@@ -38,6 +38,10 @@ pub struct PrepareOptions {
     /// How the template is reconstructed when the capture has none.
     #[serde(default)]
     pub reconstruct: ReconstructOptions,
+    /// The keying as characters of earlier builds recorded it, here (read, never written: see
+    /// [`CharacterSummary::key`]).
+    #[serde(default, rename = "key", skip_serializing)]
+    pub recorded_key: Option<KeyOptions>,
 }
 
 impl Default for PrepareOptions {
@@ -47,6 +51,7 @@ impl Default for PrepareOptions {
             bone_heat: BoneHeatOptions::default(),
             initial_weights: None,
             reconstruct: ReconstructOptions::default(),
+            recorded_key: None,
         }
     }
 }

@@ -311,6 +311,14 @@ fn a_keyed_capture_is_reopened_with_the_keying_of_its_character() {
     assert_eq!(*reopened.key_options(), key);
     assert_eq!(reopened.mask_recipe(), keyed.mask_recipe());
     assert_ne!(Capture::open(&root).unwrap().mask_recipe(), keyed.mask_recipe());
+    // A character of an earlier build, which recorded the keying among its options.
+    let path = prepared.join("character.json");
+    let mut json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let recorded = json.as_object_mut().unwrap().remove("key").unwrap();
+    json["options"]["key"] = recorded;
+    std::fs::write(&path, json.to_string()).unwrap();
+    let older = open_as_prepared(Capture::open(&root).unwrap(), &prepared).unwrap();
+    assert_eq!(*older.key_options(), key);
 
     let resume =
         |key| TrainOptions { key, ..TrainOptions::new(&root, &dir.path().join("run"), TrainConfig::default()) };
