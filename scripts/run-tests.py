@@ -16,7 +16,7 @@ take that interpreter's standard library instead of the system one (without nump
 cargo-nextest does the same and more, but building it takes longer on two cores than it saves,
 and its prebuilt binaries are not on the package registries.
 
-    scripts/run-tests.py [--jobs N] [-- ARGS FOR EVERY TEST BINARY]
+    scripts/run-tests.py [--jobs N] [--profile NAME] [-- ARGS FOR EVERY TEST BINARY]
 """
 
 import argparse
@@ -45,9 +45,9 @@ LONGEST_FIRST = [
 ]
 
 
-def test_binaries(cargo_args):
+def test_binaries(profile, cargo_args):
     """(package, target, kind, package folder, executable) of every test binary, built first."""
-    command = ["cargo", "test", "--release", "--workspace", "--no-run", "--message-format=json-render-diagnostics"]
+    command = ["cargo", "test", "--profile", profile, "--workspace", "--no-run", "--message-format=json-render-diagnostics"]
     build = subprocess.run(command + cargo_args, stdout=subprocess.PIPE, text=True)
     if build.returncode != 0:
         sys.exit(f"run-tests: `{' '.join(command)}` failed (exit {build.returncode})")
@@ -75,12 +75,15 @@ def package_name(package_id):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--jobs", type=int, default=2, help="test binaries run at once (default 2)")
+    parser.add_argument(
+        "--profile", default="release", help="cargo profile to build the tests in (default release; the test command's: ci)"
+    )
     parser.add_argument("binary_args", nargs="*", help="arguments for every test binary (after --)")
     args = parser.parse_args()
     if args.jobs < 1:
         sys.exit(f"run-tests: --jobs {args.jobs}: expected at least 1")
 
-    binaries = test_binaries([])
+    binaries = test_binaries(args.profile, [])
     print(f"run-tests: {len(binaries)} test binaries, {args.jobs} at a time", flush=True)
     printing = threading.Lock()
     failed = []
@@ -109,7 +112,7 @@ def main():
         for future in [pool.submit(run, b) for b in binaries]:
             future.result()
     print(f"\nrun-tests: the test binaries took {time.monotonic() - started:.0f} s", flush=True)
-    doctests = subprocess.run(["cargo", "test", "--release", "--workspace", "--doc"])
+    doctests = subprocess.run(["cargo", "test", "--profile", args.profile, "--workspace", "--doc"])
     if doctests.returncode != 0:
         failed.append(f"doctests (exit {doctests.returncode})")
     if failed:
