@@ -453,7 +453,7 @@ impl Default for TrainConfig {
             vertices: 5000,
             frames_per_iteration: 2,
             views_per_iteration: 4,
-            pixels_per_view: 2048,
+            pixels_per_view: 1024,
             checkpoint_every: 50,
             silhouette_radius: 0.05,
             silhouette_data_to_model: 1.0,
