@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Runs the workspace's tests in the release profile with two test binaries at a time.
+"""Runs the workspace's tests in an optimised profile (release unless told) with two test binaries at a time.
 
 `cargo test` runs its test binaries one after the other, and most of our long ones train or
 render on one core (burn's ndarray backend is built without its thread pool: its products are
