@@ -23,6 +23,11 @@ for component in fmt clippy; do
     exit 1
   fi
 done
+# The test build runs clippy's driver (below).
+if ! command -v clippy-driver > /dev/null; then
+  echo "clippy-driver is not on the PATH (rustup puts it beside cargo with the clippy component)" >&2
+  exit 1
+fi
 # Formatting (rustfmt.toml) fails before anything is built.
 cargo fmt --all -- --check
 # Each backend alone must build, warnings-free: type-checked and linted only (benchmarks
