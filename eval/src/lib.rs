@@ -6,6 +6,7 @@ pub mod edge_stretch;
 pub mod evaluate;
 pub mod figures;
 pub mod metrics;
+pub mod pose_coverage;
 pub mod pose_dependence;
 pub mod pose_error;
 pub mod report;

@@ -4,7 +4,7 @@
 //!
 //! cargo run --release --bin eval -- --run RUN [--data DIR] [--compare RUN2 RUN3 ...]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Parser;
@@ -158,6 +158,9 @@ fn run(args: Args) -> anyhow::Result<()> {
             vinecs_eval::pose_error::csv(report).as_bytes(),
         )?;
     }
+    let coverage = vinecs_eval::pose_coverage::pose_coverage(&capture, &runs[0].character.weights);
+    print!("{}", vinecs_eval::pose_coverage::summary_line(&coverage));
+    write_pose_coverage(&coverage, &out)?;
     if let Some(fitted) = &fitted {
         vinecs_datasets::writer::write_motion(&out.join(FITTED_TEST_MOTION), &fitted.runs[0])?;
         if let Some(line) = test_pose_errors(&capture, fitted)? {
@@ -166,6 +169,28 @@ fn run(args: Args) -> anyhow::Result<()> {
     }
     println!("wrote {}", out.display());
     Ok(())
+}
+
+/// `pose_coverage.csv` (every joint but the root) and `pose_coverage.png` (the joints with
+/// blended skin, the farthest from the training poses first).
+fn write_pose_coverage(coverage: &[vinecs_eval::pose_coverage::JointCoverage], out: &Path) -> anyhow::Result<()> {
+    vinecs_datasets::error::write_atomically(
+        &out.join("pose_coverage.csv"),
+        vinecs_eval::pose_coverage::csv(coverage).as_bytes(),
+    )?;
+    let mut shown: Vec<_> = coverage.iter().filter(|c| c.blended_vertices > 0).collect();
+    shown.sort_by(|a, b| b.largest_degrees.total_cmp(&a.largest_degrees));
+    shown.truncate(40);
+    // The chart's first row is at the bottom: the farthest joint goes last, on top.
+    shown.reverse();
+    let names: Vec<&str> = shown.iter().map(|c| c.joint.as_str()).collect();
+    let degrees: Vec<f32> = shown.iter().map(|c| c.largest_degrees as f32).collect();
+    vinecs_train::figures::plot_joint_degrees(
+        &names,
+        &degrees,
+        "test rotation farthest from every training rotation, per joint (degrees)",
+        &out.join("pose_coverage.png"),
+    )
 }
 
 /// Where `eval --fit-test-poses` keeps the first run's fitted test poses (motion format).

@@ -71,7 +71,7 @@ pub fn metrics_file(evaluation: &Evaluation) -> MetricsFile {
 /// `field` as one CSV field (RFC 4180): quoted, its quotes doubled, when it holds a comma, a
 /// quote or a line break (method names such as `LBS, given weights` do). Written here: it is
 /// the only field that needs it, not worth a CSV crate.
-fn csv_field(field: &str) -> String {
+pub(crate) fn csv_field(field: &str) -> String {
     if field.contains([',', '"', '\n', '\r']) {
         format!("\"{}\"", field.replace('"', "\"\""))
     } else {

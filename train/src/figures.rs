@@ -73,8 +73,15 @@ pub fn plot_losses(records: &[crate::loss_log::LossRecord], path: &std::path::Pa
     Ok(())
 }
 
-/// A bar chart of the mean pose correction of each joint (degrees), one bar a joint.
-pub fn plot_pose_corrections(joints: &[&str], degrees: &[f32], path: &std::path::Path) -> anyhow::Result<()> {
+/// A bar chart of one angle per joint (degrees), one bar a joint, under `caption`: the mean
+/// pose correction of each joint (training), how far the test poses go beyond the training
+/// poses (eval).
+pub fn plot_joint_degrees(
+    joints: &[&str],
+    degrees: &[f32],
+    caption: &str,
+    path: &std::path::Path,
+) -> anyhow::Result<()> {
     use plotters::prelude::*;
     labels::ensure_font();
     let height = (90 + 16 * joints.len()) as u32;
@@ -82,7 +89,7 @@ pub fn plot_pose_corrections(joints: &[&str], degrees: &[f32], path: &std::path:
     root.fill(&WHITE)?;
     let top = degrees.iter().copied().fold(0.0f32, f32::max).max(1e-3) * 1.1;
     let mut chart = ChartBuilder::on(&root)
-        .caption("mean correction of the tracked pose per joint (degrees)", (labels::FONT_FAMILY, 16))
+        .caption(caption, (labels::FONT_FAMILY, 16))
         .margin(8)
         .x_label_area_size(28)
         .y_label_area_size(170)

@@ -614,9 +614,10 @@ fn write_refined_motion(
         &pose_refinement::refined_poses(capture, train, &rotations, &shifts),
     )?;
     let names: Vec<&str> = capture.skeleton.joints.iter().map(|j| j.name.as_str()).collect();
-    crate::figures::plot_pose_corrections(
+    crate::figures::plot_joint_degrees(
         &names,
         &pose_refinement::mean_correction_per_joint(&rotations),
+        "mean correction of the tracked pose per joint (degrees)",
         &run.pose_corrections_png(),
     )?;
     tracing::info!(
