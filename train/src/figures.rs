@@ -97,6 +97,8 @@ pub fn plot_joint_degrees(
     chart
         .configure_mesh()
         .disable_y_mesh()
+        // One light line between labelled ones: more turn the plot's background into a grid.
+        .max_light_lines(1)
         .y_labels(joints.len())
         .y_label_formatter(&|y| match y {
             SegmentValue::CenterOf(i) => joints.get(*i).map_or(String::new(), |n| n.to_string()),
@@ -105,7 +107,11 @@ pub fn plot_joint_degrees(
         .label_style((labels::FONT_FAMILY, 12))
         .draw()?;
     chart.draw_series(degrees.iter().enumerate().map(|(i, &d)| {
-        Rectangle::new([(0.0, SegmentValue::Exact(i)), (d, SegmentValue::Exact(i + 1))], BLUE.mix(0.6).filled())
+        let mut bar =
+            Rectangle::new([(0.0, SegmentValue::Exact(i)), (d, SegmentValue::Exact(i + 1))], BLUE.mix(0.6).filled());
+        // A gap between neighbouring bars, so that each reads against its own label.
+        bar.set_margin(3, 3, 0, 0);
+        bar
     }))?;
     root.present()?;
     Ok(())
