@@ -178,8 +178,7 @@ fn write_pose_coverage(coverage: &[vinecs_eval::pose_coverage::JointCoverage], o
         &out.join("pose_coverage.csv"),
         vinecs_eval::pose_coverage::csv(coverage).as_bytes(),
     )?;
-    let mut shown: Vec<_> = coverage.iter().filter(|c| c.blended_vertices > 0).collect();
-    shown.sort_by(|a, b| b.largest_degrees.total_cmp(&a.largest_degrees));
+    let mut shown = vinecs_eval::pose_coverage::blended_farthest_first(coverage);
     shown.truncate(40);
     // The chart's first row is at the bottom: the farthest joint goes last, on top.
     shown.reverse();

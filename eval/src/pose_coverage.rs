@@ -100,33 +100,37 @@ pub fn pose_coverage(capture: &Capture, initial_weights: &[f32]) -> Vec<JointCov
     joint_coverage(&capture.skeleton, &train, &test, initial_weights)
 }
 
+/// The joints with blended skin, the farthest from the training poses first.
+pub fn blended_farthest_first(coverage: &[JointCoverage]) -> Vec<&JointCoverage> {
+    let mut blended: Vec<&JointCoverage> = coverage.iter().filter(|c| c.blended_vertices > 0).collect();
+    blended.sort_by(|a, b| b.largest_degrees.total_cmp(&a.largest_degrees));
+    blended
+}
+
 /// The joints with blended skin that some test frame turns more than [`UNSEEN_DEGREES`] from
 /// every training rotation, largest first.
 pub fn unseen(coverage: &[JointCoverage]) -> Vec<&JointCoverage> {
-    let mut unseen: Vec<&JointCoverage> =
-        coverage.iter().filter(|c| c.blended_vertices > 0 && c.largest_degrees > UNSEEN_DEGREES).collect();
-    unseen.sort_by(|a, b| b.largest_degrees.total_cmp(&a.largest_degrees));
-    unseen
+    blended_farthest_first(coverage).into_iter().filter(|c| c.largest_degrees > UNSEEN_DEGREES).collect()
 }
 
 /// One line for the terminal.
 pub fn summary_line(coverage: &[JointCoverage]) -> String {
-    let blended = coverage.iter().filter(|c| c.blended_vertices > 0).count();
+    let blended = blended_farthest_first(coverage);
     let unseen = unseen(coverage);
     let list = |joints: &[&JointCoverage]| {
         joints.iter().take(5).map(|c| format!("{} {:.0}", c.joint, c.largest_degrees)).collect::<Vec<_>>().join(", ")
     };
     if unseen.is_empty() {
-        let mut largest: Vec<&JointCoverage> = coverage.iter().filter(|c| c.blended_vertices > 0).collect();
-        largest.sort_by(|a, b| b.largest_degrees.total_cmp(&a.largest_degrees));
         return format!(
-            "test poses within the training poses: each of the {blended} joints with blended skin stays within {UNSEEN_DEGREES:.0} degrees of a training rotation (largest: {})\n",
-            list(&largest)
+            "test poses within the training poses: each of the {} joints with blended skin stays within {UNSEEN_DEGREES:.0} degrees of a training rotation (largest: {})\n",
+            blended.len(),
+            list(&blended)
         );
     }
     let (count, verb) = (unseen.len(), if unseen.len() == 1 { "turns" } else { "turn" });
     format!(
-        "test poses beyond the training poses: {count} of the {blended} joints with blended skin {verb} more than {UNSEEN_DEGREES:.0} degrees from every training rotation of theirs (largest, degrees: {}); no training image showed those blends, so the errors there are the initial weights' and the model's extrapolation (pose_coverage.csv)\n",
+        "test poses beyond the training poses: {count} of the {} joints with blended skin {verb} more than {UNSEEN_DEGREES:.0} degrees from every training rotation of theirs (largest, degrees: {}); no training image showed those blends, so the errors there are the initial weights' and the model's extrapolation (pose_coverage.csv)\n",
+        blended.len(),
         list(&unseen)
     )
 }
